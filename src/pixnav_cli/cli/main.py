@@ -1,0 +1,53 @@
+"""`pixnav`: the root command. Subcommand modules must import heavy libraries (torch, pybullet) lazily."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from pixnav_cli import __version__
+from pixnav_cli.cli import config_cmd
+from pixnav_cli.cli.common import GlobalOptions, PixnavGroup
+
+app = typer.Typer(
+    cls=PixnavGroup,
+    name="pixnav",
+    help="Pixel-guided robot navigation: simulated houses, expert data, the PixNav policy, evaluation, "
+    "LLM planning and robot driving.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"pixnav {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def root(
+    ctx: typer.Context,
+    config: Path | None = typer.Option(None, "--config", "-c", help="YAML config file (sections as in `pixnav config show`)"),
+    set_: list[str] = typer.Option([], "--set", "-s", help="Override one key, e.g. --set camera.hfov_deg=90 (repeatable)"),
+    verbose: int = typer.Option(0, "--verbose", "-v", count=True, help="More log output (-vv for debug)"),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version"),
+) -> None:
+    ctx.obj = GlobalOptions(config_file=config, sets=list(set_), verbose=verbose)
+
+
+app.add_typer(config_cmd.app, name="config", help="Show the resolved configuration")
+
+# subcommands register below, one line each
+# (keep this list in the order of the README tour)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,29 @@
+"""Config section for expert-trajectory generation (`pixnav gen`)."""
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from pixnav_cli.config.sim import Section
+
+
+class GenConfig(Section):
+    episodes: int = Field(1000, ge=1, description="Episodes to generate")
+    workers: int = Field(0, ge=0, le=256, description="Worker processes; 0 means one per CPU core")
+    seed: int = Field(0, ge=0, description="Base seed: episode i uses a seed derived from (seed, i)")
+    min_geodesic_m: float = Field(0.5, ge=0.0, description="Shortest allowed start-to-goal geodesic distance, metres")
+    max_geodesic_m: float = Field(6.0, gt=0.0, description="Longest allowed start-to-goal geodesic distance, metres")
+    success_distance_m: float = Field(1.0, gt=0.0, le=3.0, description="Expert stops within this geodesic distance of the goal point, metres")
+    max_steps: int = Field(64, ge=2, le=512, description="Longest episode, steps (including the final Stop)")
+    too_long: Literal["discard", "truncate"] = Field("discard", description="What to do with an episode longer than max_steps")
+    episodes_per_house: int = Field(20, ge=1, description="Consecutive episodes that share one house (house builds are costly)")
+    houses: int = Field(200, ge=1, description="Number of distinct houses in the split to draw from")
+    max_pixel_tries: int = Field(30, ge=1, description="Goal pixels tried per start pose before drawing a new start")
+    codec: Literal["zstd", "lz4", "none"] = Field("zstd", description="Compressor for data/rgb")
+    chunk_frames: int = Field(64, ge=1, le=4096, description="Frames per data/rgb chunk")
+
+    @model_validator(mode="after")
+    def _check(self) -> "GenConfig":
+        if self.min_geodesic_m >= self.max_geodesic_m:
+            raise ValueError("gen.min_geodesic_m must be smaller than gen.max_geodesic_m")
+        return self
