@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+import zarr
+
+from pixnav_cli.config import PixnavConfig
+from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
+from pixnav_cli.errors import StoreError
+
+
+def make_record(t: int, i: int, h: int = 120, w: int = 160) -> EpisodeRecord:
+    rng = np.random.default_rng(i)
+    return EpisodeRecord(
+        rgb=rng.integers(0, 255, (t, h, w, 3), dtype=np.uint8),
+        action=np.r_[np.ones(t - 1), 0].astype(np.int8),
+        track=rng.uniform(0, 100, (t, 2)).astype(np.float32),
+        track_visible=np.ones(t, bool),
+        distance=np.arange(t - 1, -1, -1, dtype=np.int32),
+        pose=rng.normal(size=(t, 4)).astype(np.float32),
+        collided=np.zeros(t, bool),
+        goal_pixel=np.array([80, 60], np.float32),
+        goal_point=np.array([1, 2, 0], np.float32),
+        goal_target=np.array([1, 2], np.float32),
+        geodesic_m=2.5,
+        scene_seed=7,
+        episode_seed=100 + i,
+        episode_index=i,
+    )
+
+
+def test_roundtrip(tmp_path):
+    cfg = PixnavConfig()
+    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train", flush_frames=10) as w:
+        recs = [make_record(t, i) for i, t in enumerate([3, 7, 5])]
+        for r in recs:
+            w.append(r)
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert store.num_episodes == 3 and store.num_frames == 15
+    assert list(store.lengths) == [3, 7, 5]
+    got = store.read_episode(1)
+    np.testing.assert_array_equal(got.rgb, recs[1].rgb)
+    np.testing.assert_array_equal(got.distance, recs[1].distance)
+    assert got.episode_seed == 101 and store.config.camera.width == 160
+    # plain zarr can read it
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r")
+    assert root.attrs["format"] == "pixnav-trajectories"
+    assert root["data/rgb"].shape == (15, 120, 160, 3)
+
+
+def test_leftovers_of_an_interrupted_append_are_invisible_and_repaired(tmp_path):
+    cfg = PixnavConfig()
+    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:
+        w.append(make_record(4, 0))
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
+    root["data/rgb"].append(np.zeros((3, 120, 160, 3), np.uint8), axis=0)  # a crash before the commit
+    root["data/action"].append(np.zeros(3, np.int8), axis=0)
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert store.num_frames == 4 and store.has_leftovers()
+    w = TrajectoryWriter.resume(tmp_path / "s.zarr")
+    assert not w.store.has_leftovers()
+    w.append(make_record(2, 1))
+    w.close()
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert store.num_frames == 6 and root["data/rgb"].shape[0] == 6
+
+
+def test_refuses_missing_foreign_and_existing(tmp_path):
+    with pytest.raises(StoreError, match="pixnav gen"):
+        TrajectoryStore.open(tmp_path / "nope.zarr")
+    g = zarr.open_group(str(tmp_path / "foreign.zarr"), mode="w")
+    g.attrs["format"] = "something-else"
+    with pytest.raises(StoreError, match="not a pixnav trajectory store"):
+        TrajectoryStore.open(tmp_path / "foreign.zarr")
+    (tmp_path / "notzarr").mkdir()
+    (tmp_path / "notzarr" / "x.txt").write_text("hi")
+    with pytest.raises(StoreError):
+        TrajectoryStore.open(tmp_path / "notzarr")
+    with pytest.raises(StoreError, match="--resume"):
+        TrajectoryWriter.create(tmp_path / "foreign.zarr", PixnavConfig(), split="train")
+
+
+def test_corrupt_arrays_refused(tmp_path):
+    cfg = PixnavConfig()
+    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:
+        w.append(make_record(4, 0))
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
+    root["data/rgb"].resize((2, 120, 160, 3))
+    with pytest.raises(StoreError, match="corrupt"):
+        TrajectoryStore.open(tmp_path / "s.zarr")
+
+
+def test_bad_record_shape_rejected(tmp_path):
+    w = TrajectoryWriter.create(tmp_path / "s.zarr", PixnavConfig(), split="train")
+    rec = make_record(3, 0, h=60, w=80)
+    with pytest.raises(StoreError, match="rgb"):
+        w.append(rec)
