@@ -14,6 +14,9 @@ class GenConfig(Section):
     min_geodesic_m: float = Field(0.5, ge=0.0, description="Shortest allowed start-to-goal geodesic distance, metres")
     max_geodesic_m: float = Field(6.0, gt=0.0, description="Longest allowed start-to-goal geodesic distance, metres")
     success_distance_m: float = Field(1.0, gt=0.0, le=3.0, description="Expert stops within this geodesic distance of the goal point, metres")
+    stop_margin_m: float = Field(
+        0.25, ge=0.0, le=1.0, description="The expert stops this far inside the success distance, metres (slack for a learned policy)"
+    )
     max_steps: int = Field(64, ge=2, le=512, description="Longest episode, steps (including the final Stop)")
     too_long: Literal["discard", "truncate"] = Field("discard", description="What to do with an episode longer than max_steps")
     episodes_per_house: int = Field(20, ge=1, description="Consecutive episodes that share one house (house builds are costly)")
@@ -24,6 +27,8 @@ class GenConfig(Section):
 
     @model_validator(mode="after")
     def _check(self) -> "GenConfig":
+        if self.stop_margin_m >= self.success_distance_m:
+            raise ValueError("gen.stop_margin_m must be smaller than gen.success_distance_m")
         if self.min_geodesic_m >= self.max_geodesic_m:
             raise ValueError("gen.min_geodesic_m must be smaller than gen.max_geodesic_m")
         return self

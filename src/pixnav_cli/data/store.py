@@ -7,6 +7,7 @@ Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no 
     meta/episode_ends (E,) i64 cumulative           meta/goal_pixel (E,2) f32   meta/goal_point (E,3) f32
     meta/goal_target (E,2) f32  meta/geodesic_m (E,) f32  meta/scene_seed (E,) i64  meta/episode_seed (E,) i64
     meta/episode_index (E,) i64  (position of the episode in the generator's deterministic sequence)
+    meta/truncated (E,) bool  (cut at gen.max_steps, so its last action is not Stop)
 
 Crash safety: an append writes every `data/*` array, then every `meta/*` array, and `meta/episode_ends`
 last. `episode_ends` is the commit record: rows past `episode_ends[-1]` (or meta rows past
@@ -49,6 +50,7 @@ META_FIELDS: dict[str, tuple[str, tuple]] = {
     "scene_seed": ("int64", ()),
     "episode_seed": ("int64", ()),
     "episode_index": ("int64", ()),
+    "truncated": ("bool", ()),
 }
 
 
@@ -70,6 +72,7 @@ class EpisodeRecord:
     scene_seed: int
     episode_seed: int
     episode_index: int
+    truncated: bool = False  # cut at gen.max_steps: the last action is not Stop
 
     @property
     def length(self) -> int:
@@ -219,6 +222,7 @@ class TrajectoryStore:
             scene_seed=int(meta["scene_seed"]),
             episode_seed=int(meta["episode_seed"]),
             episode_index=int(meta["episode_index"]),
+            truncated=bool(meta["truncated"]),
         )
 
     def disk_bytes(self) -> int:
