@@ -7,6 +7,9 @@ define it in `config/<domain>.py` as a `Section` subclass and add one field here
 from pydantic import Field
 
 from pixnav_cli.config.gen import GenConfig
+from pixnav_cli.config.planner import PlannerConfig
+from pixnav_cli.config.policy import ModelConfig, TrainConfig
+from pixnav_cli.config.robot import RobotConfig
 from pixnav_cli.config.sim import (
     ActionsConfig,
     AgentConfig,
@@ -26,3 +29,7 @@ class PixnavConfig(Section):
     scene: SceneConfig = Field(default_factory=SceneConfig, description="Procedural house generation")
     render: RenderConfig = Field(default_factory=RenderConfig, description="Rendering backend")
     gen: GenConfig = Field(default_factory=GenConfig, description="Expert trajectory generation")
+    model: ModelConfig = Field(default_factory=ModelConfig, description="The PixNav policy network")
+    train: TrainConfig = Field(default_factory=TrainConfig, description="Policy training (pixnav train)")
+    planner: PlannerConfig = Field(default_factory=PlannerConfig, description="The VLM/LLM planner (pixnav plan)")
+    robot: RobotConfig = Field(default_factory=RobotConfig, description="Robot, camera and safety limits (pixnav drive)")
