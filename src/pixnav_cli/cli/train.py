@@ -1,0 +1,94 @@
+"""`pixnav train`: train the PixNav policy on a trajectory store (torch is imported lazily)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from pixnav_cli.cli.common import console, out, resolve_config
+
+app = typer.Typer()
+
+
+def _flag(value: bool) -> bool | None:
+    """`--no-tracking` given -> False for the config; not given -> None (keep the config's value)."""
+    return False if value else None
+
+
+@app.callback(invoke_without_command=True)
+def train(
+    ctx: typer.Context,
+    data: Path = typer.Option(..., "--data", "-d", help="Training store (made by `pixnav gen`)"),
+    val: Path | None = typer.Option(None, "--val", help="Validation store, evaluated every train.val_interval steps"),
+    out_dir: Path = typer.Option(Path("runs/policy"), "--out", "-o", help="Run directory: checkpoints and metrics.jsonl"),
+    preset: str | None = typer.Option(None, "--preset", help="Model size: paper, small or tiny (model.preset)"),
+    steps: int | None = typer.Option(None, "--steps", help="Total optimizer steps (train.steps)"),
+    batch_size: int | None = typer.Option(None, "--batch-size", help="Episodes per step (train.batch_size)"),
+    lr: float | None = typer.Option(None, "--lr", help="Peak learning rate (train.lr)"),
+    device: str | None = typer.Option(None, "--device", help="auto, cpu or cuda (train.device)"),
+    workers: int | None = typer.Option(None, "--workers", help="DataLoader workers (train.num_workers)"),
+    seed: int | None = typer.Option(None, "--seed", help="Seed for init, data order, dropout (train.seed)"),
+    no_tracking: bool = typer.Option(False, "--no-tracking", help="Ablation: no tracking head (model.use_tracking=false)"),
+    no_distance: bool = typer.Option(False, "--no-distance", help="Ablation: no distance head (model.use_distance=false)"),
+    no_fusion: bool = typer.Option(False, "--no-fusion", help="Ablation: goal only as memory (model.use_fusion=false)"),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in --out exactly (its stored config; --steps may extend it)"),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON"),
+) -> None:
+    """Train the PixNav policy; writes OUT/last.safetensors, OUT/best.safetensors and OUT/metrics.jsonl."""
+    from pixnav_cli.policy.train import resume_config, train_policy
+
+    flags = dict(train__steps=steps, train__batch_size=batch_size, train__lr=lr, train__device=device,
+                 train__num_workers=workers, train__seed=seed)
+    if resume:  # the run's own config; only the length and where it runs may change
+        cfg = resume_config(out_dir, **{"train.steps": steps, "train.device": device, "train.num_workers": workers})
+    else:
+        cfg = resolve_config(ctx, model__preset=preset, model__use_tracking=_flag(no_tracking),
+                             model__use_distance=_flag(no_distance), model__use_fusion=_flag(no_fusion), **flags)
+    with _progress(cfg.train.steps) as on_step:
+        summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step)
+    result = {"step": summary.step, "params": summary.params, "last": str(summary.last),
+              "best": str(summary.best) if summary.best else None, "train": summary.train, "val": summary.val}
+    if as_json:
+        out.print_json(json.dumps(result))
+        return
+    t, v = summary.train, summary.val
+    out.print(f"trained {summary.step} steps ({summary.params / 1e6:.2f}M params) -> {summary.last}")
+    if t:
+        out.print(f"train: loss {t['loss']:.3f}  action acc {t['action_acc']:.3f}  track {t.get('track_px', float('nan')):.1f} px  "
+                  f"{t['samples_per_s']:.1f} episodes/s")
+    if v:
+        out.print(f"val:   loss {v['loss']:.3f}  action acc {v['action_acc']:.3f}  track {v.get('track_px', float('nan')):.1f} px")
+
+
+class _progress:
+    """A rich progress bar fed by train_policy's on_step callback."""
+
+    def __init__(self, total: int):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.bar = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+                            TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
+        self.task = self.bar.add_task("train", total=total, info="")
+
+    def __enter__(self):
+        self.bar.start()
+
+        def on_step(step: int, total: int, metrics: dict | None) -> None:
+            info = None
+            if metrics:
+                info = f"loss {metrics['loss']:.3f} acc {metrics['action_acc']:.2f} {metrics['samples_per_s']:.1f} ep/s"
+            self.bar.update(self.task, completed=step, **({"info": info} if info else {}))
+
+        return on_step
+
+    def __exit__(self, *exc) -> None:
+        self.bar.stop()
