@@ -1,0 +1,88 @@
+"""Config section for the foundation-model planner (`pixnav plan`)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from pixnav_cli.config.sim import Section
+
+
+class EndpointConfig(Section):
+    """One OpenAI-compatible chat-completions endpoint (Ollama, vLLM, llama.cpp server, LM Studio, OpenAI, Azure)."""
+
+    base_url: str = Field(
+        "",
+        description="Server URL up to /v1, e.g. http://localhost:11434/v1 (Ollama); empty means not configured "
+        "(PIXNAV_LLM_URL fills it in; for planner.vlm, empty means 'same as planner.llm')",
+    )
+    model: str = Field("", description="Model name on that server, e.g. qwen2.5vl; empty uses PIXNAV_LLM_MODEL (vlm: same as llm)")
+    api_key_env: str = Field(
+        "OPENAI_API_KEY",
+        description="Name of the environment variable holding the API key (never the key itself); unset or empty sends no key",
+    )
+    timeout_s: float = Field(120.0, gt=0.0, le=3600.0, description="Per-request timeout, seconds")
+    max_retries: int = Field(3, ge=0, le=20, description="Retries on timeouts, HTTP 429 and 5xx, with exponential backoff")
+    backoff_s: float = Field(1.0, ge=0.0, le=60.0, description="First retry delay, seconds (doubles each retry; Retry-After wins)")
+    json_mode: Literal["schema", "object", "none"] = Field(
+        "schema",
+        description="response_format sent: 'schema' (json_schema), 'object' (json_object) or 'none'; a server that "
+        "rejects one is retried with the next weaker one",
+    )
+    temperature: float = Field(0.0, ge=0.0, le=2.0, description="Sampling temperature (0 makes cached replays meaningful)")
+    max_tokens: int = Field(1024, ge=16, le=32768, description="Most tokens per reply")
+
+
+class VlmGroundingConfig(Section):
+    type: Literal["vlm"] = Field("vlm", description="Ask the VLM for the goal's bounding box as JSON (Qwen2.5-VL style)")
+
+
+class HttpGroundingConfig(Section):
+    type: Literal["http"] = Field("http", description="POST the image and a text query to a detection/segmentation service")
+    url: str = Field("", description="Full URL of the service, e.g. http://localhost:8000/detect (see docs/planner.md)")
+    timeout_s: float = Field(60.0, gt=0.0, le=600.0, description="Per-request timeout, seconds")
+    min_score: float = Field(0.25, ge=0.0, le=1.0, description="Detections below this score are ignored")
+
+
+class SimGroundingConfig(Section):
+    type: Literal["sim"] = Field("sim", description="Ground-truth instance masks from the simulator")
+    min_pixels: int = Field(20, ge=1, description="An object needs this many visible pixels to count as seen")
+
+
+class AutoGroundingConfig(Section):
+    type: Literal["auto"] = Field("auto", description="'sim' for simulator panoramas, 'vlm' for camera images")
+
+
+GroundingConfig = Annotated[
+    VlmGroundingConfig | HttpGroundingConfig | SimGroundingConfig | AutoGroundingConfig,
+    Field(discriminator="type"),
+]
+
+
+class PlannerConfig(Section):
+    type: Literal["llm", "prior"] = Field(
+        "llm", description="'llm' (an LLM clusters rooms and plans) or 'prior' (object-room priors + exploration bonus, no model)"
+    )
+    perception: Literal["auto", "vlm", "sim"] = Field(
+        "auto", description="'vlm' captions images, 'sim' renders ground-truth labels as captions, 'auto' picks by input"
+    )
+    grounding: GroundingConfig = Field(
+        default_factory=AutoGroundingConfig,
+        description="Turns the chosen object into a pixel: {type: vlm} | {type: http, url: ...} | {type: sim} | {type: auto}",
+    )
+    llm: EndpointConfig = Field(default_factory=EndpointConfig, description="The text LLM (summarize, cluster, plan)")
+    vlm: EndpointConfig = Field(default_factory=EndpointConfig, description="The vision model (perceive, vlm grounding)")
+    cache: bool = Field(True, description="Cache replies keyed by the full request, so re-running a plan costs nothing")
+    cache_dir: str = Field("~/.cache/pixnav/llm", description="Where cached replies live (one JSON file per request)")
+    prompts_dir: str = Field("", description="Directory of prompt templates; empty uses the packaged prompts/")
+    prompt_versions: dict[str, int] = Field(
+        default_factory=dict, description="Pin template versions, e.g. {plan: 1}; unpinned templates use their highest version"
+    )
+    num_views: int = Field(6, ge=1, le=36, description="Panorama views captured by turning in place")
+    view_spacing_deg: float = Field(60.0, gt=0.0, le=180.0, description="Turn between panorama views, degrees (CCW)")
+    max_repair_attempts: int = Field(2, ge=0, le=10, description="Re-asks with the validation error quoted back after a malformed reply")
+    max_objects: int = Field(12, ge=1, le=50, description="Most objects the VLM is asked to list per view")
+    exploration_bonus: float = Field(
+        0.3, ge=0.0, le=2.0, description="'prior' planner: score added for rooms not in the memory of visited rooms"
+    )
