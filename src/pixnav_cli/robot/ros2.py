@@ -19,7 +19,13 @@ import time
 from pixnav_cli.actions import Action
 from pixnav_cli.errors import RobotError
 from pixnav_cli.robot.base import BASE_ACTIONS, ActResult, Capabilities, Odometry, Robot, register_robot
-from pixnav_cli.robot.rosbridge import STATUS_ABORTED, STATUS_CANCELED, STATUS_SUCCEEDED, Pending, RosbridgeClient
+from pixnav_cli.robot.rosbridge import (
+    STATUS_ABORTED,
+    STATUS_CANCELED,
+    STATUS_SUCCEEDED,
+    Pending,
+    RosbridgeClient,
+)
 
 TWIST = "geometry_msgs/msg/Twist"
 ODOMETRY = "nav_msgs/msg/Odometry"

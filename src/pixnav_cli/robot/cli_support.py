@@ -1,0 +1,93 @@
+"""Terminal pieces of `pixnav drive` that are not typer: source selection, live status, confirmation."""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+from pixnav_cli.config import with_overrides
+from pixnav_cli.robot.camera import camera_config_from_source
+from pixnav_cli.robot.drive import DriveResult, StepInfo
+
+
+def choose_sources(cfg: Any, robot: str | None, camera: str | None) -> Any:
+    """Apply --robot / --camera. A --robot equal to the configured type keeps its settings (from --config)."""
+    if robot is not None and robot != cfg.robot.backend.type:
+        cfg = with_overrides(cfg, **{"robot.backend": {"type": robot}})
+    if camera is not None:
+        wanted = camera_config_from_source(camera)
+        current = cfg.robot.camera.model_dump()
+        if current.get("type") == wanted["type"]:
+            wanted = {**current, **wanted}  # keep e.g. hfov_deg from the config file
+        cfg = with_overrides(cfg, **{"robot.camera": wanted})
+    elif cfg.robot.backend.type != "sim" and cfg.robot.camera.type == "sim":
+        cfg = with_overrides(cfg, **{"robot.camera": {"type": "opencv", "source": "0"}})
+    return cfg
+
+
+def ask_confirm(cfg: Any):
+    def confirm() -> bool:
+        import click
+
+        b = cfg.robot.backend
+        where = getattr(b, "url", None) or getattr(b, "name", None) or ""
+        try:
+            return click.confirm(
+                f"Drive the {b.type} robot {where} now (max {cfg.robot.safety.max_steps} steps)? Ctrl-C stops it",
+                err=True, default=False,
+            )
+        except click.exceptions.Abort:
+            return False
+
+    return confirm
+
+
+def _fmt(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.1f}"
+
+
+class LiveStatus:
+    """rich Live status on a terminal; one line per step otherwise (logs, CI)."""
+
+    def __init__(self, console: Any) -> None:
+        self.console = console
+        self.live: Any = None
+        self.last: StepInfo | None = None
+
+    def __enter__(self) -> LiveStatus:
+        if self.console.is_terminal:
+            from rich.live import Live
+
+            self.live = Live(console=self.console, refresh_per_second=8, transient=False)
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.live is not None:
+            self.live.__exit__(*exc)
+
+    def line(self, s: StepInfo) -> str:
+        pose = "-" if s.pose is None else f"({s.pose[0]:.2f}, {s.pose[1]:.2f}, {math.degrees(s.pose[2]):.0f} deg)"
+        bump = " BUMP" if s.collided else ""
+        dry = " (dry run)" if not s.moved else ""
+        return (f"step {s.step:3d}  {s.action_name:<10} track ({_fmt(s.track[0])}, {_fmt(s.track[1])})  "
+                f"distance {_fmt(s.distance)}  {s.fps:.1f} fps  pose {pose}{bump}{dry}")
+
+    def update(self, s: StepInfo) -> None:
+        self.last = s
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text(self.line(s)))
+        else:
+            self.console.print(self.line(s), markup=False, highlight=False)
+
+    def note(self, msg: str) -> None:
+        self.console.print(f"[dim]{msg}[/]" if sys.stderr.isatty() else msg, highlight=False)
+
+    def summary(self, r: DriveResult) -> str:
+        pose = "" if r.final_pose is None else f" final pose ({r.final_pose[0]:.2f}, {r.final_pose[1]:.2f}, {math.degrees(r.final_pose[2]):.0f} deg)"
+        extra = "".join(f" {k}={v}" for k, v in r.extra.items())
+        rec = f" recorded as episode {r.episode_index}" if r.episode_index is not None else ""
+        return f"{r.reason}: {r.steps} steps, {r.collisions} collisions, {r.duration_s:.1f} s{pose}{extra}{rec}"

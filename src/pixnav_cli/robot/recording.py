@@ -1,0 +1,96 @@
+"""Every drive is saved as one episode in the trajectory store format (`pixnav_cli.data.store`).
+
+Per step: the frame the policy saw, the action it chose, its predicted goal track and temporal distance,
+the odometry pose at that frame (NaN where the robot has none) and whether the previous action bumped.
+Real runs have no 3D goal: goal_point / goal_target / geodesic_m are NaN. The store is created with
+split 'real' (or 'sim' for the sim robot); later runs append to it. Each run's end reason, robot type and
+goal are kept in the store's `drive_runs` attribute.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pixnav_cli.errors import StoreError
+
+
+class DriveRecorder:
+    def __init__(self, path: str | Path, cfg: Any, split: str = "real") -> None:
+        self.path = Path(path)
+        self.cfg = cfg
+        self.split = split
+        self.rgb: list[np.ndarray] = []
+        self.action: list[int] = []
+        self.track: list[tuple[float, float]] = []
+        self.distance: list[float] = []
+        self.pose: list[tuple[float, float, float, float]] = []
+        self.collided: list[bool] = []
+        self.episode_index: int | None = None
+
+    def add(self, rgb: np.ndarray, action: int, track, distance: float, pose, collided: bool) -> None:
+        self.rgb.append(np.asarray(rgb, dtype=np.uint8))
+        self.action.append(int(action))
+        t = (math.nan, math.nan) if track is None else (float(track[0]), float(track[1]))
+        self.track.append(t)
+        self.distance.append(float(distance) if distance is not None else math.nan)
+        self.pose.append(tuple(float(v) for v in pose) if pose is not None else (math.nan,) * 4)
+        self.collided.append(bool(collided))
+
+    def __len__(self) -> int:
+        return len(self.action)
+
+    def save(self, goal_pixel: tuple[float, float], run_info: dict, *, goal_point=None, goal_target=None,
+             geodesic_m: float = math.nan, scene_seed: int = -1, house_index: int = -1) -> int | None:
+        """Append the run as one episode; returns its index in the store (None if no step was taken)."""
+        from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
+
+        if not self.action:
+            return None
+        if self.path.exists() and any(self.path.iterdir()):
+            writer = TrajectoryWriter.resume(self.path)
+            cam = writer.store.config.camera
+            if (cam.width, cam.height) != (self.cfg.camera.width, self.cfg.camera.height):
+                raise StoreError(
+                    f"{self.path} holds {cam.width}x{cam.height} frames but this run is "
+                    f"{self.cfg.camera.width}x{self.cfg.camera.height}: record into a new --record directory"
+                )
+        else:
+            writer = TrajectoryWriter.create(self.path, self.cfg, split=self.split)
+        distance = np.asarray(self.distance, dtype=np.float64)
+        distance = np.where(np.isfinite(distance), np.round(distance), -1).astype(np.int32)  # -1: not predicted
+        track = np.asarray(self.track, dtype=np.float32)
+        nan3 = np.full(3, np.nan, dtype=np.float32)
+        values = dict(
+            rgb=np.stack(self.rgb),
+            action=np.asarray(self.action, dtype=np.int8),
+            track=track,
+            track_visible=np.isfinite(track).all(axis=1),
+            distance=distance,
+            pose=np.asarray(self.pose, dtype=np.float32),
+            collided=np.asarray(self.collided, dtype=bool),
+            goal_pixel=np.asarray(goal_pixel, dtype=np.float32),
+            goal_point=np.asarray(goal_point, dtype=np.float32) if goal_point is not None else nan3,
+            goal_target=np.asarray(goal_target, dtype=np.float32)[:2] if goal_target is not None else nan3[:2],
+            geodesic_m=float(geodesic_m),
+            scene_seed=int(scene_seed),
+            episode_seed=-1,
+            episode_index=0,
+            house_index=int(house_index),
+            truncated=run_info.get("reason") != "stop",
+        )
+        with writer:
+            index = writer.num_episodes
+            values["episode_index"] = index
+            names = {f.name for f in fields(EpisodeRecord)}
+            writer.append(EpisodeRecord(**{k: v for k, v in values.items() if k in names}))
+        store = TrajectoryStore.open(self.path, mode="r+")
+        runs = list(store.root.attrs.get("drive_runs", []))
+        runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info})
+        store.root.attrs["drive_runs"] = runs
+        self.episode_index = index
+        return index

@@ -1,0 +1,111 @@
+"""One `pixnav drive` run end to end: policy, robot, camera, the drive loop, and the recording."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pixnav_cli.errors import InputError
+from pixnav_cli.robot.base import make_robot
+from pixnav_cli.robot.camera import frame_adapter, make_camera
+from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
+from pixnav_cli.robot.policies import SimExpertPolicy, StepPolicy
+from pixnav_cli.robot.recording import DriveRecorder
+from pixnav_cli.robot.safety import FrameSource
+
+
+def align_to_policy(cfg: Any, policy_cfg: Any) -> tuple[Any, list[str]]:
+    """Use the camera and action sizes the policy was trained with; returns (cfg, notes on what changed)."""
+    notes = []
+    update = {}
+    for section in ("camera", "actions"):
+        ours, theirs = getattr(cfg, section), getattr(policy_cfg, section)
+        if ours != theirs:
+            diff = [f"{k} {getattr(ours, k)}->{getattr(theirs, k)}" for k in type(ours).model_fields if getattr(ours, k) != getattr(theirs, k)]
+            notes.append(f"{section} set from the checkpoint: {', '.join(diff)}")
+            update[section] = theirs
+    return (cfg.model_copy(update=update) if update else cfg), notes
+
+
+def save_frame(rgb: np.ndarray, path: Path) -> Path:
+    import cv2
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    return path
+
+
+def run_drive(
+    cfg: Any,
+    policy: str | StepPolicy,
+    goal_pixel: tuple[float, float] | None,
+    *,
+    dry_run: bool = False,
+    confirm: Callable[[], bool] | None = None,
+    on_step: Callable[[StepInfo], None] | None = None,
+    on_note: Callable[[str], None] = lambda _msg: None,
+    record: str | Path | None = None,
+    first_frame_path: str | Path = "pixnav_first_frame.png",
+    robot_kwargs: dict | None = None,
+    device: str = "cpu",
+) -> DriveResult:
+    """Drive `policy` ('expert', a checkpoint path, or a StepPolicy) to `goal_pixel` in the first frame."""
+    if isinstance(policy, str) and policy != "expert":
+        from pixnav_cli.policy.runner import PolicyRunner
+
+        runner = PolicyRunner.load(policy, device=device)
+        cfg, notes = align_to_policy(cfg, runner.cfg)
+        for note in notes:
+            on_note(note)
+        policy = runner
+    robot = make_robot(cfg, **(robot_kwargs or {}))
+    with robot:
+        camera = make_camera(cfg, robot)
+        with camera:
+            adapter = None if camera.in_process else frame_adapter(cfg, camera)
+            frames = FrameSource(camera, adapter, cfg.robot.safety.frame_stall_s)
+            try:
+                first = frames.read()
+                if adapter is not None and adapter.warning:
+                    on_note(adapter.warning)
+                frame_file = save_frame(first, Path(record) / "first_frame.png" if record else Path(first_frame_path))
+                on_note(f"first frame saved to {frame_file}")
+                if goal_pixel is None:
+                    raise InputError(f"no goal: pick a pixel on {frame_file} ({first.shape[1]}x{first.shape[0]}) and pass --pixel X,Y")
+                x, y = goal_pixel
+                if not (0 <= x <= first.shape[1] - 1 and 0 <= y <= first.shape[0] - 1):
+                    raise InputError(f"--pixel {x:g},{y:g} is outside the {first.shape[1]}x{first.shape[0]} frame: pick one inside it")
+                if policy == "expert":
+                    policy = SimExpertPolicy(robot, cfg)
+                recorder = DriveRecorder(record, cfg, split="sim" if robot.type == "sim" else "real") if record else None
+                result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, dry_run=dry_run, confirm=confirm,
+                               on_step=on_step, recorder=recorder, first_frame=first)
+                if isinstance(policy, SimExpertPolicy) and policy.expert is not None:
+                    result.extra["final_geodesic_m"] = round(policy.geodesic_m(), 3)
+                    result.extra["start_geodesic_m"] = round(policy.start_geodesic_m, 3)
+                if recorder is not None and len(recorder):
+                    result.episode_index = recorder.save(goal_pixel, _run_info(result, robot.type), **_goal_meta(policy, robot))
+                return result
+            finally:
+                frames.close()
+
+
+def _run_info(result: DriveResult, robot_type: str) -> dict:
+    return {"robot": robot_type, "reason": result.reason, "steps": result.steps, "collisions": result.collisions,
+            "duration_s": round(result.duration_s, 3), "dry_run": result.dry_run}
+
+
+def _goal_meta(policy: Any, robot: Any) -> dict:
+    meta: dict = {}
+    if isinstance(policy, SimExpertPolicy) and policy.goal_point is not None:
+        meta.update(goal_point=policy.goal_point, goal_target=policy.goal_target)
+        g = policy.start_geodesic_m
+        meta["geodesic_m"] = g if math.isfinite(g) else math.nan
+    house = getattr(robot, "house", None)
+    if house is not None and getattr(house, "seed", None) is not None:
+        meta["scene_seed"] = int(house.seed)
+    return meta

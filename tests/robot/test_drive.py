@@ -1,0 +1,148 @@
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pixnav_cli.actions import Action
+from pixnav_cli.config import PixnavConfig
+from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.robot.drive import drive
+from pixnav_cli.robot.policies import ScriptedPolicy
+from pixnav_cli.robot.recording import DriveRecorder
+from pixnav_cli.robot.safety import FrameSource
+from tests.robot.fake_robot import FakeRobot, ListCamera
+
+M, L, R, S = Action.MOVE_AHEAD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.STOP
+MOTIONS = ("MOVE_AHEAD", "TURN_LEFT", "TURN_RIGHT")
+
+
+def frames(n, h=120, w=160):
+    return [np.full((h, w, 3), 10 * i, np.uint8) for i in range(n)]
+
+
+def run(robot, policy, n_frames=20, safety=None, **kw):
+    cam = ListCamera(frames(n_frames), **kw.pop("cam", {}))
+    src = FrameSource(cam, None, stall_s=kw.pop("stall_s", 5.0))
+    safety = safety or PixnavConfig().robot.safety
+    with robot:
+        result = drive(robot, src, policy, (80.0, 60.0), safety, **kw)
+    src.close()
+    return result
+
+
+def test_scripted_run_records_an_episode_and_stops(tmp_path):
+    cfg = PixnavConfig()
+    rec = DriveRecorder(tmp_path / "runs", cfg)
+    robot = FakeRobot()
+    steps = []
+    result = run(robot, ScriptedPolicy([M, L, M, S]), recorder=rec, on_step=steps.append)
+    assert result.reason == "stop" and result.steps == 4 and result.ok
+    assert [c for c in robot.calls if c in MOTIONS] == ["MOVE_AHEAD", "TURN_LEFT", "MOVE_AHEAD"]
+    assert robot.calls[-2:] == ["stop", "disconnect"]
+    assert [s.action for s in steps] == [M, L, M, S] and steps[0].step == 1
+    idx = rec.save((80.0, 60.0), {"robot": "fake", "reason": result.reason})
+    assert idx == 0
+    store = TrajectoryStore.open(tmp_path / "runs")
+    assert store.split == "real" and store.num_episodes == 1
+    ep = store.read_episode(0)
+    assert ep.action.tolist() == [1, 2, 1, 0]
+    # the first frame is seen twice (reset + first step), then one new frame per action
+    assert [int(f[0, 0, 0]) for f in ep.rgb] == [0, 10, 20, 30]
+    assert ep.pose[:, 0].tolist() == pytest.approx([0.0, 0.25, 0.25, 0.25 + 0.25 * math.cos(math.radians(30))])
+    assert ep.goal_pixel.tolist() == [80.0, 60.0] and np.isnan(ep.goal_point).all()
+    assert store.attrs["drive_runs"][0]["reason"] == "stop"
+    # a second run appends a second episode
+    rec2 = DriveRecorder(tmp_path / "runs", cfg)
+    run(FakeRobot(), ScriptedPolicy([R, S]), recorder=rec2)
+    assert rec2.save((10.0, 20.0), {"reason": "stop"}) == 1
+    assert TrajectoryStore.open(tmp_path / "runs").lengths.tolist() == [4, 2]
+
+
+def test_dry_run_never_moves():
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M, M, L, S]), dry_run=True)
+    assert result.reason == "stop" and result.actions == [1, 1, 2, 0] and result.dry_run
+    assert not [c for c in robot.calls if c in MOTIONS]
+
+
+def test_max_steps_and_declined_confirmation():
+    safety = PixnavConfig().robot.safety.model_copy(update={"max_steps": 3})
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 50), safety=safety)
+    assert result.reason == "max_steps" and result.steps == 3 and "max_steps=3" in result.message
+    assert robot.calls[-2:] == ["stop", "disconnect"]
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 5), confirm=lambda: False)
+    assert result.reason == "declined" and not [c for c in robot.calls if c in MOTIONS]
+
+
+def test_robot_error_and_camera_stall_stop_the_robot():
+    robot = FakeRobot(fail_on_step=2)
+    result = run(robot, ScriptedPolicy([M] * 10))
+    assert result.reason == "robot_error" and "plug it back in" in result.message
+    i = robot.calls.index("MOVE_AHEAD", robot.calls.index("MOVE_AHEAD") + 1)
+    assert robot.calls[i + 1] == "stop"
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 10), cam={"block_on": {3}, "block_s": 3.0}, stall_s=0.3)
+    assert result.reason == "camera_stalled" and result.steps == 2
+    assert "no camera frame for 0.3 s" in result.message and robot.calls.count("stop") >= 1
+
+
+def test_camera_end_stops():
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 10), n_frames=4)
+    assert result.reason == "camera_ended" and result.steps == 4
+
+
+CHILD = """
+import sys, time
+import numpy as np
+from pixnav_cli.actions import Action
+from pixnav_cli.config import PixnavConfig
+from pixnav_cli.robot.drive import drive
+from pixnav_cli.robot.policies import ScriptedPolicy
+from pixnav_cli.robot.safety import FrameSource
+from tests.robot.fake_robot import FakeRobot, ListCamera
+
+marker, ready = sys.argv[1], sys.argv[2]
+robot = FakeRobot(marker=marker, act_s=0.05)
+cam = ListCamera([np.zeros((120, 160, 3), np.uint8)] * 100000)
+
+def on_step(info):
+    if info.step == 3:
+        open(ready, "w").write("ready")
+
+with robot:
+    r = drive(robot, FrameSource(cam, None, 30.0), ScriptedPolicy([Action.MOVE_AHEAD] * 100000), (80, 60),
+              PixnavConfig().robot.safety.model_copy(update={"max_steps": 100000, "max_duration_s": 3600}), on_step=on_step)
+    print("RESULT", r.reason, r.steps, flush=True)
+"""
+
+
+def test_sigint_stops_the_robot(tmp_path):
+    marker, ready = tmp_path / "stops.txt", tmp_path / "ready"
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(marker), str(ready)], cwd=root, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(600):  # wait for the loop to be driving (up to 60 s on a loaded machine)
+            if ready.exists() or proc.poll() is not None:
+                break
+            import time
+
+            time.sleep(0.1)
+        assert ready.exists(), proc.stderr.read() if proc.poll() is not None else "child never got going"
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "RESULT interrupted" in out
+    assert marker.read_text().count("stop") >= 2  # the signal handler's Stop, then the loop's and the context's
