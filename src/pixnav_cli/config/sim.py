@@ -62,3 +62,6 @@ class RenderConfig(Section):
         "tiny", description="pybullet renderer: 'tiny' (CPU TinyRenderer) or 'egl' (GPU, needs an EGL driver)"
     )
     shadows: bool = Field(False, description="Render shadows (about 3x slower on the CPU renderer)")
+    portal_culling: bool = Field(
+        True, description="Draw only the rooms visible through doorways (same pixels, faster)"
+    )
