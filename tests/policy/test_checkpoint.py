@@ -1,0 +1,61 @@
+import json
+
+import pytest
+import torch
+from safetensors.torch import save_file
+
+from pixnav_cli.config import with_overrides
+from pixnav_cli.errors import CheckpointError
+from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint, save_checkpoint
+from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+
+
+def test_checkpoint_round_trips_weights_config_and_meta(tiny_cfg, tmp_path):
+    cfg = with_overrides(tiny_cfg, **{"model.use_distance": False, "camera.hfov_deg": 90})
+    torch.manual_seed(3)
+    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model.obs_encoder.bn1.running_mean.add_(0.5)  # buffers travel too
+    path = save_checkpoint(tmp_path / "run" / "best", model, cfg, {"step": 12, "val": {"loss": 0.5}})
+    assert path == tmp_path / "run" / "best.safetensors"
+    loaded, cfg2, meta = load_checkpoint(tmp_path / "run" / "best")
+    assert cfg2 == cfg and meta["step"] == 12 and meta["val"]["loss"] == 0.5
+    assert not loaded.training and loaded.distance_head is None
+    for (k, a), (_, b) in zip(model.state_dict().items(), loaded.state_dict().items(), strict=True):
+        assert torch.equal(a, b), k
+    sidecar = json.loads((tmp_path / "run" / "best.json").read_text())
+    assert sidecar["sha256"] == checkpoint_hash(path) and sidecar["config"]["camera"]["hfov_deg"] == 90
+    assert len(checkpoint_hash(path)) == 64
+
+
+def test_hash_depends_on_weights_only(tiny_cfg, tmp_path):
+    torch.manual_seed(0)
+    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model))
+    a = save_checkpoint(tmp_path / "a", model, tiny_cfg, {"step": 1})
+    b = save_checkpoint(tmp_path / "b", model, tiny_cfg, {"step": 2})
+    assert checkpoint_hash(a) == checkpoint_hash(b)
+    with torch.no_grad():
+        model.action_head.bias.add_(1e-3)
+    assert checkpoint_hash(save_checkpoint(tmp_path / "c", model, tiny_cfg)) != checkpoint_hash(a)
+
+
+def test_resolve_checkpoint_understands_dirs_stems_and_names_the_fix(tiny_cfg, tmp_path):
+    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model))
+    save_checkpoint(tmp_path / "last", model, tiny_cfg)
+    assert resolve_checkpoint(tmp_path) == tmp_path / "last.safetensors"
+    save_checkpoint(tmp_path / "best", model, tiny_cfg)
+    assert resolve_checkpoint(tmp_path) == tmp_path / "best.safetensors"
+    assert resolve_checkpoint(tmp_path / "last") == tmp_path / "last.safetensors"
+    with pytest.raises(CheckpointError, match="pixnav train"):
+        resolve_checkpoint(tmp_path / "nope.safetensors")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CheckpointError, match="no best.safetensors or last.safetensors"):
+        resolve_checkpoint(tmp_path / "empty")
+
+
+def test_foreign_and_corrupt_files_are_refused(tmp_path):
+    save_file({"w": torch.zeros(2)}, str(tmp_path / "foreign.safetensors"))
+    with pytest.raises(CheckpointError, match="not a pixnav policy checkpoint"):
+        load_checkpoint(tmp_path / "foreign.safetensors")
+    (tmp_path / "junk.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(CheckpointError, match="not a readable safetensors"):
+        load_checkpoint(tmp_path / "junk.safetensors")

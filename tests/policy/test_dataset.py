@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+import torch
+
+from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.errors import StoreError
+from pixnav_cli.policy.dataset import EpisodeDataset, SequentialBatches, StepBatchSampler, collate_episodes
+
+
+def test_episodes_match_the_store_and_labels_are_normalised(stores):
+    train, _ = stores
+    store = TrajectoryStore.open(train)
+    ds = EpisodeDataset(train, max_steps=64)
+    assert len(ds) == store.num_episodes == 16
+    for i in (0, 7, 15):
+        rec, item = store.read_episode(i), ds[i]
+        np.testing.assert_array_equal(item["rgb"], rec.rgb)
+        np.testing.assert_array_equal(item["action"], rec.action)
+        np.testing.assert_allclose(item["track"] * [159, 119], rec.track, rtol=1e-6)
+        np.testing.assert_array_equal(item["distance"], rec.distance)
+        np.testing.assert_array_equal(item["goal_pixel"], rec.goal_pixel)
+    short = EpisodeDataset(train, max_steps=3)
+    assert max(len(short[i]["action"]) for i in range(len(short))) == 3 and short.lengths.max() == 3
+
+
+def test_collate_pads_right_and_marks_valid_steps(stores):
+    ds = EpisodeDataset(stores[0], max_steps=64)
+    items = [ds[i] for i in range(4)]
+    batch = collate_episodes(items)
+    lengths = [len(it["action"]) for it in items]
+    assert batch["rgb"].shape == (4, max(lengths), 120, 160, 3) and batch["rgb"].dtype == torch.uint8
+    assert batch["valid"].sum(1).tolist() == lengths
+    assert torch.equal(batch["goal_rgb"], batch["rgb"][:, 0])
+    b = int(np.argmin(lengths))
+    assert not batch["valid"][b, lengths[b]:].any() and batch["rgb"][b, lengths[b]:].sum() == 0
+
+
+def test_batch_order_is_a_function_of_seed_and_step():
+    a = StepBatchSampler(10, 4, seed=5, start=0, end=6)
+    b = StepBatchSampler(10, 4, seed=5, start=3, end=6)
+    assert list(a)[3:] == list(b)  # resuming at step 3 sees the same batches
+    first_epoch = sum(list(a)[:2], [])
+    assert len(set(first_epoch)) == 8  # no repeats inside an epoch
+    ranks = [StepBatchSampler(10, 2, seed=5, start=0, end=1, rank=r, world=2).indices(0) for r in (0, 1)]
+    assert not set(ranks[0]) & set(ranks[1]) and all(len(r) == 2 for r in ranks)
+    assert list(SequentialBatches(5, 2)) == [[0, 1], [2, 3], [4]]
+
+
+def test_missing_store_names_the_fix(tmp_path):
+    with pytest.raises(StoreError, match="pixnav gen"):
+        EpisodeDataset(tmp_path / "none.zarr", 64)

@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+import torch
+
+from pixnav_cli.actions import Action
+from pixnav_cli.config import with_overrides
+from pixnav_cli.errors import InputError
+from pixnav_cli.policy.checkpoint import save_checkpoint
+from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+from pixnav_cli.policy.runner import PolicyRunner
+
+
+def make(cfg, seed=0):
+    torch.manual_seed(seed)
+    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    # make BatchNorm statistics non-trivial so eval-mode encoders are exercised for real
+    with torch.no_grad():
+        model.train()(*inputs(min(4, cfg.model.max_steps), seed=seed + 1))
+    return model.eval()
+
+
+def inputs(t, seed=0, h=120, w=160):
+    g = torch.Generator().manual_seed(seed)
+    rgb = torch.randint(0, 255, (1, t, h, w, 3), dtype=torch.uint8, generator=g)
+    return rgb[:, 0], torch.tensor([[37.0, 81.0]]), rgb
+
+
+@pytest.mark.parametrize("overrides", [{}, {"model.use_fusion": False, "model.use_distance": False}])
+def test_cached_steps_equal_the_full_sequence_forward(tiny_cfg, overrides):
+    cfg = with_overrides(tiny_cfg, **overrides)
+    model = make(cfg)
+    goal_rgb, gp, rgb = inputs(64)
+    with torch.no_grad():
+        full = model(goal_rgb, gp, rgb)
+    runner = PolicyRunner(model, cfg)
+    runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    outs = [runner.step(frame) for frame in rgb[0].numpy()]
+    probs = torch.softmax(full["action_logits"][0], -1).numpy()
+    np.testing.assert_allclose(np.stack([o.probs for o in outs]), probs, atol=1e-5)
+    budget_free = [o.action for o in outs[:-1]]  # the last step is the forced Stop of the budget
+    assert budget_free == probs[:-1].argmax(-1).tolist()
+    track_px = full["track"][0].numpy() * [159, 119]
+    np.testing.assert_allclose(np.array([o.track for o in outs]), track_px, atol=1e-3)
+    if "distance" in full:
+        np.testing.assert_allclose([o.distance for o in outs], full["distance"][0].numpy(), atol=1e-3)
+    else:
+        assert all(np.isnan(o.distance) for o in outs)
+
+
+def test_masks_collision_and_step_budget(tiny_cfg):
+    cfg = with_overrides(tiny_cfg, **{"model.runner.step_budget": 4})
+    model = make(cfg)
+    goal_rgb, gp, rgb = inputs(6)
+    frames = rgb[0].numpy()
+    runner = PolicyRunner(model, cfg)
+    runner.reset(frames[0], (37.0, 81.0))
+    free = runner.step(frames[0])
+    mask = np.zeros(6, bool)
+    mask[[Action.LOOK_UP, Action.LOOK_DOWN]] = True
+    out = runner.step(frames[1], action_mask=mask)
+    assert out.action in (Action.LOOK_UP, Action.LOOK_DOWN) and out.probs[mask].sum() == pytest.approx(1.0)
+    assert out.probs[~mask].max() == 0
+    out = runner.step(frames[2], collided=True)
+    assert out.action != Action.MOVE_AHEAD and out.probs[Action.MOVE_AHEAD] == 0
+    assert runner.step(frames[3]).action == Action.STOP  # 4th step: the budget forces Stop
+    assert free.probs.shape == (6,)
+    with pytest.raises(InputError, match="forbids every action"):
+        runner.step(frames[4], action_mask=np.zeros(6, bool))
+
+
+def test_steps_past_max_steps_keep_stopping(tiny_cfg):
+    cfg = with_overrides(tiny_cfg, **{"model.max_steps": 3, "model.runner.step_budget": 3})
+    model = make(cfg)
+    _, _, rgb = inputs(5)
+    runner = PolicyRunner(model, cfg)
+    runner.reset(rgb[0, 0].numpy(), (10.0, 10.0))
+    actions = [runner.step(f).action for f in rgb[0].numpy()]
+    assert actions[2:] == [Action.STOP] * 3 and runner.t == 3
+
+
+def test_load_from_checkpoint_gives_the_same_outputs(tiny_cfg, tmp_path):
+    model = make(tiny_cfg)
+    path = save_checkpoint(tmp_path / "last", model, tiny_cfg, {"step": 7})
+    goal_rgb, _, rgb = inputs(5)
+    a, b = PolicyRunner(model, tiny_cfg), PolicyRunner.load(path)
+    assert b.meta["step"] == 7
+    for r in (a, b):
+        r.reset(goal_rgb[0].numpy(), (100.0, 20.0))
+    for frame in rgb[0].numpy():
+        oa, ob = a.step(frame), b.step(frame)
+        assert oa.action == ob.action and np.allclose(oa.probs, ob.probs) and np.allclose(oa.track, ob.track)
+
+
+def test_bad_frames_and_step_before_reset(tiny_cfg):
+    runner = PolicyRunner(make(tiny_cfg), tiny_cfg)
+    with pytest.raises(InputError, match="reset"):
+        runner.step(np.zeros((120, 160, 3), np.uint8))
+    with pytest.raises(InputError, match="uint8"):
+        runner.reset(np.zeros((120, 160, 3), np.float32), (1.0, 1.0))
+    runner.reset(np.zeros((120, 160, 3), np.uint8), (1.0, 1.0))
+    with pytest.raises(InputError, match="one camera resolution"):
+        runner.step(np.zeros((60, 80, 3), np.uint8))

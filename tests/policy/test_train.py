@@ -1,0 +1,98 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.errors import CheckpointError, StoreError
+from pixnav_cli.policy.checkpoint import load_checkpoint
+from pixnav_cli.policy.train import resume_config, train_policy
+from tests.policy.synthetic import make_store
+
+
+def read_metrics(run, split="train"):
+    lines = [json.loads(ln) for ln in (run / "metrics.jsonl").read_text().splitlines()]
+    return [m for m in lines if m["split"] == split]
+
+
+def test_tiny_model_overfits_a_handful_of_episodes(stores, tiny_cfg, tmp_path):
+    train, val = stores
+    cfg = with_overrides(tiny_cfg, **{"train.steps": 100, "train.checkpoint_interval": 50, "train.val_interval": 50})
+    summary = train_policy(cfg, train, tmp_path / "run", val=val)
+    logs = read_metrics(tmp_path / "run")
+    actions = np.asarray(TrajectoryStore.open(train).root["data/action"][:])
+    majority = np.bincount(actions).max() / len(actions)
+    first, last = np.mean([m["loss"] for m in logs[:5]]), np.mean([m["loss"] for m in logs[-5:]])
+    acc = np.mean([m["action_acc"] for m in logs[-5:]])
+    print(f"loss {first:.2f} -> {last:.2f}, action acc {acc:.2f} (majority class {majority:.2f})")
+    assert last < 0.3 * first
+    assert acc > max(0.85, majority + 0.15)
+    assert summary.step == 100 and summary.best is not None and len(read_metrics(tmp_path / "run", "val")) == 2
+    assert {"action_ce", "track_px", "distance_mae", "samples_per_s", "lr"} <= set(logs[-1])
+    model, cfg2, meta = load_checkpoint(tmp_path / "run" / "last.safetensors")
+    assert meta["step"] == 100 and cfg2 == cfg and meta["params"] == model.num_params()
+
+
+def test_resume_continues_exactly(stores, tiny_cfg, tmp_path):
+    train, _ = stores
+    cfg = with_overrides(tiny_cfg, **{"train.steps": 6, "train.checkpoint_interval": 3})
+    train_policy(cfg, train, tmp_path / "straight")
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_3(step, total, metrics):
+        if step == 3:
+            raise Killed
+
+    with pytest.raises(Killed):
+        train_policy(cfg, train, tmp_path / "resumed", on_step=kill_after_3)
+    with pytest.raises(CheckpointError, match="--resume"):
+        train_policy(cfg, train, tmp_path / "resumed")  # a fresh start over a run is refused
+    summary = train_policy(resume_config(tmp_path / "resumed"), train, tmp_path / "resumed", resume=True)
+    assert summary.step == 6
+    a, b = read_metrics(tmp_path / "straight"), read_metrics(tmp_path / "resumed")
+    assert [m["step"] for m in b] == [1, 2, 3, 4, 5, 6]
+    for ma, mb in zip(a, b, strict=True):
+        assert ma["loss"] == pytest.approx(mb["loss"], rel=1e-6, abs=1e-7), ma["step"]
+        assert ma["lr"] == pytest.approx(mb["lr"], rel=1e-9)
+
+
+def test_a_store_with_another_camera_resolution_is_refused(tiny_cfg, tmp_path):
+    small = with_overrides(PixnavConfig(), **{"camera.width": 80, "camera.height": 60})
+    path = make_store(tmp_path / "small.zarr", 2, cfg=small, min_len=2, max_len=3)
+    with pytest.raises(StoreError, match=r"80x60 frames.*160x120.*camera.width=80"):
+        train_policy(tiny_cfg, path, tmp_path / "run")
+
+
+def test_cli_train_writes_a_run_and_resume_extends_it(cli, runner, stores, tmp_path):
+    train, val = stores
+    out = tmp_path / "run"
+    args = ["--set", "train.log_interval=1", "train", "--data", str(train), "--val", str(val), "--preset", "tiny",
+            "--out", str(out), "--steps", "3", "--batch-size", "4", "--device", "cpu", "--no-fusion", "--json"]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["step"] == 3 and summary["val"]["split"] == "val"
+    assert {p.name for p in out.iterdir()} >= {"last.safetensors", "last.json", "last.optim.pt", "best.safetensors", "metrics.jsonl"}
+    _, cfg, _ = load_checkpoint(out / "last.safetensors")
+    assert cfg.model.preset == "tiny" and cfg.model.use_fusion is False and cfg.train.batch_size == 4
+    res = runner.invoke(cli, ["train", "--data", str(train), "--out", str(out), "--resume", "--steps", "5"])
+    assert res.exit_code == 0, res.output
+    assert "trained 5 steps" in res.stdout
+    assert [m["step"] for m in read_metrics(out)] == [1, 2, 3, 4, 5]
+
+
+def test_cli_refusal_is_one_red_line(cli, runner, tmp_path):
+    res = runner.invoke(cli, ["train", "--data", str(tmp_path / "missing.zarr"), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and "pixnav gen" in res.output
+
+
+def test_help_does_not_import_torch_or_zarr():
+    code = "import sys; from pixnav_cli.cli.main import app; import pixnav_cli.cli.train; " \
+           "print(sorted(m for m in ('torch', 'zarr', 'safetensors') if m in sys.modules))"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "[]"
