@@ -25,6 +25,7 @@ def drive(
     max_steps: int | None = typer.Option(None, "--max-steps", help="Stop after N actions (robot.safety.max_steps)"),
     max_duration: float | None = typer.Option(None, "--max-duration", help="Stop after S seconds (robot.safety.max_duration_s)"),
     record: Path | None = typer.Option(None, "--record", help="Append this run to a trajectory store in DIR"),
+    first_frame: Path | None = typer.Option(None, "--first-frame", help="Save the first frame here (always saved, to ./pixnav_first_frame.png, when --pixel is missing)"),
     device: str = typer.Option("cpu", "--device", help="Torch device for a checkpoint policy"),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON"),
 ) -> None:
@@ -38,7 +39,7 @@ def drive(
     confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else ask_confirm(cfg)
     with LiveStatus(console) as status:
         result = run_drive(cfg, policy, goal, dry_run=dry_run, confirm=confirm, on_step=status.update,
-                           on_note=status.note, record=record, device=device)
+                           on_note=status.note, record=record, first_frame_path=first_frame, device=device)
     if as_json:
         out.print_json(json.dumps(result.as_dict()))
     else:

@@ -49,7 +49,7 @@ def run_drive(
     on_step: Callable[[StepInfo], None] | None = None,
     on_note: Callable[[str], None] = lambda _msg: None,
     record: str | Path | None = None,
-    first_frame_path: str | Path = "pixnav_first_frame.png",
+    first_frame_path: str | Path | None = None,
     robot_kwargs: dict | None = None,
     device: str = "cpu",
 ) -> DriveResult:
@@ -72,8 +72,9 @@ def run_drive(
                 first = frames.read()
                 if adapter is not None and adapter.warning:
                     on_note(adapter.warning)
-                frame_file = save_frame(first, Path(record) / "first_frame.png" if record else Path(first_frame_path))
-                on_note(f"first frame saved to {frame_file}")
+                if goal_pixel is None or first_frame_path:
+                    frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
+                    on_note(f"first frame saved to {frame_file}")
                 if goal_pixel is None:
                     raise InputError(f"no goal: pick a pixel on {frame_file} ({first.shape[1]}x{first.shape[0]}) and pass --pixel X,Y")
                 x, y = goal_pixel

@@ -59,7 +59,7 @@ class SimRobot(Robot):
         return AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), math.radians(self.cfg.camera.pitch_deg))
 
     def observe(self) -> np.ndarray:
-        self.last_obs = self.world.render()
+        self.last_obs = self.world.render(semantic=False)
         return self.last_obs.rgb
 
     def odometry(self) -> Odometry | None:
