@@ -23,6 +23,9 @@ class GenConfig(Section):
     houses: int = Field(200, ge=1, description="Number of distinct houses in the split to draw from")
     max_pixel_tries: int = Field(30, ge=1, description="Goal pixels tried per start pose before drawing a new start")
     codec: Literal["zstd", "lz4", "none"] = Field("zstd", description="Compressor for data/rgb")
+    flush_frames: int = Field(
+        256, ge=1, description="Commit buffered episodes to disk once they hold this many frames (smaller: less lost on a kill)"
+    )
     chunk_frames: int = Field(64, ge=1, le=4096, description="Frames per data/rgb chunk")
 
     @model_validator(mode="after")

@@ -5,7 +5,8 @@ Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no 
     data/rgb (N,H,W,3) u8   data/action (N,) i8     data/track (N,2) f32   data/track_visible (N,) bool
     data/distance (N,) i32  data/pose (N,4) f32     data/collided (N,) bool
     meta/episode_ends (E,) i64 cumulative           meta/goal_pixel (E,2) f32   meta/goal_point (E,3) f32
-    meta/goal_target (E,2) f32  meta/geodesic_m (E,) f32  meta/scene_seed (E,) i64  meta/episode_seed (E,) i64
+    meta/goal_target (E,2) f32  meta/geodesic_m (E,) f32  meta/scene_seed (E,) i64  meta/house_index (E,) i64
+    meta/episode_seed (E,) i64
     meta/episode_index (E,) i64  (position of the episode in the generator's deterministic sequence)
     meta/truncated (E,) bool  (cut at gen.max_steps, so its last action is not Stop)
 
@@ -48,6 +49,7 @@ META_FIELDS: dict[str, tuple[str, tuple]] = {
     "goal_target": ("float32", (2,)),
     "geodesic_m": ("float32", ()),
     "scene_seed": ("int64", ()),
+    "house_index": ("int64", ()),
     "episode_seed": ("int64", ()),
     "episode_index": ("int64", ()),
     "truncated": ("bool", ()),
@@ -72,6 +74,7 @@ class EpisodeRecord:
     scene_seed: int
     episode_seed: int
     episode_index: int
+    house_index: int = -1  # index of the house inside the store's split (-1: not a generated house)
     truncated: bool = False  # cut at gen.max_steps: the last action is not Stop
 
     @property
@@ -220,6 +223,7 @@ class TrajectoryStore:
             goal_target=meta["goal_target"],
             geodesic_m=float(meta["geodesic_m"]),
             scene_seed=int(meta["scene_seed"]),
+            house_index=int(meta["house_index"]),
             episode_seed=int(meta["episode_seed"]),
             episode_index=int(meta["episode_index"]),
             truncated=bool(meta["truncated"]),
@@ -346,6 +350,11 @@ class TrajectoryWriter:
     @property
     def num_episodes(self) -> int:
         return self.store.num_episodes + len(self._buffer)
+
+    @property
+    def buffered(self) -> int:
+        """Episodes appended but not yet committed to disk."""
+        return len(self._buffer)
 
     def close(self) -> None:
         self.flush()

@@ -1,0 +1,98 @@
+"""Generation speed against the physical limit (raw rendering), measured on the same houses in one run.
+
+    .venv/bin/python bench/gen.py [--episodes 40] [--set key=value ...]
+
+Prints: raw render frames/s on the generator's houses; generation frames/s with 1 worker and the
+ratio to the raw limit; with 2 workers and the speedup over 1; bytes per frame on disk; and the
+projected wall time of `pixnav gen --episodes 100000` on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from pixnav_cli.config import load_config  # noqa: E402
+from pixnav_cli.data.generate import generate, house_index_for_block  # noqa: E402
+from pixnav_cli.data.store import TrajectoryStore  # noqa: E402
+from pixnav_cli.sim.camera import AgentPose  # noqa: E402
+from pixnav_cli.sim.house import generate_house  # noqa: E402
+from pixnav_cli.sim.world import World  # noqa: E402
+
+
+def raw_render_fps(cfg, blocks: int, frames: int = 150) -> float:
+    """Frames/s of world.render(semantic=False) at random navigable poses in the generator's first houses."""
+    total_t, total_n = 0.0, 0
+    rng = np.random.default_rng(0)
+    for b in range(blocks):
+        house = generate_house(cfg.scene.split, house_index_for_block(cfg, b), cfg.scene)
+        with World(house, cfg) as world:
+            poses = [AgentPose(*world.navgrid.sample(rng), float(rng.uniform(-math.pi, math.pi)), 0.0) for _ in range(frames)]
+            world.reset(poses[0])
+            world.render(semantic=False)
+            t0 = time.perf_counter()
+            for p in poses:
+                world.reset(p)
+                world.render(semantic=False)
+            total_t += time.perf_counter() - t0
+            total_n += frames
+    return total_n / total_t
+
+
+def gen_fps(cfg, workers: int, tmp: Path) -> tuple[float, dict, Path]:
+    out = tmp / f"w{workers}.zarr"
+    c = cfg.model_copy(deep=True)
+    c.gen.workers = workers
+    t0 = time.perf_counter()
+    stats = generate(c, out, force=True)
+    dt = time.perf_counter() - t0
+    return stats.frames / dt, stats.to_dict() | {"seconds": dt}, out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    cfg = load_config(None, [f"gen.episodes={args.episodes}", *args.set])
+    blocks = max(1, math.ceil(args.episodes / cfg.gen.episodes_per_house))
+    tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-"))
+    try:
+        raw = raw_render_fps(cfg, min(blocks, 3))
+        fps1, s1, out1 = gen_fps(cfg, 1, tmp)
+        cores = os.cpu_count() or 1
+        fps2, s2, _ = gen_fps(cfg, 2, tmp) if cores >= 2 else (float("nan"), {}, None)
+        store = TrajectoryStore.open(out1)
+        bpf = store.disk_bytes() / max(store.num_frames, 1)
+        mean_len = store.num_frames / max(store.num_episodes, 1)
+        useful = s1["frames"] / max(s1["renders"], 1)
+        print(f"raw render (same houses, rgb+depth, 160x120): {raw:8.1f} frames/s per core")
+        print(f"gen, 1 worker : {fps1:8.1f} frames/s  = {fps1 / raw:.2f} x raw render limit "
+              f"({s1['episodes']} episodes, {s1['frames']} frames, {s1['seconds']:.1f} s)")
+        print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
+        print(f"  discards: {s1['discards']}")
+        if s2:
+            print(f"gen, 2 workers: {fps2:8.1f} frames/s  = {fps2 / fps1:.2f} x speedup over 1 worker "
+                  f"({fps2 / (2 * raw):.2f} x the 2-core render limit)")
+        best = fps2 if s2 else fps1
+        proj = 100_000 * mean_len / best
+        print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
+              f"mean episode {mean_len:.1f} steps")
+        print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
+              f"{proj / 3600:.1f} h, {100_000 * mean_len * bpf / 1e9:.1f} GB")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""Rich tables for results printed on stdout."""
+
+from __future__ import annotations
+
+from rich.table import Table
+
+
+def info_table(info: dict) -> Table:
+    t = Table(title=f"dataset {info['path']}", show_header=False, title_justify="left")
+    t.add_column("key", style="bold")
+    t.add_column("value")
+    t.add_row("split", str(info["split"]))
+    t.add_row("episodes", f"{info['episodes']:,}")
+    t.add_row("frames", f"{info['frames']:,} (mean length {info['mean_length']:.1f})")
+    t.add_row("lengths", "  ".join(f"{k}: {v}" for k, v in info["length_histogram"].items() if v))
+    total = max(sum(info["actions"].values()), 1)
+    t.add_row("actions", "  ".join(f"{k} {100 * v / total:.1f}%" for k, v in info["actions"].items()))
+    g = info["geodesic_m"]
+    t.add_row("geodesic", f"mean {g['mean']:.2f} m; 1-3 m: {g['1-3m']}; 3-5 m: {g['3-5m']}")
+    t.add_row("disk", f"{info['disk_bytes'] / 1e6:.1f} MB ({info['bytes_per_frame'] / 1e3:.1f} kB/frame)")
+    stats = info.get("stats") or {}
+    if stats.get("discards"):
+        t.add_row("discarded", "  ".join(f"{k}: {v}" for k, v in sorted(stats["discards"].items())))
+    if info.get("truncated"):
+        t.add_row("truncated", str(info["truncated"]))
+    cam = info["camera"]
+    t.add_row("camera", f"{cam['width']}x{cam['height']}, hfov {cam['hfov_deg']} deg, height {cam['height_m']} m")
+    return t

@@ -1,0 +1,177 @@
+"""Generation: store invariants, determinism across workers, resume after a real kill, refusals, replay."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zarr
+
+from pixnav_cli.actions import Action
+from pixnav_cli.config import load_config
+from pixnav_cli.data.generate import generate
+from pixnav_cli.data.inspect import verify_store
+from pixnav_cli.data.store import DATA_FIELDS, META_FIELDS, TrajectoryStore
+from pixnav_cli.errors import StoreError
+
+SMALL = [
+    "scene.max_rooms=4",
+    "gen.episodes_per_house=4",
+    "gen.houses=3",
+    "gen.max_geodesic_m=3.5",
+    "gen.workers=1",
+]
+
+
+def small_cfg(*extra: str):
+    return load_config(None, SMALL + list(extra))
+
+
+def arrays(path):
+    root = zarr.open_group(str(path), mode="r")
+    return {k: root[k][:] for k in [f"data/{n}" for n in DATA_FIELDS] + [f"meta/{n}" for n in META_FIELDS] + ["meta/episode_ends"]}
+
+
+def assert_same_store(a, b):
+    xa, xb = arrays(a), arrays(b)
+    for k in xa:
+        np.testing.assert_array_equal(xa[k], xb[k], err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def store6(tmp_path_factory):
+    path = tmp_path_factory.mktemp("gen") / "s.zarr"
+    stats = generate(small_cfg("gen.episodes=6"), path)
+    assert stats.episodes == 6
+    return path
+
+
+def test_store_invariants(store6):
+    store = TrajectoryStore.open(store6)
+    assert store.num_episodes == 6
+    rep = verify_store(store)
+    assert rep.ok, rep.violations
+    for i in range(store.num_episodes):
+        rec = store.read_episode(i)
+        assert rec.action[-1] == Action.STOP
+        np.testing.assert_array_equal(rec.distance, np.arange(rec.length - 1, -1, -1))
+        assert rec.track_visible[0] and np.allclose(rec.track[0], rec.goal_pixel, atol=0.1)
+        assert not rec.collided.any()
+        assert 0.5 <= rec.geodesic_m <= 3.5
+    stats = store.attrs["stats"]
+    assert stats["episodes"] == 6 and stats["attempts"] >= 6
+
+
+def test_verify_catches_a_violation(store6, tmp_path):
+    import shutil
+
+    bad = tmp_path / "bad.zarr"
+    shutil.copytree(store6, bad)
+    root = zarr.open_group(str(bad), mode="r+")
+    track = root["data/track"][:]
+    track[3] += 7.0
+    root["data/track"][:] = track
+    rep = verify_store(TrajectoryStore.open(bad))
+    assert not rep.ok and any("projection" in v for v in rep.violations)
+
+
+def test_replaying_actions_reaches_the_goal(store6):
+    from pixnav_cli.sim.camera import AgentPose
+    from pixnav_cli.sim.house import generate_house
+    from pixnav_cli.sim.world import World
+
+    store = TrajectoryStore.open(store6)
+    cfg = store.config
+    rec = store.read_episode(2)
+    house = generate_house(store.split, rec.house_index, cfg.scene)
+    with World(house, cfg) as world:
+        world.reset(AgentPose(*map(float, rec.pose[0])))
+        for k, a in enumerate(rec.action[:-1]):
+            np.testing.assert_allclose(
+                [world.pose.x, world.pose.y, world.pose.yaw, world.pose.pitch], rec.pose[k], atol=1e-4
+            )
+            assert not world.step(Action(int(a))).collided
+        final = np.array([world.pose.x, world.pose.y])
+        assert world.navgrid.geodesic(final, rec.goal_target) <= cfg.gen.success_distance_m
+
+
+def test_same_dataset_for_any_worker_count(store6, tmp_path):
+    generate(small_cfg("gen.episodes=6", "gen.workers=2"), tmp_path / "w2.zarr")
+    assert_same_store(store6, tmp_path / "w2.zarr")
+
+
+def test_resume_after_a_real_kill(store6, tmp_path):
+    path = tmp_path / "killed.zarr"
+    sets = sum((["--set", s] for s in SMALL), [])
+    sets += ["--set", "gen.flush_frames=1"]  # commit every episode, so a kill lands between commits
+    cmd = [sys.executable, "-m", "pixnav_cli", *sets, "gen", "--episodes", "6", "--out", str(path)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    deadline = time.time() + 120
+    # kill it once at least one episode is committed but before it finishes
+    while time.time() < deadline and proc.poll() is None:
+        try:
+            if TrajectoryStore.open(path).num_episodes >= 1:
+                break
+        except StoreError:
+            pass
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = TrajectoryStore.open(path).num_episodes
+    assert done < 6, "the run finished before it could be killed; the test needs a bigger run"
+    res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert_same_store(store6, path)
+
+
+def test_resume_refuses_a_different_config(store6, tmp_path):
+    import shutil
+
+    copy = tmp_path / "c.zarr"
+    shutil.copytree(store6, copy)
+    with pytest.raises(StoreError, match="different config"):
+        generate(small_cfg("gen.episodes=8", "camera.hfov_deg=90"), copy, resume=True)
+    with pytest.raises(StoreError, match="--resume"):
+        generate(small_cfg("gen.episodes=8"), copy)
+
+
+def test_resume_extends_to_more_episodes(store6, tmp_path):
+    import shutil
+
+    copy = tmp_path / "more.zarr"
+    shutil.copytree(store6, copy)
+    generate(small_cfg("gen.episodes=7"), copy, resume=True)
+    store = TrajectoryStore.open(copy)
+    assert store.num_episodes == 7
+    np.testing.assert_array_equal(store.meta("episode_seed")[:6], TrajectoryStore.open(store6).meta("episode_seed"))
+
+
+def test_gen_refuses_foreign_store(tmp_path):
+    g = zarr.open_group(str(tmp_path / "foreign.zarr"), mode="w")
+    g.attrs["format"] = "not-ours"
+    with pytest.raises(StoreError, match="not a pixnav trajectory store"):
+        generate(small_cfg("gen.episodes=2"), tmp_path / "foreign.zarr", resume=True)
+
+
+def test_cli_gen_info_verify_show(runner, cli, tmp_path):
+    sets = sum((["--set", s] for s in SMALL), [])
+    path = tmp_path / "cli.zarr"
+    res = runner.invoke(cli, [*sets, "gen", "--episodes", "2", "--out", str(path), "--json"])
+    assert res.exit_code == 0, res.output
+    assert '"episodes": 2' in res.stdout
+    res = runner.invoke(cli, ["data", "info", str(path)])
+    assert res.exit_code == 0 and "episodes" in res.stdout
+    res = runner.invoke(cli, ["data", "verify", str(path)])
+    assert res.exit_code == 0 and "ok" in res.stdout
+    res = runner.invoke(cli, ["data", "show", str(path), "--episode", "1", "--out", str(tmp_path / "ep.png")])
+    assert res.exit_code == 0, res.output
+    import cv2
+
+    img = cv2.imread(str(tmp_path / "ep.png"))
+    assert img is not None and img.shape[0] > 120 and img.std() > 5
+    res = runner.invoke(cli, ["data", "show", str(path), "--episode", "9"])
+    assert res.exit_code == 2 and "out of range" in res.output
