@@ -20,7 +20,7 @@ def write_video(path, n=6, w=320, h=240):
     assert vw.isOpened()
     for i in range(n):
         frame = np.zeros((h, w, 3), np.uint8)
-        frame[:, :, 2] = 40 * i  # red channel (BGR) encodes the frame index
+        frame[:, :, 2] = min(40 * i, 255)  # red channel (BGR) encodes the frame index
         frame[h // 2 - 10 : h // 2 + 10, w // 2 - 10 : w // 2 + 10, 1] = 255  # a green centre square
         vw.write(frame)
     vw.release()

@@ -30,13 +30,13 @@ def drive(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON"),
 ) -> None:
     """Drive toward a pixel goal: live status on stderr, the result on stdout, Stop on every exit."""
-    from pixnav_cli.robot.cli_support import LiveStatus, ask_confirm, choose_sources
+    from pixnav_cli.robot.cli_support import LiveStatus, choose_sources
 
     cfg = choose_sources(resolve_config(ctx, robot__safety__max_steps=max_steps, robot__safety__max_duration_s=max_duration), robot, camera)
     from pixnav_cli.robot.session import run_drive
 
     goal = parse_pixel(pixel) if pixel else None
-    confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else ask_confirm(cfg)
+    confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else _confirm(cfg)
     with LiveStatus(console) as status:
         result = run_drive(cfg, policy, goal, dry_run=dry_run, confirm=confirm, on_step=status.update,
                            on_note=status.note, record=record, first_frame_path=first_frame, device=device)
@@ -48,3 +48,14 @@ def drive(
         raise typer.Exit(130)
     if not result.ok:
         raise PixnavError(result.message or f"drive ended: {result.reason}")
+
+
+def _confirm(cfg):
+    def ask() -> bool:
+        b, where = cfg.robot.backend, getattr(cfg.robot.backend, "url", None) or getattr(cfg.robot.backend, "name", None) or ""
+        try:
+            return typer.confirm(f"Drive the {b.type} robot {where} now (max {cfg.robot.safety.max_steps} steps)? Ctrl-C stops it", err=True)
+        except typer.Abort:
+            return False
+
+    return ask

@@ -26,23 +26,6 @@ def choose_sources(cfg: Any, robot: str | None, camera: str | None) -> Any:
     return cfg
 
 
-def ask_confirm(cfg: Any):
-    def confirm() -> bool:
-        import click
-
-        b = cfg.robot.backend
-        where = getattr(b, "url", None) or getattr(b, "name", None) or ""
-        try:
-            return click.confirm(
-                f"Drive the {b.type} robot {where} now (max {cfg.robot.safety.max_steps} steps)? Ctrl-C stops it",
-                err=True, default=False,
-            )
-        except click.exceptions.Abort:
-            return False
-
-    return confirm
-
-
 def _fmt(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{v:.1f}"
 

@@ -1,0 +1,83 @@
+"""`pixnav drive` on the real-robot path: a checkpoint policy, a replayed video camera, the ros2 backend
+against a loopback rosbridge server."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.data.store import TrajectoryStore
+from tests.fakes.rosbridge_server import RosbridgeServer
+from tests.robot.test_camera import write_video
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    import torch
+
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+
+    cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny"})
+    torch.manual_seed(0)
+    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    return str(save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0}))
+
+
+@pytest.fixture
+def video(tmp_path):
+    path = tmp_path / "replay.avi"
+    write_video(path, n=8, w=320, h=240)
+    return path
+
+
+def _args(server, video, *rest):
+    return ["--set", f"robot.backend={{type: ros2, url: '{server.url}'}}",
+            "--set", f"robot.camera={{type: opencv, source: '{video}', hfov_deg: 100}}",
+            "drive", "--robot", "ros2", "--camera", str(video), *rest]
+
+
+def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video, tmp_path):
+    with RosbridgeServer() as server:
+        res = runner.invoke(cli, _args(server, video, "--policy", ckpt, "--pixel", "80,60", "--yes", "--max-steps", "4",
+                                       "--record", str(tmp_path / "real"), "--json"))
+        assert res.exit_code == 0, res.output
+        out = json.loads(res.stdout)
+        goals = server.ops("send_action_goal")
+        moved = [a for a in out["actions"] if a != "Stop"]
+        assert len(goals) == len(moved)
+        assert set(out["actions"]) <= {"Stop", "MoveAhead", "TurnLeft", "TurnRight"}  # no tilt: looks masked
+        last = server.ops("publish")[-1]
+        assert last["topic"] == "/cmd_vel" and last["msg"]["linear"]["x"] == 0.0
+    assert out["reason"] in ("stop", "max_steps") and 1 <= out["steps"] <= 4
+    store = TrajectoryStore.open(tmp_path / "real")
+    ep = store.read_episode(0)
+    assert store.split == "real" and ep.rgb.shape == (out["steps"], 120, 160, 3)
+    assert np.isfinite(ep.pose).all() and ep.pose[0].tolist() == pytest.approx([0, 0, 0, 0], abs=1e-6)
+    assert np.isfinite(ep.track).all()  # the tiny model has a tracking head
+    assert store.attrs["drive_runs"][0]["robot"] == "ros2"
+
+
+def test_confirmation_declined_sends_no_motion(runner, cli, ckpt, video):
+    with RosbridgeServer() as server:
+        res = runner.invoke(cli, _args(server, video, "--policy", ckpt, "--pixel", "80,60", "--json"), input="n\n")
+        assert res.exit_code == 0, res.output
+        assert json.loads(res.stdout[res.stdout.index("{"):])["reason"] == "declined"  # CliRunner echoes the typed input
+        assert not server.ops("send_action_goal")
+        assert "Drive the ros2 robot" in res.stderr
+
+
+def test_create3_without_sdk_prints_the_install_line(runner, cli, video, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_sdk(name, *a, **k):
+        if name.startswith("irobot_edu_sdk"):
+            raise ImportError(name)
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_sdk)
+    res = runner.invoke(cli, ["drive", "--robot", "create3", "--camera", str(video), "--policy", "expert", "--pixel", "1,1", "--yes"])
+    assert res.exit_code == 2 and "pip install 'pixnav-cli[create3]'" in res.stderr
