@@ -6,6 +6,7 @@ define it in `config/<domain>.py` as a `Section` subclass and add one field here
 
 from pydantic import Field
 
+from pixnav_cli.config.eval import EvalConfig
 from pixnav_cli.config.gen import GenConfig
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.config.policy import ModelConfig, TrainConfig
@@ -31,5 +32,6 @@ class PixnavConfig(Section):
     gen: GenConfig = Field(default_factory=GenConfig, description="Expert trajectory generation")
     model: ModelConfig = Field(default_factory=ModelConfig, description="The PixNav policy network")
     train: TrainConfig = Field(default_factory=TrainConfig, description="Policy training (pixnav train)")
+    eval: EvalConfig = Field(default_factory=EvalConfig, description="Pixel-goal evaluation (pixnav eval, pixnav sweep-camera)")
     planner: PlannerConfig = Field(default_factory=PlannerConfig, description="The VLM/LLM planner (pixnav plan)")
     robot: RobotConfig = Field(default_factory=RobotConfig, description="Robot, camera and safety limits (pixnav drive)")
