@@ -9,6 +9,8 @@ import typer
 from pixnav_cli import __version__
 from pixnav_cli.cli import config_cmd
 from pixnav_cli.cli import drive as drive_cmd
+from pixnav_cli.cli import eval as eval_cmd
+from pixnav_cli.cli import sweep as sweep_cmd
 from pixnav_cli.cli import train as train_cmd
 from pixnav_cli.cli.common import GlobalOptions, PixnavGroup
 
@@ -43,6 +45,8 @@ def root(
 
 app.add_typer(config_cmd.app, name="config", help="Show the resolved configuration")
 app.add_typer(train_cmd.app, name="train", help="Train the PixNav policy on a trajectory store")
+app.add_typer(eval_cmd.app, name="eval", help="Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)")
+app.add_typer(sweep_cmd.app, name="sweep-camera", help="Evaluate one policy under changed camera heights and FOVs (paper Table 2)")
 
 app.add_typer(drive_cmd.app, name="drive", help="Drive a robot (sim, Create 3, ROS 2) to a pixel goal with a policy")
 
