@@ -81,3 +81,20 @@ def test_missing_sdk_names_the_extra(cfg, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_sdk)
     with pytest.raises(Exception, match=r"pip install 'pixnav-cli\[create3\]'"):
         make_robot(cfg).connect()
+
+
+def test_cliff_event_stops_robot(cfg):
+    sdk = FakeSDK()
+    with make_robot(cfg, sdk=sdk) as robot:
+        fake = sdk.robot
+        original = fake.move
+
+        async def move_over_cliff(distance):
+            fake.fire_cliff()
+            return await original(distance)
+
+        fake.move = move_over_cliff
+        r = robot.act(Action.MOVE_AHEAD)
+    assert r.bumped and r.hazard == "cliff"
+    i = fake.calls.index(("move", 25.0))
+    assert ("stop",) in fake.calls[i + 1 :]

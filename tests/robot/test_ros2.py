@@ -93,3 +93,16 @@ def test_unreachable_rosbridge_names_the_fix():
         url = server.url
     with pytest.raises(RobotError, match="rosbridge_websocket_launch"):
         make_robot(_cfg(url, connect_timeout_s=1)).connect()
+
+
+def test_lost_rosbridge_raises_robot_error():
+    server = RosbridgeServer().__enter__()
+    robot = make_robot(_cfg(server.url, action_timeout_s=2))
+    robot.connect()
+    assert not robot.act(Action.TURN_LEFT).bumped
+    server.__exit__(None, None, None)  # rosbridge goes away mid-run
+    with pytest.raises(RobotError, match="lost rosbridge"):
+        for _ in range(3):
+            robot.act(Action.MOVE_AHEAD)
+    robot.stop()  # never raises, even with the connection gone
+    robot.disconnect()

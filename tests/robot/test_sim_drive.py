@@ -80,3 +80,40 @@ def test_dry_run_and_missing_pixel(runner, cli, tmp_path, goal_pixel):
     frame = tmp_path / "first.png"
     res = runner.invoke(cli, [*args, "drive", "--policy", "expert", "--first-frame", str(frame)])
     assert res.exit_code == 2 and "--pixel X,Y" in res.stderr and frame.is_file()
+
+
+def test_ctrl_c_stops_the_sim_robot_via_the_cli(tmp_path, goal_pixel):
+    """A real `pixnav drive` process, paced in real time, interrupted with SIGINT mid-run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    x, y, _ = goal_pixel
+    root = Path(__file__).resolve().parents[2]
+    sets = [*SETS[:3], "robot.backend={type: sim, start_seed: 1, realtime: true, step_s: 0.5}"]
+    cmd = [sys.executable, "-m", "pixnav_cli", *[a for s in sets for a in ("--set", s)], "drive", "--policy", "expert",
+           "--pixel", f"{x},{y}", "--json", "--record", str(tmp_path / "rec")]
+    err_path = tmp_path / "stderr.txt"
+    with err_path.open("w") as err:
+        proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=err, text=True, env={**os.environ, "COLUMNS": "200"})
+        try:
+            for _ in range(1200):  # until the second step is on screen (up to 120 s on a loaded machine)
+                if "step   2" in err_path.read_text() or proc.poll() is not None:
+                    break
+                time.sleep(0.1)
+            assert proc.poll() is None, err_path.read_text()
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 130, err_path.read_text()
+    result = json.loads(out)
+    assert result["reason"] == "interrupted" and result["stops_sent"] >= 2
+    assert 2 <= result["steps"] < 8
+    # the interrupted run is still recorded, flagged as truncated
+    store = TrajectoryStore.open(tmp_path / "rec")
+    assert store.num_episodes == 1 and store.attrs["drive_runs"][0]["reason"] == "interrupted"

@@ -73,6 +73,7 @@ class DriveResult:
             "message": self.message,
             "dry_run": self.dry_run,
             "episode_index": self.episode_index,
+            "stops_sent": self.stops_sent,
             **self.extra,
         }
 
