@@ -54,8 +54,8 @@ def synthetic_view(angle: float, color: tuple[int, int, int], objects: dict[int,
 def sim_like_panorama() -> Panorama:
     """Three views 120 deg apart with ground truth: a living room (sofa), a corridor, a bedroom with a bed."""
     views = [
-        synthetic_view(0, (90, 90, 90), {1: ("sofa", (10, 20, 30, 33))}, "living_room"),
+        synthetic_view(0, (90, 90, 90), {1: ("sofa", (10, 20, 30, 32))}, "living_room"),
         synthetic_view(120, (120, 100, 80), {}, "corridor"),
-        synthetic_view(240, (60, 80, 120), {2: ("bed", (40, 22, 59, 33)), 3: ("wardrobe", (2, 5, 10, 30))}, "bedroom"),
+        synthetic_view(240, (60, 80, 120), {2: ("bed", (41, 23, 59, 33)), 3: ("wardrobe", (2, 5, 10, 30))}, "bedroom"),
     ]
     return Panorama(views=views, source="sim", pose=[0.0, 0.0, 0.0])

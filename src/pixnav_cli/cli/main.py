@@ -7,9 +7,10 @@ from pathlib import Path
 import typer
 
 from pixnav_cli import __version__
-from pixnav_cli.cli import config_cmd
+from pixnav_cli.cli import config_cmd, prompts_cmd
 from pixnav_cli.cli import drive as drive_cmd
 from pixnav_cli.cli import eval as eval_cmd
+from pixnav_cli.cli import plan as plan_cmd
 from pixnav_cli.cli import sweep as sweep_cmd
 from pixnav_cli.cli import train as train_cmd
 from pixnav_cli.cli.common import GlobalOptions, PixnavGroup
@@ -48,6 +49,8 @@ app.add_typer(train_cmd.app, name="train", help="Train the PixNav policy on a tr
 app.add_typer(eval_cmd.app, name="eval", help="Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)")
 app.add_typer(sweep_cmd.app, name="sweep-camera", help="Evaluate one policy under changed camera heights and FOVs (paper Table 2)")
 
+app.add_typer(plan_cmd.app, name="plan", help="Plan a pixel goal from images or a simulated panorama with a VLM/LLM (or offline priors)")
+app.add_typer(prompts_cmd.app, name="prompts", help="List and show the planner's versioned prompt templates")
 app.add_typer(drive_cmd.app, name="drive", help="Drive a robot (sim, Create 3, ROS 2) to a pixel goal with a policy")
 
 # subcommands register below, one line each

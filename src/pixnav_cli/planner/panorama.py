@@ -67,57 +67,58 @@ def floor_mask(depth: Any, semantic: Any, camera: Any, pitch_rad: float = 0.0) -
     return (semantic == 0) & near_far & (abs(height) < FLOOR_TOL_M + 0.01 * depth)
 
 
-def view_truth(house: Any, pose: Any, obs: Any, floor: Any, camera: Any, min_pixels: int = 20) -> ViewTruth:
-    """Ground truth of one view: visible objects (>= min_pixels) and the room type most floor pixels lie in."""
+def view_truth(house: Any, pose: Any, obs: Any, floor: Any, camera: Any, min_pixels: int = 20) -> tuple[ViewTruth, Any]:
+    """Ground truth of one view and the floor of its room.
+
+    Visible objects are those with >= min_pixels; the view's room is the one most floor pixels lie in, and
+    the returned mask is the floor pixels inside that room (so a view through a doorway grounds to the far
+    room's floor, not the floor in front of the robot).
+    """
     import numpy as np
 
     ids, counts = np.unique(obs.instance[obs.instance > 0], return_counts=True)
     keep = {int(i): int(c) for i, c in zip(ids, counts, strict=True) if c >= min_pixels}
     objects = {i: house.object(i).category for i in keep}
     _, forward, right = floor_points(obs.depth, camera, pose.pitch)
-    fx, rx = forward[floor], right[floor]
-    if fx.size:
-        cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
-        wx = pose.x + fx * cy + rx * sy
-        wy = pose.y + fx * sy - rx * cy
-        votes = [int(np.count_nonzero((wx >= r.x0) & (wx <= r.x1) & (wy >= r.y0) & (wy <= r.y1))) for r in house.rooms]
-        room = house.rooms[int(np.argmax(votes))]
+    cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
+    wx = pose.x + forward * cy + right * sy
+    wy = pose.y + forward * sy - right * cy
+    inside = [floor & (wx >= r.x0) & (wx <= r.x1) & (wy >= r.y0) & (wy <= r.y1) for r in house.rooms]
+    votes = [int(np.count_nonzero(m)) for m in inside]
+    if max(votes) > 0:
+        best = int(np.argmax(votes))
+        room, room_floor = house.rooms[best], inside[best]
     else:  # no floor in sight (facing a wall up close): the room the robot stands in
-        room = house.room_at(pose.x, pose.y) or house.rooms[0]
-    return ViewTruth(room_type=room.type, objects=objects, pixels=keep)
+        room, room_floor = house.room_at(pose.x, pose.y) or house.rooms[0], floor
+    return ViewTruth(room_type=room.type, objects=objects, pixels=keep), room_floor
 
 
 def capture_panorama(world: Any, num_views: int = 6, spacing_deg: float = 60.0, min_pixels: int = 20) -> Panorama:
-    """Turn in place, `num_views` views `spacing_deg` apart (CCW, starting at the current heading).
+    """Turn in place: `num_views` views `spacing_deg` apart (CCW, starting at the current heading).
 
-    Views are taken by re-posing the agent at each heading (exact angles), and the original pose is
-    restored afterwards.
+    Each view is rendered at its exact heading (`world.render(pose=...)`); the agent's pose is unchanged.
     """
     from pixnav_cli.sim.camera import AgentPose
 
     start = world.pose
     camera = world.cfg.camera
     views = []
-    try:
-        for k in range(num_views):
-            pose = AgentPose(start.x, start.y, start.yaw + math.radians(k * spacing_deg), start.pitch)
-            world.reset(pose)
-            obs = world.render()
-            floor = floor_mask(obs.depth, obs.semantic, camera, pose.pitch)
-            truth = view_truth(world.house, pose, obs, floor, camera, min_pixels)
-            views.append(
-                View(
-                    angle_deg=k * spacing_deg,
-                    rgb=obs.rgb,
-                    depth=obs.depth,
-                    semantic=obs.semantic,
-                    instance=obs.instance,
-                    floor=floor,
-                    truth=truth,
-                )
+    for k in range(num_views):
+        pose = AgentPose(start.x, start.y, start.yaw + math.radians(k * spacing_deg), start.pitch)
+        obs = world.render(pose=pose)
+        floor = floor_mask(obs.depth, obs.semantic, camera, pose.pitch)
+        truth, floor = view_truth(world.house, pose, obs, floor, camera, min_pixels)
+        views.append(
+            View(
+                angle_deg=k * spacing_deg,
+                rgb=obs.rgb,
+                depth=obs.depth,
+                semantic=obs.semantic,
+                instance=obs.instance,
+                floor=floor,
+                truth=truth,
             )
-    finally:
-        world.reset(start)
+        )
     house = world.house
     return Panorama(
         views=views,
@@ -166,3 +167,25 @@ def panorama_from_json(data: dict[str, Any]) -> Panorama:
         truth = ViewTruth.model_validate(d["truth"]) if d.get("truth") else None
         views.append(View(angle_deg=d["angle_deg"], truth=truth, **arrays))
     return Panorama(views=views, source=data["source"], pose=data.get("pose"), meta=data.get("meta", {}))
+
+
+def sim_panorama(cfg: Any, pose: tuple[float, float, float] | None = None) -> Panorama:
+    """Build house `cfg.scene.seed` of split `cfg.scene.split` and capture a panorama there.
+
+    `pose` is (x, y, yaw_rad); without one the simulator's default pose (centre of the largest room) is used.
+    """
+    from pixnav_cli.sim.camera import AgentPose
+    from pixnav_cli.sim.house import generate_house
+    from pixnav_cli.sim.world import World
+
+    house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
+    with World(house, cfg) as world:
+        if pose is not None:
+            x, y, yaw = pose
+            if not world.navgrid.is_navigable((x, y)):
+                near = world.navgrid.nearest_navigable((x, y))
+                hint = f" (nearest free point: {near[0]:.2f},{near[1]:.2f})" if near is not None else ""
+                raise InputError(f"pose {x:g},{y:g} is not free floor in house {cfg.scene.split}/{cfg.scene.seed}{hint}: pick another --pose")
+            world.reset(AgentPose(x, y, yaw, math.radians(cfg.camera.pitch_deg)))
+        sim_min = cfg.planner.grounding.min_pixels if cfg.planner.grounding.type == "sim" else 20
+        return capture_panorama(world, cfg.planner.num_views, cfg.planner.view_spacing_deg, sim_min)

@@ -76,7 +76,8 @@ class SimPerceiver:
                 "sim perception needs a panorama captured in the simulator (--sim-seed N): for camera images "
                 "use --perception vlm"
             )
-        room = f"This is a {view.truth.room_type.replace('_', ' ')}."
+        name = view.truth.room_type.replace("_", " ")
+        room = f"This is {'an' if name[0] in 'aeiou' else 'a'} {name}."
         ranked = sorted(view.truth.objects, key=lambda i: -view.truth.pixels.get(i, 0))[: self.cfg.max_objects]
         lines = [f"{view.truth.objects[i].replace('_', ' ')} ({_where(view, i)})" for i in ranked]
         return Caption(

@@ -100,7 +100,7 @@ def adjacent(i: int, j: int, n: int, spacing_deg: float) -> bool:
 
 
 def cluster_by_adjacency(summary: Summary, spacing_deg: float) -> RoomGraph:
-    """Runs of adjacent views with the same room type become one room; the room with most views holds the robot."""
+    """Runs of adjacent views with the same room type become one room; the longest run holds the robot."""
     views = sorted(summary.views, key=lambda v: v.id)
     n = len(views)
     types = [canonical_room(v.room_type) for v in views]
@@ -112,10 +112,16 @@ def cluster_by_adjacency(summary: Summary, spacing_deg: float) -> RoomGraph:
             groups.append([k])
     if len(groups) > 1 and types[groups[0][0]] == types[groups[-1][-1]] and adjacent(0, n - 1, n, spacing_deg):
         groups[0] = groups.pop() + groups[0]  # the run that wraps round 360 deg
+    # the robot stands in the largest run; other runs of that room type are taken to be the same room
+    # (standing in a corridor, you see the corridor both ways)
+    main = max(range(len(groups)), key=lambda i: (len(groups[i]), -i))
+    main_type = types[groups[main][0]]
+    merged = sorted(k for g in groups if types[g[0]] == main_type for k in g)
+    groups = [merged if g is groups[main] else g for g in groups if g is groups[main] or types[g[0]] != main_type]
     rooms = [
         RoomNode(id=f"r{i}", room_type=types[g[0]], view_ids=[views[k].id for k in g]) for i, g in enumerate(groups)
     ]
-    current = max(rooms, key=lambda r: (len(r.view_ids), -int(r.id[1:])))
+    current = next(r for r in rooms if r.room_type == main_type)
     edges = [[current.id, r.id] for r in rooms if r.id != current.id]
     return RoomGraph(current_room=current.id, rooms=rooms, edges=edges)
 

@@ -65,7 +65,7 @@ def default_prompts_dir() -> Path:
 def prompts_dir(configured: str = "") -> Path:
     """`planner.prompts_dir` if set, else `$PIXNAV_PROMPTS_DIR`, else the packaged copy."""
     chosen = configured or os.environ.get("PIXNAV_PROMPTS_DIR", "")
-    path = Path(chosen).expanduser() if chosen else default_prompts_dir()
+    path = Path(chosen).expanduser() if chosen else default_prompts_dir().resolve()
     if not path.is_dir():
         raise ConfigError(f"prompt directory {path} not found: fix --set planner.prompts_dir=DIR (or PIXNAV_PROMPTS_DIR)")
     return path
