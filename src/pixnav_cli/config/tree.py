@@ -8,6 +8,7 @@ from pydantic import Field
 
 from pixnav_cli.config.eval import EvalConfig
 from pixnav_cli.config.gen import GenConfig
+from pixnav_cli.config.objectnav import ObjectNavConfig
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.config.policy import ModelConfig, TrainConfig
 from pixnav_cli.config.robot import RobotConfig
@@ -35,3 +36,6 @@ class PixnavConfig(Section):
     eval: EvalConfig = Field(default_factory=EvalConfig, description="Pixel-goal evaluation (pixnav eval, pixnav sweep-camera)")
     planner: PlannerConfig = Field(default_factory=PlannerConfig, description="The VLM/LLM planner (pixnav plan)")
     robot: RobotConfig = Field(default_factory=RobotConfig, description="Robot, camera and safety limits (pixnav drive)")
+    objectnav: ObjectNavConfig = Field(
+        default_factory=ObjectNavConfig, description="Zero-shot object navigation (pixnav eval --task objectnav|planner)"
+    )
