@@ -20,6 +20,7 @@ def drive(
     camera: str | None = typer.Option(None, "--camera", help="sim | oakd | device index | URL | video file (default: sim)"),
     policy: str = typer.Option(..., "--policy", help="Checkpoint path, or 'expert' (sim only: the shortest-path oracle)"),
     pixel: str | None = typer.Option(None, "--pixel", help="Goal pixel X,Y in the first frame (omit to save the frame and pick one)"),
+    target: str | None = typer.Option(None, "--target", help="Object goal, e.g. bed: turn in place, plan a pixel (planner.*), then drive"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Run camera and policy, print the actions, never move"),
     yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask before the first motion"),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Stop after N actions (robot.safety.max_steps)"),
@@ -35,10 +36,12 @@ def drive(
     cfg = choose_sources(resolve_config(ctx, robot__safety__max_steps=max_steps, robot__safety__max_duration_s=max_duration), robot, camera)
     from pixnav_cli.robot.session import run_drive
 
+    if pixel and target:
+        raise PixnavError("give either --pixel X,Y or --target NAME, not both")
     goal = parse_pixel(pixel) if pixel else None
     confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else _confirm(cfg)
     with LiveStatus(console) as status:
-        result = run_drive(cfg, policy, goal, dry_run=dry_run, confirm=confirm, on_step=status.update,
+        result = run_drive(cfg, policy, goal, target=target, dry_run=dry_run, confirm=confirm, on_step=status.update,
                            on_note=status.note, record=record, first_frame_path=first_frame, device=device)
     if as_json:
         out.print_json(json.dumps(result.as_dict()))

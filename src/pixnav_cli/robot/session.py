@@ -15,7 +15,8 @@ from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
 from pixnav_cli.robot.policies import SimExpertPolicy, StepPolicy
 from pixnav_cli.robot.recording import DriveRecorder
-from pixnav_cli.robot.safety import FrameSource
+from pixnav_cli.robot.safety import FrameSource, stop_on_signal
+from pixnav_cli.robot.target import plan_pixel_goal
 
 
 def align_to_policy(cfg: Any, policy_cfg: Any) -> tuple[Any, list[str]]:
@@ -44,6 +45,7 @@ def run_drive(
     policy: str | StepPolicy,
     goal_pixel: tuple[float, float] | None,
     *,
+    target: str | None = None,
     dry_run: bool = False,
     confirm: Callable[[], bool] | None = None,
     on_step: Callable[[StepInfo], None] | None = None,
@@ -53,7 +55,8 @@ def run_drive(
     robot_kwargs: dict | None = None,
     device: str = "cpu",
 ) -> DriveResult:
-    """Drive `policy` ('expert', a checkpoint path, or a StepPolicy) to `goal_pixel` in the first frame."""
+    """Drive `policy` ('expert', a checkpoint path, or a StepPolicy) to `goal_pixel` in the first frame, or
+    (with `target`) to the pixel the planner picks from a panorama taken by turning in place."""
     if isinstance(policy, str) and policy != "expert":
         from pixnav_cli.policy.runner import PolicyRunner
 
@@ -72,6 +75,18 @@ def run_drive(
                 first = frames.read()
                 if adapter is not None and adapter.warning:
                     on_note(adapter.warning)
+                plan_info = None
+                if target:
+                    if confirm is not None and not dry_run and not confirm():
+                        return DriveResult(reason="declined", steps=0, message="not confirmed: the robot did not move")
+                    confirm = None
+                    try:
+                        with stop_on_signal(robot):
+                            goal_pixel, plan_info = plan_pixel_goal(robot, frames, cfg, target, dry_run=dry_run, on_note=on_note)
+                    except KeyboardInterrupt:
+                        robot.stop()
+                        return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped")
+                    first = frames.read()
                 if goal_pixel is None or first_frame_path:
                     frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
                     on_note(f"first frame saved to {frame_file}")
@@ -85,6 +100,8 @@ def run_drive(
                 recorder = DriveRecorder(record, cfg, split="sim" if robot.type == "sim" else "real") if record else None
                 result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, dry_run=dry_run, confirm=confirm,
                                on_step=on_step, recorder=recorder, first_frame=first)
+                if plan_info is not None:
+                    result.extra["plan"] = plan_info
                 if isinstance(policy, SimExpertPolicy) and policy.expert is not None:
                     result.extra["final_geodesic_m"] = round(policy.geodesic_m(), 3)
                     result.extra["start_geodesic_m"] = round(policy.start_geodesic_m, 3)
