@@ -17,7 +17,7 @@ MODEL_PRESETS: dict[str, dict] = {
         resnet_width=64, d_goal=256, d_model=768, n_head=4, n_layer=4, d_ffn=2048, input_width=160, input_height=120
     ),
     "small": dict(
-        resnet_width=32, d_goal=128, d_model=256, n_head=4, n_layer=3, d_ffn=768, input_width=96, input_height=72
+        resnet_width=16, d_goal=64, d_model=192, n_head=4, n_layer=3, d_ffn=512, input_width=96, input_height=72
     ),
     "tiny": dict(
         resnet_width=8, d_goal=32, d_model=96, n_head=2, n_layer=2, d_ffn=192, input_width=64, input_height=48

@@ -39,6 +39,7 @@ class PolicyRunner:
         self.cfg = cfg
         self.options = options or cfg.model.runner
         self.max_steps = model.cfg.max_steps
+        self.meta: dict = {}  # checkpoint meta (step, metrics, path) when built by `load`
         self.t = 0
         self._goal = None
 

@@ -1,0 +1,170 @@
+"""Policy benchmarks: parameter counts, runner step latency (cached vs full recompute), training
+throughput per preset, and DataLoader throughput vs what training consumes.
+
+    .venv/bin/python bench/policy.py [--threads 1] [--data STORE] [--quick]
+
+Without --data it writes a temporary store of random-noise frames (the worst case for compression, so
+loader numbers are a lower bound). Numbers are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.config.policy import ModelConfig
+from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
+from pixnav_cli.policy.dataset import EpisodeDataset, StepBatchSampler, collate_episodes
+from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+from pixnav_cli.policy.runner import PolicyRunner
+from pixnav_cli.policy.train import make_optimizer, policy_loss
+
+H, W = 120, 160
+
+
+def build(preset: str, **kw) -> PixNavPolicy:
+    return PixNavPolicy(PixNavConfig.from_section(ModelConfig(preset=preset, **kw)))
+
+
+def frames(t: int, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 255, (t, H, W, 3), dtype=np.uint8)
+
+
+def bench_params() -> None:
+    print("## parameters (all trainable parameters: both ResNet-18s, fusion, positions, decoder, heads)")
+    for preset in ("paper", "small", "tiny"):
+        m = build(preset)
+        enc = sum(p.numel() for p in m.goal_encoder.parameters()) + sum(p.numel() for p in m.obs_encoder.parameters())
+        dec = sum(p.numel() for p in m.blocks.parameters())
+        d = m.cfg
+        print(f"{preset:6s} {m.num_params() / 1e6:7.2f}M  (encoders {enc / 1e6:.2f}M, decoder {dec / 1e6:.2f}M; "
+              f"width {d.resnet_width}, d_model {d.d_model}, {d.n_layer} layers, input {d.input_width}x{d.input_height})")
+    print(f"paper vs 54.5M: {(build('paper').num_params() / 54.5e6 - 1) * 100:+.2f}%")
+
+
+def bench_runner(preset: str, at=(1, 16, 64), repeats: int = 3) -> None:
+    cfg = with_overrides(PixnavConfig(), **{"model.preset": preset})
+    model = build(preset).eval()
+    seq = frames(max(at), seed=1)
+    runner = PolicyRunner(model, cfg)
+    cached: dict[int, list[float]] = {t: [] for t in at}
+    for _ in range(repeats):
+        runner.reset(seq[0], (80.0, 60.0))
+        for t in range(1, max(at) + 1):
+            t0 = time.perf_counter()
+            runner.step(seq[t - 1])
+            if t in cached:
+                cached[t].append(time.perf_counter() - t0)
+    goal = torch.from_numpy(seq[:1])
+    gp = torch.tensor([[80.0, 60.0]])
+    full = {}
+    with torch.inference_mode():
+        for t in at:  # the public code's inference: the whole history through both encoders every step
+            hist = torch.from_numpy(seq[:t])[None]
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                model(goal, gp, hist)
+                times.append(time.perf_counter() - t0)
+            full[t] = times
+    print(f"## runner step latency, {preset} (median of {repeats}; ms)")
+    print("   t   cached   full recompute   full/cached")
+    for t in at:
+        c, f = np.median(cached[t]) * 1e3, np.median(full[t]) * 1e3
+        print(f"{t:4d} {c:8.2f} {f:16.2f} {f / c:13.1f}x")
+    print(f"cached t={max(at)} / t=1: {np.median(cached[max(at)]) / np.median(cached[1]):.2f}")
+
+
+def synthetic_store(path: Path, episodes: int, length: int) -> Path:
+    rng = np.random.default_rng(0)
+    with TrajectoryWriter.create(path, PixnavConfig(), split="train") as w:
+        for i in range(episodes):
+            t = int(rng.integers(length // 2, length + 1))
+            w.append(EpisodeRecord(
+                rgb=rng.integers(0, 255, (t, H, W, 3), dtype=np.uint8),
+                action=rng.integers(0, 6, t).astype(np.int8),
+                track=rng.uniform(0, 100, (t, 2)).astype(np.float32),
+                track_visible=rng.random(t) < 0.8,
+                distance=np.arange(t - 1, -1, -1, dtype=np.int32),
+                pose=np.zeros((t, 4), np.float32), collided=np.zeros(t, bool),
+                goal_pixel=np.array([80, 60], np.float32), goal_point=np.zeros(3, np.float32),
+                goal_target=np.zeros(2, np.float32), geodesic_m=1.0, scene_seed=0, episode_seed=i, episode_index=i,
+            ))
+    return path
+
+
+def bench_train(preset: str, store: Path, batch: int, steps: int) -> float:
+    """Training episodes/s (and frames/s) for a preset on `store`, data loaded in-process beforehand."""
+    cfg = with_overrides(PixnavConfig(), **{"model.preset": preset, "train.batch_size": batch})
+    model = build(preset).train()
+    opt, sched = make_optimizer(model, cfg.train)
+    ds = EpisodeDataset(store, cfg.model.max_steps)
+    sampler = StepBatchSampler(len(ds), batch, 0, 0, steps + 1)
+    batches = [collate_episodes([ds[i] for i in idx]) for idx in sampler]
+    times, n_frames = [], []
+    for k, b in enumerate(batches):
+        t0 = time.perf_counter()
+        out = model(b["goal_rgb"], b["goal_pixel"], b["rgb"], b["valid"])
+        loss, _ = policy_loss(out, b, cfg.train, W, H)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if k:  # the first step warms up allocators
+            times.append(time.perf_counter() - t0)
+            n_frames.append(int(b["valid"].sum()))
+    eps = batch * len(times) / sum(times)
+    print(f"train {preset:6s} batch {batch:2d}: {np.mean(times):6.3f} s/step, {eps:6.1f} episodes/s, "
+          f"{sum(n_frames) / sum(times):7.1f} frames/s (mean episode {np.mean(n_frames) / batch:.0f} steps)")
+    return eps
+
+
+def bench_loader(store: Path, batch: int, workers: int, steps: int) -> float:
+    from torch.utils.data import DataLoader
+
+    ds = EpisodeDataset(store, 64)
+    sampler = StepBatchSampler(len(ds), batch, 0, 0, steps)
+    loader = DataLoader(ds, batch_sampler=sampler, collate_fn=collate_episodes, num_workers=workers,
+                        prefetch_factor=4 if workers else None)
+    it = iter(loader)
+    next(it)  # worker start-up is not throughput
+    t0 = time.perf_counter()
+    n = sum(len(b["valid"]) for b in it)
+    eps = n / (time.perf_counter() - t0)
+    print(f"loader workers={workers}: {eps:7.1f} episodes/s")
+    return eps
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (the machine is shared)")
+    ap.add_argument("--data", type=Path, default=None, help="a store to read (default: a synthetic one)")
+    ap.add_argument("--quick", action="store_true", help="skip the paper preset's runner and training timings")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    print(f"torch {torch.__version__}, {args.threads} thread(s)")
+    bench_params()
+    bench_runner("tiny")
+    if not args.quick:
+        bench_runner("paper")
+    with tempfile.TemporaryDirectory() as tmp:
+        store = args.data or synthetic_store(Path(tmp) / "bench.zarr", 48, 64)
+        print("## training throughput (optimizer steps on real batches; loading excluded)")
+        tiny_eps = bench_train("tiny", store, 8, 5)
+        bench_train("small", store, 8, 3)
+        if not args.quick:
+            bench_train("paper", store, 2, 2)
+        print("## loader throughput vs tiny training consumption (batch 8)")
+        for workers in (0, 1):
+            eps = bench_loader(store, 8, workers, 12)
+            print(f"   loader / tiny training = {eps / tiny_eps:.2f}")
+
+
+if __name__ == "__main__":
+    main()
