@@ -11,6 +11,7 @@ from pixnav_cli.cli import config_cmd, prompts_cmd
 from pixnav_cli.cli import drive as drive_cmd
 from pixnav_cli.cli import eval as eval_cmd
 from pixnav_cli.cli import plan as plan_cmd
+from pixnav_cli.cli import scene as scene_cmd
 from pixnav_cli.cli import sweep as sweep_cmd
 from pixnav_cli.cli import train as train_cmd
 from pixnav_cli.cli.common import GlobalOptions, PixnavGroup
@@ -45,6 +46,7 @@ def root(
 
 
 app.add_typer(config_cmd.app, name="config", help="Show the resolved configuration")
+app.add_typer(scene_cmd.app, name="scene", help="Look at one procedural house: top-down map, first-person views, house.json")
 app.add_typer(train_cmd.app, name="train", help="Train the PixNav policy on a trajectory store")
 app.add_typer(eval_cmd.app, name="eval", help="Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)")
 app.add_typer(sweep_cmd.app, name="sweep-camera", help="Evaluate one policy under changed camera heights and FOVs (paper Table 2)")

@@ -755,7 +755,7 @@ _RECIPES = {
 #: standalone objects that may land in an unusual room (commonsense noise)
 _MISPLACEABLE = {
     "plant": plant, "chair": chair, "sofa": lambda r: sofa(r, armchair=True), "tv_monitor": None,
-    "shelf": shelf, "cabinet": cabinet, "bed": bed, "toilet": toilet, "table": lambda r: table(r, coffee=True),
+    "shelf": shelf, "cabinet": cabinet, "table": lambda r: table(r, coffee=True),
 }
 
 

@@ -95,11 +95,11 @@ class NavGrid:
 
     def is_navigable(self, xy) -> bool | np.ndarray:
         """Whether the agent's centre may stand at xy; (N, 2) input gives an (N,) bool array."""
-        ij = self.to_cell(xy)
+        ij = np.atleast_2d(self.to_cell(xy))
         ok = self._inside(ij)
-        out = np.zeros(ok.shape, bool)
-        out[ok] = self.free[ij[ok][..., 0], ij[ok][..., 1]] if ij.ndim > 1 else self.free[ij[0], ij[1]]
-        return bool(out) if ij.ndim == 1 else out
+        out = np.zeros(len(ij), bool)
+        out[ok] = self.free[ij[ok, 0], ij[ok, 1]]
+        return bool(out[0]) if np.ndim(xy) == 1 else out
 
     def nearest_navigable(self, xy, max_dist_m: float | None = None) -> np.ndarray | None:
         """The navigable cell centre nearest to xy (xy itself if navigable), None if none within max_dist_m."""
@@ -138,6 +138,8 @@ class NavGrid:
             ok[ok] = self.free[y2[ok], x2[ok]]
             if abs(dy) + abs(dx) == 3:  # a knight move also needs the two cells it passes over
                 ok &= self._knight_clear(ys, xs, dy, dx)
+            elif dy and dx:  # no cutting corners on diagonals
+                ok &= self.free[np.clip(ys + dy, 0, H - 1), xs] & self.free[ys, np.clip(xs + dx, 0, W - 1)]
             rows.append(index[ys[ok], xs[ok]])
             cols.append(index[y2[ok], x2[ok]])
             wts.append(np.full(int(ok.sum()), np.hypot(dy, dx) * self.cell_m))

@@ -12,9 +12,12 @@ MoveAhead is checked against the nav grid, whose obstacles are already inflated 
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +27,7 @@ from pixnav_cli.sim.camera import AgentPose, Intrinsics, depth_from_buffer, proj
 from pixnav_cli.sim.house import House
 from pixnav_cli.sim.navgrid import NavGrid
 from pixnav_cli.sim.semantics import category_id
-from pixnav_cli.sim.textures import period_m, texture_file
+from pixnav_cli.sim.textures import cache_dir, period_m, texture_file
 
 
 @dataclass
@@ -67,6 +70,22 @@ class _Mesh:
             self.n.append(normal.tolist())
             self.uv.append([p[a] / self.period, p[b] / self.period])
         self.idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+
+    def obj_file(self) -> Path:
+        """The mesh as a Wavefront OBJ in the cache folder (named by its content, written once)."""
+        lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in self.v]
+        lines += [f"vt {u:.5f} {v:.5f}" for u, v in self.uv]
+        lines += [f"vn {x:.0f} {y:.0f} {z:.0f}" for x, y, z in self.n]
+        lines += [f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in np.array(self.idx).reshape(-1, 3) + 1]
+        text = "\n".join(lines) + "\n"
+        folder = cache_dir().parent / "meshes"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{hashlib.sha1(text.encode()).hexdigest()[:20]}.obj"
+        if not path.exists():
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(text)
+            os.replace(tmp, path)
+        return path
 
     def box_sides(self, lo, hi, bottom: bool = False, room=None) -> None:
         """The vertical faces of a box (and its underside for lintels), except faces on the room's outline
@@ -129,7 +148,7 @@ class World:
 
         spec = importlib.util.find_spec("eglRenderer")
         plugin = -1
-        if spec is not None and spec.origin:
+        if spec is not None and spec.origin and egl_works():
             plugin = self.p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=self.client)
         if plugin < 0:
             raise SimulatorError(
@@ -165,9 +184,8 @@ class World:
 
     def _mesh_body(self, mesh: _Mesh, material) -> int:
         p = self.p
-        vs = p.createVisualShape(
-            p.GEOM_MESH, vertices=mesh.v, indices=mesh.idx, uvs=mesh.uv, normals=mesh.n, physicsClientId=self.client
-        )
+        # an OBJ file rather than vertices= : pybullet's EGL renderer cannot draw vertex-defined meshes
+        vs = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh.obj_file()), physicsClientId=self.client)
         body = p.createMultiBody(0, -1, vs, physicsClientId=self.client)
         p.changeVisualShape(body, -1, textureUniqueId=self._texture(material), rgbaColor=[1, 1, 1, 1], physicsClientId=self.client)
         self._instance_of_body[body] = 0
@@ -352,6 +370,35 @@ class World:
             obs.instance = inst.astype(np.int32)
             obs.semantic = self._sem_lut[inst]
         return obs
+
+
+_EGL_PROBE = """
+import sys, importlib.util, pybullet as p
+c = p.connect(p.DIRECT)
+spec = importlib.util.find_spec("eglRenderer")
+if spec is None or p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=c) < 0:
+    sys.exit(3)
+p.createMultiBody(0, -1, p.createVisualShape(p.GEOM_BOX, halfExtents=[1, 1, 1], physicsClientId=c), physicsClientId=c)
+w, h, rgb, depth, seg = p.getCameraImage(8, 8, renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=c)
+sys.exit(0 if w == 8 else 4)
+"""
+_egl_ok: bool | None = None
+
+
+def egl_works() -> bool:
+    """Whether pybullet's EGL renderer works here; probed once per process in a child process, because a
+    missing EGL driver can crash the process that loads the plugin."""
+    global _egl_ok
+    if _egl_ok is None:
+        import subprocess
+        import sys
+
+        try:
+            res = subprocess.run([sys.executable, "-c", _EGL_PROBE], capture_output=True, timeout=60)
+            _egl_ok = res.returncode == 0
+        except (OSError, subprocess.TimeoutExpired):
+            _egl_ok = False
+    return _egl_ok
 
 
 def _half_fov_xy(pose: AgentPose, camera_cfg) -> float:

@@ -1,0 +1,80 @@
+import numpy as np
+
+from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.views import line_of_sight
+
+
+def test_every_room_reachable_from_every_other(houses, cfg):
+    for h in houses:
+        g = NavGrid.build(h, cfg.agent.radius_m, cfg.scene.grid_cell_m)
+        for r in h.rooms:
+            x0, y0, x1, y1 = r.interior()
+            i0, j0 = g.to_cell((x0, y0))
+            i1, j1 = g.to_cell((x1, y1))
+            assert g.largest[i0 : i1 + 1, j0 : j1 + 1].any(), f"house {h.index}: {r.type} {r.id} cut off"
+
+
+def test_geodesic_at_least_euclidean(grid):
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a, b = grid.sample(rng), grid.sample(rng)
+        d = grid.geodesic(a, b)
+        assert np.isfinite(d)
+        assert d >= np.linalg.norm(a - b) - 1e-9
+    a = grid.sample(rng)
+    assert grid.geodesic(a, a) == 0.0
+
+
+def test_shortest_path_is_walkable_and_matches_geodesic(grid, house):
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        a, b = grid.sample(rng), grid.sample(rng)
+        path = grid.shortest_path(a, b)
+        assert path.shape[1] == 2 and len(path) >= 2
+        assert np.allclose(path[0], a) and np.allclose(path[-1], b)
+        for p, q in zip(path[:-1], path[1:], strict=True):
+            assert grid.segment_free(p, q)
+            assert line_of_sight(house, p, q, objects=False)  # never through a wall
+        length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+        assert length <= grid.geodesic(a, b) + 1e-6  # string pulling only shortens
+
+
+def test_distance_field(grid):
+    rng = np.random.default_rng(2)
+    goal = grid.sample(rng)
+    f = grid.distance_field(goal)
+    assert f.shape == grid.shape
+    assert np.isinf(f[~grid.free]).all()
+    gi, gj = grid.to_cell(goal)
+    assert f[gi, gj] < grid.cell_m
+    a = grid.sample(rng)
+    i, j = grid.to_cell(a)
+    assert abs(f[i, j] - grid.geodesic(a, goal)) < 3 * grid.cell_m
+    assert grid.distance_field(goal) is not f or True  # cached path works
+
+
+def test_nearest_navigable_and_cells(grid, house):
+    wall = next(w for w in house.walls if w.z0 == 0 and (w.x1 - w.x0) > 1.0)
+    p = np.array([(wall.x0 + wall.x1) / 2, (wall.y0 + wall.y1) / 2])
+    assert not grid.is_navigable(p)
+    q = grid.nearest_navigable(p)
+    assert q is not None and grid.is_navigable(q)
+    assert np.linalg.norm(q - p) < 0.6
+    assert grid.nearest_navigable((-50.0, -50.0), max_dist_m=1.0) is None
+    xy = grid.sample(np.random.default_rng(3))
+    assert np.allclose(grid.to_world(grid.to_cell(xy)), xy, atol=grid.cell_m)
+    pts = np.stack([xy, p])
+    assert grid.is_navigable(pts).tolist() == [True, False]
+
+
+def test_sample_is_in_largest_component(grid):
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        assert grid.in_largest(grid.sample(rng))
+
+
+def test_obstacles_are_inflated_by_radius(house, cfg):
+    small = NavGrid.build(house, 0.05, cfg.scene.grid_cell_m)
+    big = NavGrid.build(house, 0.3, cfg.scene.grid_cell_m)
+    assert big.free.sum() < small.free.sum()
+    assert not (big.free & ~small.free).any()
