@@ -1,0 +1,63 @@
+"""Baselines: the privileged expert solves the episodes, random does not, the heuristic sees only RGB."""
+
+import numpy as np
+import pytest
+
+from pixnav_cli.actions import Action
+from pixnav_cli.evaluation.evaluate import evaluate
+from pixnav_cli.evaluation.policies import EpisodeStart, HeuristicPolicy, baseline_names, make_policy
+from pixnav_cli.evaluation.protocol import Protocol
+from tests.evaluation.conftest import small_cfg
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return small_cfg(**{"eval.levels": ["1-3", "3-5"], "eval.episodes": 6})
+
+
+def test_expert_succeeds_on_nearly_every_episode(cfg):
+    report = evaluate(cfg, "expert")
+    rows = report["episodes"]
+    assert len(rows) == 12
+    assert sum(r["success"] for r in rows) >= 10
+    assert report["levels"]["1-3"]["sr"] >= 5 / 6
+    assert report["policy"]["privileged"] is True
+    assert all(r["collisions"] == 0 for r in rows)  # the expert never chooses a blocked move
+
+
+def test_random_succeeds_on_almost_none(cfg):
+    report = evaluate(cfg, "random")
+    assert sum(r["success"] for r in report["episodes"]) <= 2
+    assert report["levels"]["3-5"]["sr"] <= 1 / 6
+
+
+def test_heuristic_runs_on_the_same_episodes(cfg):
+    report = evaluate(cfg, "heuristic")
+    assert len(report["episodes"]) == 12 and report["policy"]["privileged"] is False
+    assert {r["level"] for r in report["episodes"]} == {"1-3", "3-5"}
+
+
+def test_heuristic_turns_toward_the_goal_pixel_and_walks():
+    cfg = small_cfg()
+    pol = HeuristicPolicy(cfg, Protocol.from_config(cfg))
+    frame = np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8)
+    w, h = cfg.camera.width, cfg.camera.height
+    # a floor pixel far to the left: turn left first, then walk
+    pol.reset(EpisodeStart(frame, (5.0, h - 20.0), seed=0), None)
+    first = pol.act(frame, False).action
+    assert first == Action.TURN_LEFT
+    # a floor pixel straight ahead near the bottom: under 1 m away on a flat floor
+    guess = pol.goal_guess(((w - 1) / 2, h - 1.0), w, h)
+    assert guess[1] == pytest.approx(0.0) and 0.5 < guess[0] < 1.5
+    # a pixel above the horizon: no ground-plane range, the fixed guess
+    assert np.hypot(*pol.goal_guess(((w - 1) / 2, 10.0), w, h)) == pytest.approx(3.0)
+
+
+def test_random_is_reproducible_and_registry_lists_baselines():
+    cfg = small_cfg()
+    assert baseline_names() == ["expert", "heuristic", "random"]
+    frame = np.zeros((8, 8, 3), np.uint8)
+    a, b = make_policy("random", cfg, Protocol.from_config(cfg)), make_policy("random", cfg, Protocol.from_config(cfg))
+    a.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
+    b.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
+    assert [a.act(None, False).action for _ in range(20)] == [b.act(None, False).action for _ in range(20)]

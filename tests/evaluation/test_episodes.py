@@ -1,0 +1,48 @@
+"""The episode set is a pure function of (split, seed, level, count): the same for every policy and
+every worker count, and results are identical for any worker count."""
+
+from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, sample_slot
+from pixnav_cli.evaluation.evaluate import evaluate
+from tests.evaluation.conftest import small_cfg
+
+
+def _specs(report):
+    return [r["spec"] for r in report["episodes"]]
+
+
+def test_same_episodes_for_every_policy_and_identical_results_for_any_worker_count():
+    cfg = small_cfg(**{"eval.levels": ["1-3", "3-5"], "eval.episodes": 2})
+    random1 = evaluate(cfg, "random")
+    random2 = evaluate(cfg.model_copy(update={"eval": cfg.eval.model_copy(update={"workers": 2})}), "random")
+    expert = evaluate(cfg, "expert")
+    assert [(r["level"], r["index"]) for r in random1["episodes"]] == [("1-3", 0), ("1-3", 1), ("3-5", 0), ("3-5", 1)]
+    assert all(r["sampled"] for r in random1["episodes"])
+    assert _specs(random1) == _specs(expert)
+    assert random1["episodes"] == random2["episodes"]
+    assert random1["levels"] == random2["levels"]
+    assert random2["run"]["workers"] == 2
+    for r in random1["episodes"]:
+        lo, hi = (1.0, 3.0) if r["level"] == "1-3" else (3.0, 5.0)
+        assert lo <= r["geodesic_m"] <= hi
+
+
+def test_slots_do_not_depend_on_what_ran_before():
+    cfg = small_cfg()
+    slot = EpisodeSlot("1-3", 2)
+    _, alone, first_alone, _ = sample_slot(cfg, slot, WorldCache(cfg))
+    worlds = WorldCache(cfg)
+    for k in range(2):
+        sample_slot(cfg, EpisodeSlot("1-3", k), worlds)
+    _, after, first_after, _ = sample_slot(cfg, slot, worlds)
+    assert alone == after
+    assert (first_alone.rgb == first_after.rgb).all()
+
+
+def test_seed_and_split_change_the_episodes():
+    cfg = small_cfg(**{"eval.episodes": 1})
+    base = sample_slot(cfg, EpisodeSlot("1-3", 0), WorldCache(cfg))[1]
+    other_seed = small_cfg(**{"eval.episodes": 1, "eval.seed": 1})
+    test_split = small_cfg(**{"eval.episodes": 1, "eval.split": "test"})
+    assert sample_slot(other_seed, EpisodeSlot("1-3", 0), WorldCache(other_seed))[1] != base
+    s = sample_slot(test_split, EpisodeSlot("1-3", 0), WorldCache(test_split))[1]
+    assert s.split == "test" and s.scene_seed != base.scene_seed
