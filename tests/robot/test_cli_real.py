@@ -55,7 +55,10 @@ def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video
     ep = store.read_episode(0)
     assert store.split == "real" and ep.rgb.shape == (out["steps"], 120, 160, 3)
     assert np.isfinite(ep.pose).all() and ep.pose[0].tolist() == pytest.approx([0, 0, 0, 0], abs=1e-6)
-    assert np.isfinite(ep.track).all()  # the tiny model has a tracking head
+    assert np.isfinite(ep.track).all()  # the tiny model's predicted track (no ground truth on a real robot)
+    assert ep.distance.tolist() == list(range(out["steps"] - 1, -1, -1))
+    run = store.attrs["drive_runs"][0]
+    assert len(run["predicted_track"]) == out["steps"] and run["predicted_track"][0] == pytest.approx(ep.track[0].tolist(), abs=0.01)
     assert store.attrs["drive_runs"][0]["robot"] == "ros2"
 
 

@@ -61,11 +61,17 @@ def test_drive_expert_reaches_pixel_goal_and_records(runner, cli, tmp_path, goal
     assert out["final_geodesic_m"] <= PixnavConfig().gen.success_distance_m
     assert out["actions"][-1] == "Stop" and out["actions"].count("MoveAhead") >= 2
     store = TrajectoryStore.open(tmp_path / "rec")
-    assert store.split == "sim" and store.num_episodes == 1
+    assert store.split == "val" and store.num_episodes == 1  # the house split, so `data show` rebuilds the house
     ep = store.read_episode(0)
     assert len(ep.action) == out["steps"] and ep.rgb.shape[1:] == (120, 160, 3)
     assert ep.goal_pixel.tolist() == [x, y] and np.isfinite(ep.goal_point).all()
-    assert np.isfinite(ep.pose).all() and ep.track_visible[0]
+    assert np.isfinite(ep.pose).all() and ep.track_visible[0] and ep.house_index == 0
+    assert ep.distance.tolist() == list(range(out["steps"] - 1, -1, -1))  # hindsight labels, as in gen
+    from pixnav_cli.data.inspect import verify_store
+
+    report = verify_store(store)
+    assert report.ok, report.violations  # a sim drive is a valid training episode (true track labels)
+    assert len(store.attrs["drive_runs"][0]["predicted_distance"]) == out["steps"]
     assert "step   1" in res.stderr
 
 

@@ -65,22 +65,10 @@ class SimExpertPolicy:
     def reset(self, first_rgb: np.ndarray, goal_pixel: tuple[float, float]) -> None:
         from pixnav_cli.data.episodes import expert_settings
         from pixnav_cli.data.expert import ShortestPathExpert
-        from pixnav_cli.sim.camera import unproject
 
-        world, cam = self.robot.world, self.cfg.camera
-        obs = self.robot.last_obs if self.robot.last_obs is not None else world.render()
-        x, y = (int(round(v)) for v in goal_pixel)
-        if not (0 <= x < cam.width and 0 <= y < cam.height):
-            raise InputError(f"goal pixel {goal_pixel} is outside the {cam.width}x{cam.height} frame: pick one inside it")
-        z = float(obs.depth[y, x])
-        if not cam.near_m < z < cam.far_m * 0.99:
-            raise InputError(f"goal pixel {goal_pixel} looks at nothing within {cam.far_m:g} m (depth {z:.2f} m): pick a pixel on the floor or an object")
-        point = unproject(np.array([[x, y]], dtype=np.float64), np.array([z]), world.pose, cam)[0]
-        target = world.navgrid.nearest_navigable(point[:2])
-        if target is None:
-            raise InputError(f"no navigable floor near the goal pixel {goal_pixel} (point {np.round(point, 2).tolist()}): pick another pixel")
-        self.goal_point, self.goal_target = point, np.asarray(target, dtype=np.float64)
-        self.expert = ShortestPathExpert(world.navgrid, self.goal_target, point, self.cfg, expert_settings(self.cfg))
+        world = self.robot.world
+        self.goal_point, self.goal_target = sim_goal(self.robot, self.cfg, goal_pixel)
+        self.expert = ShortestPathExpert(world.navgrid, self.goal_target, self.goal_point, self.cfg, expert_settings(self.cfg))
         self.start_geodesic_m = self.geodesic_m()
 
     def geodesic_m(self) -> float:
@@ -105,6 +93,25 @@ class SimExpertPolicy:
             action = Action.STOP  # e.g. a look action on a robot without tilt
         steps_left = self.geodesic_m() / self.cfg.actions.forward_m
         return StepOutput(int(action), uv, float(steps_left))
+
+
+def sim_goal(robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The 3D point under `goal_pixel` in the sim robot's last frame, and the navigable point nearest to it."""
+    from pixnav_cli.sim.camera import unproject
+
+    world, cam = robot.world, cfg.camera
+    obs = robot.last_obs if robot.last_obs is not None else world.render(semantic=False)
+    x, y = (int(round(v)) for v in goal_pixel)
+    if not (0 <= x < cam.width and 0 <= y < cam.height):
+        raise InputError(f"goal pixel {goal_pixel} is outside the {cam.width}x{cam.height} frame: pick one inside it")
+    z = float(obs.depth[y, x])
+    if not cam.near_m < z < cam.far_m * 0.99:
+        raise InputError(f"goal pixel {goal_pixel} looks at nothing within {cam.far_m:g} m (depth {z:.2f} m): pick a pixel on the floor or an object")
+    point = unproject(np.array([[x, y]], dtype=np.float64), np.array([z]), world.pose, cam)[0]
+    target = world.navgrid.nearest_navigable(point[:2])
+    if target is None:
+        raise InputError(f"no navigable floor near the goal pixel {goal_pixel} (point {np.round(point, 2).tolist()}): pick another pixel")
+    return point, np.asarray(target, dtype=np.float64)
 
 
 def load_policy(spec: str, robot: Any, cfg: Any, device: str = "cpu") -> tuple[StepPolicy, Any]:

@@ -1,10 +1,13 @@
 """Every drive is saved as one episode in the trajectory store format (`pixnav_cli.data.store`).
 
-Per step: the frame the policy saw, the action it chose, its predicted goal track and temporal distance,
-the odometry pose at that frame (NaN where the robot has none) and whether the previous action bumped.
-Real runs have no 3D goal: goal_point / goal_target / geodesic_m are NaN. The store is created with
-split 'real' (or 'sim' for the sim robot); later runs append to it. Each run's end reason, robot type and
-goal are kept in the store's `drive_runs` attribute.
+Per step: the frame the policy saw, the action it chose, the odometry pose at that frame (NaN where the
+robot has none) and whether the previous action bumped. `data/distance` is the hindsight label (steps
+left until the run ended), as in generated data. `data/track` is the goal's true projection on the sim
+robot (`SimGoalTruth`, occlusion-checked like `pixnav gen`), and the policy's predicted track on a real
+robot, where no ground truth exists. Real runs have no 3D goal: goal_point / goal_target / geodesic_m
+are NaN. The store is created with split 'real' (or 'sim' for the sim robot); later runs append to it.
+Each run's robot, end reason, goal, and the policy's per-step predicted track and temporal distance are
+kept in the store's `drive_runs` attribute.
 """
 
 from __future__ import annotations
@@ -19,11 +22,36 @@ import numpy as np
 from pixnav_cli.errors import StoreError
 
 
+class SimGoalTruth:
+    """Ground truth for a pixel goal on the sim robot: the 3D goal point and its projection in each frame."""
+
+    def __init__(self, robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> None:
+        from pixnav_cli.robot.policies import sim_goal
+
+        self.robot, self.cfg = robot, cfg
+        self.point, self.target = sim_goal(robot, cfg, goal_pixel)
+        self.start_geodesic_m = self.geodesic_m()
+
+    def geodesic_m(self) -> float:
+        p = self.robot.world.pose
+        return float(self.robot.world.navgrid.geodesic(np.array([p.x, p.y]), self.target))
+
+    def track(self) -> tuple[tuple[float, float], bool]:
+        """(goal pixel in the robot's current frame, visible and not occluded)."""
+        from pixnav_cli.data.episodes import goal_visibility
+
+        uv, visible = goal_visibility(self.point, self.robot.world.pose, self.robot.last_obs.depth, self.cfg)
+        return (float(uv[0]), float(uv[1])), bool(visible)
+
+
 class DriveRecorder:
-    def __init__(self, path: str | Path, cfg: Any, split: str = "real") -> None:
+    def __init__(self, path: str | Path, cfg: Any, split: str = "real", truth: SimGoalTruth | None = None) -> None:
         self.path = Path(path)
         self.cfg = cfg
         self.split = split
+        self.truth = truth
+        self.visible: list[bool] = []
+        self.predicted_track: list[tuple[float, float]] = []
         self.rgb: list[np.ndarray] = []
         self.action: list[int] = []
         self.track: list[tuple[float, float]] = []
@@ -33,10 +61,18 @@ class DriveRecorder:
         self.episode_index: int | None = None
 
     def add(self, rgb: np.ndarray, action: int, track, distance: float, pose, collided: bool) -> None:
+        h, w = self.cfg.camera.height, self.cfg.camera.width
+        predicted = (math.nan, math.nan) if track is None else (float(track[0]), float(track[1]))
+        if self.truth is not None:
+            label, visible = self.truth.track()
+        else:
+            label = predicted
+            visible = all(math.isfinite(v) for v in label) and -0.5 <= label[0] < w - 0.5 and -0.5 <= label[1] < h - 0.5
         self.rgb.append(np.asarray(rgb, dtype=np.uint8))
         self.action.append(int(action))
-        t = (math.nan, math.nan) if track is None else (float(track[0]), float(track[1]))
-        self.track.append(t)
+        self.track.append(label)
+        self.visible.append(bool(visible))
+        self.predicted_track.append(predicted)
         self.distance.append(float(distance) if distance is not None else math.nan)
         self.pose.append(tuple(float(v) for v in pose) if pose is not None else (math.nan,) * 4)
         self.collided.append(bool(collided))
@@ -61,16 +97,15 @@ class DriveRecorder:
                 )
         else:
             writer = TrajectoryWriter.create(self.path, self.cfg, split=self.split)
-        distance = np.asarray(self.distance, dtype=np.float64)
-        distance = np.where(np.isfinite(distance), np.round(distance), -1).astype(np.int32)  # -1: not predicted
+        t = len(self.action)
         track = np.asarray(self.track, dtype=np.float32)
         nan3 = np.full(3, np.nan, dtype=np.float32)
         values = dict(
             rgb=np.stack(self.rgb),
             action=np.asarray(self.action, dtype=np.int8),
             track=track,
-            track_visible=np.isfinite(track).all(axis=1),
-            distance=distance,
+            track_visible=np.asarray(self.visible, dtype=bool),
+            distance=np.arange(t - 1, -1, -1, dtype=np.int32),  # hindsight: steps until the run ended
             pose=np.asarray(self.pose, dtype=np.float32),
             collided=np.asarray(self.collided, dtype=bool),
             goal_pixel=np.asarray(goal_pixel, dtype=np.float32),
@@ -90,7 +125,14 @@ class DriveRecorder:
             writer.append(EpisodeRecord(**{k: v for k, v in values.items() if k in names}))
         store = TrajectoryStore.open(self.path, mode="r+")
         runs = list(store.root.attrs.get("drive_runs", []))
-        runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info})
+        runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info,
+                     "predicted_track": [[_num(u), _num(v)] for u, v in self.predicted_track],
+                     "predicted_distance": [_num(d) for d in self.distance]})
         store.root.attrs["drive_runs"] = runs
         self.episode_index = index
         return index
+
+
+def _num(v: float) -> float | None:
+    """JSON-safe: NaN (no prediction) becomes null."""
+    return round(float(v), 2) if math.isfinite(v) else None

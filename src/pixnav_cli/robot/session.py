@@ -14,7 +14,7 @@ from pixnav_cli.robot.base import make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
 from pixnav_cli.robot.policies import SimExpertPolicy, StepPolicy
-from pixnav_cli.robot.recording import DriveRecorder
+from pixnav_cli.robot.recording import DriveRecorder, SimGoalTruth
 from pixnav_cli.robot.safety import FrameSource, stop_on_signal
 from pixnav_cli.robot.target import plan_pixel_goal
 
@@ -95,18 +95,20 @@ def run_drive(
                 x, y = goal_pixel
                 if not (0 <= x <= first.shape[1] - 1 and 0 <= y <= first.shape[0] - 1):
                     raise InputError(f"--pixel {x:g},{y:g} is outside the {first.shape[1]}x{first.shape[0]} frame: pick one inside it")
+                truth = SimGoalTruth(robot, cfg, goal_pixel) if getattr(robot, "world", None) is not None else None
                 if policy == "expert":
                     policy = SimExpertPolicy(robot, cfg)
-                recorder = DriveRecorder(record, cfg, split="sim" if robot.type == "sim" else "real") if record else None
+                split = cfg.scene.split if truth is not None else "real"  # sim: the house split, so `data show` can rebuild it
+                recorder = DriveRecorder(record, cfg, split=split, truth=truth) if record else None
                 result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, dry_run=dry_run, confirm=confirm,
                                on_step=on_step, recorder=recorder, first_frame=first)
                 if plan_info is not None:
                     result.extra["plan"] = plan_info
-                if isinstance(policy, SimExpertPolicy) and policy.expert is not None:
-                    result.extra["final_geodesic_m"] = round(policy.geodesic_m(), 3)
-                    result.extra["start_geodesic_m"] = round(policy.start_geodesic_m, 3)
+                if truth is not None:
+                    result.extra["start_geodesic_m"] = round(truth.start_geodesic_m, 3)
+                    result.extra["final_geodesic_m"] = round(truth.geodesic_m(), 3)
                 if recorder is not None and len(recorder):
-                    result.episode_index = recorder.save(goal_pixel, _run_info(result, robot.type), **_goal_meta(policy, robot))
+                    result.episode_index = recorder.save(goal_pixel, _run_info(result, robot.type), **_goal_meta(truth, robot))
                 return result
             finally:
                 frames.close()
@@ -117,13 +119,12 @@ def _run_info(result: DriveResult, robot_type: str) -> dict:
             "duration_s": round(result.duration_s, 3), "dry_run": result.dry_run}
 
 
-def _goal_meta(policy: Any, robot: Any) -> dict:
+def _goal_meta(truth: SimGoalTruth | None, robot: Any) -> dict:
     meta: dict = {}
-    if isinstance(policy, SimExpertPolicy) and policy.goal_point is not None:
-        meta.update(goal_point=policy.goal_point, goal_target=policy.goal_target)
-        g = policy.start_geodesic_m
-        meta["geodesic_m"] = g if math.isfinite(g) else math.nan
-    house = getattr(robot, "house", None)
-    if house is not None and getattr(house, "seed", None) is not None:
+    if truth is not None:
+        g = truth.start_geodesic_m
+        meta.update(goal_point=truth.point, goal_target=truth.target, geodesic_m=g if math.isfinite(g) else math.nan)
+        house = robot.house
         meta["scene_seed"] = int(house.seed)
+        meta["house_index"] = int(getattr(house, "index", -1))
     return meta
