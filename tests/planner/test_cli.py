@@ -25,6 +25,12 @@ def test_plan_bad_inputs_exit_2(runner, cli, tmp_path):
     assert res.exit_code == 2 and "exactly 3 numbers" in res.output
     res = runner.invoke(cli, ["plan", "--replay", str(tmp_path / "t.json")])
     assert res.exit_code == 2 and "trace" in res.output
+    res = runner.invoke(cli, ["plan", "--sim-seed", "1", "--target", "bed", "--planner", "llm"])
+    assert res.exit_code == 2 and "no LLM endpoint configured" in res.output  # before building the house
+    bad = tmp_path / "memory.json"
+    bad.write_text('{"visited_rooms": 3}')
+    res = runner.invoke(cli, ["plan", "--sim-seed", "1", "--target", "bed", "--planner", "prior", "--memory", str(bad)])
+    assert res.exit_code == 2 and "is not a PlanMemory" in res.output and "Traceback" not in res.output
 
 
 def test_plan_images_json_trace_out_then_replay(runner, cli, server, tmp_path):

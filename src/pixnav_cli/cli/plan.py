@@ -60,6 +60,35 @@ def usage_table(rows: list[dict]) -> None:
     console.print(table)
 
 
+def _panorama(cfg, sim_seed: int | None, xyyaw: list[float] | None, images: list[Path] | None, angles: str | None):
+    import math
+
+    from pixnav_cli.planner.panorama import images_panorama, sim_panorama
+    from pixnav_cli.planner.pipeline import check_endpoints
+
+    if sim_seed is None:
+        return images_panorama(images or [], _floats(angles, "--angles"), cfg.planner.view_spacing_deg)
+    if images:
+        raise InputError("give images or --sim-seed, not both")
+    check_endpoints(cfg.planner, "sim")  # before building the house
+    return sim_panorama(cfg, None if xyyaw is None else (xyyaw[0], xyyaw[1], math.radians(xyyaw[2])))
+
+
+def load_memory(path: Path | None):
+    from pydantic import ValidationError
+
+    from pixnav_cli.planner.types import PlanMemory
+
+    if path is None:
+        return PlanMemory()
+    if not path.is_file():
+        raise InputError(f"memory file {path} not found: check the --memory path")
+    try:
+        return PlanMemory.model_validate_json(path.read_text())
+    except ValidationError as exc:
+        raise InputError(f"{path} is not a PlanMemory ({exc.errors()[0]['msg']}): see docs/planner.md for its fields") from None
+
+
 def result_line(result) -> str:
     g = result.goal
     sight = "in sight" if result.decision.target_in_sight else "not in sight"
@@ -115,8 +144,7 @@ def plan_cmd(
     """Plan where to go: perceive -> summarize -> cluster -> plan -> ground, shown stage by stage."""
     from pixnav_cli.planner import pipeline
     from pixnav_cli.planner import trace as traces
-    from pixnav_cli.planner.panorama import images_panorama, panorama_from_json, sim_panorama
-    from pixnav_cli.planner.types import PlanMemory
+    from pixnav_cli.planner.panorama import panorama_from_json
 
     hook = None if quiet else stage_panel
     if replay is not None:
@@ -132,11 +160,8 @@ def plan_cmd(
             planner__grounding=_grounding(grounding, grounding_url), planner__llm__base_url=llm_url,
             planner__llm__model=llm_model, planner__vlm__model=vlm_model, planner__cache=False if no_cache else None,
         )
-        if sim_seed is not None:
-            panorama = sim_panorama(cfg, None if xyyaw is None else (xyyaw[0], xyyaw[1], xyyaw[2] * 3.141592653589793 / 180))
-        else:
-            panorama = images_panorama(images or [], _floats(angles, "--angles"), cfg.planner.view_spacing_deg)
-        mem = PlanMemory.model_validate_json(memory.read_text()) if memory else PlanMemory()
+        panorama = _panorama(cfg, sim_seed, xyyaw, images, angles)
+        mem = load_memory(memory)
         session = pipeline.build_session(cfg.planner, panorama)
         result = pipeline.plan(target, panorama, cfg.planner, mem, session=session, on_stage=hook)
         if trace is not None:

@@ -252,18 +252,18 @@ class HttpGrounder:
         return None if det is None else self._hit(view, det, floor=True)
 
 
-def resolve_grounding(cfg: PlannerConfig, panorama: Panorama) -> Any:
-    """The grounding config actually used ('auto' becomes sim for simulator panoramas, else vlm)."""
+def resolve_grounding(cfg: PlannerConfig, source: str) -> Any:
+    """The grounding config used for a panorama from `source` ('auto' becomes sim for simulator panoramas, else vlm)."""
     from pixnav_cli.config.planner import SimGroundingConfig, VlmGroundingConfig
 
     if cfg.grounding.type != "auto":
         return cfg.grounding
-    return SimGroundingConfig() if panorama.source == "sim" else VlmGroundingConfig()
+    return SimGroundingConfig() if source == "sim" else VlmGroundingConfig()
 
 
 def ground(decision: Decision, panorama: Panorama, cfg: PlannerConfig, session: LLMSession) -> PixelGoal:
     """Stage 5: the target's mask centre when in sight, else the centre of the chosen view's floor."""
-    gcfg = resolve_grounding(cfg, panorama)
+    gcfg = resolve_grounding(cfg, panorama.source)
     grounder = GROUNDERS[gcfg.type](gcfg, cfg, session)
     if not 0 <= decision.view_id < len(panorama.views):
         raise LLMError(f"the plan chose view {decision.view_id} but the panorama has {len(panorama.views)} views")

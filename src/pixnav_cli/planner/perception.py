@@ -85,15 +85,16 @@ class SimPerceiver:
         )
 
 
-def resolve_perception(cfg: PlannerConfig, panorama: Panorama) -> str:
+def resolve_perception(cfg: PlannerConfig, source: str) -> str:
+    """The perceiver used for a panorama from `source` ('auto' becomes sim for simulator panoramas, else vlm)."""
     if cfg.perception != "auto":
         return cfg.perception
-    return "sim" if panorama.source == "sim" else "vlm"
+    return "sim" if source == "sim" else "vlm"
 
 
 def perceive(panorama: Panorama, cfg: PlannerConfig, session: LLMSession) -> list[Caption]:
     """Stage 1: one caption per view."""
-    perceiver = PERCEIVERS[resolve_perception(cfg, panorama)](cfg, session)
+    perceiver = PERCEIVERS[resolve_perception(cfg, panorama.source)](cfg, session)
     return [perceiver.caption(i, view) for i, view in enumerate(panorama.views)]
 
 

@@ -10,8 +10,8 @@ from collections.abc import Callable
 from typing import Any
 
 from pixnav_cli.config.planner import PlannerConfig
-from pixnav_cli.errors import InputError
-from pixnav_cli.planner.client import HttpChatClient, ReplyCache, resolve_endpoint
+from pixnav_cli.errors import InputError, LLMError
+from pixnav_cli.planner.client import HttpChatClient, ReplyCache, no_endpoint_message, resolve_endpoint
 from pixnav_cli.planner.grounding import ground, resolve_grounding
 from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
 from pixnav_cli.planner.planners import PLANNERS
@@ -22,23 +22,35 @@ from pixnav_cli.planner.types import Panorama, PlanMemory, PlanResult
 StageHook = Callable[[str, Any], None]
 
 
-def roles_needed(cfg: PlannerConfig, panorama: Panorama) -> set[str]:
-    """Which model endpoints a run will call: none at all for prior planning on sim perception and grounding."""
+def roles_needed(cfg: PlannerConfig, source: str) -> set[str]:
+    """Which model endpoints a run on a panorama from `source` ('images' | 'sim') will call.
+
+    None at all for the `prior` planner with `sim` perception and grounding.
+    """
     roles = set()
-    if resolve_perception(cfg, panorama) == "vlm":
+    if resolve_perception(cfg, source) == "vlm":
         roles |= {"vlm", "llm"}
     if cfg.type == "llm":
         roles.add("llm")
-    if resolve_grounding(cfg, panorama).type == "vlm":
+    if resolve_grounding(cfg, source).type == "vlm":
         roles.add("vlm")
     return roles
 
 
+def check_endpoints(cfg: PlannerConfig, source: str) -> None:
+    """Fail before any work (such as building a house) if a needed endpoint is not configured."""
+    for role in sorted(roles_needed(cfg, source)):
+        ep = resolve_endpoint(cfg, role)
+        if not ep.base_url or not ep.model:
+            raise LLMError(no_endpoint_message(role))
+
+
 def build_session(cfg: PlannerConfig, panorama: Panorama, transport: Any = None) -> LLMSession:
     """Clients for just the endpoints this run needs; fails before any work if one is not configured."""
+    check_endpoints(cfg, panorama.source)
     cache = ReplyCache(cfg.cache_dir) if cfg.cache else None
     clients: dict[str, HttpChatClient] = {}
-    for role in sorted(roles_needed(cfg, panorama)):
+    for role in sorted(roles_needed(cfg, panorama.source)):
         clients[role] = HttpChatClient(resolve_endpoint(cfg, role), role=role, cache=cache, transport=transport)
     return LLMSession(cfg, llm=clients.get("llm"), vlm=clients.get("vlm"))
 
@@ -75,7 +87,7 @@ def plan(
     return PlanResult(
         target=target,
         planner=cfg.type,
-        perception=resolve_perception(cfg, panorama),
+        perception=resolve_perception(cfg, panorama.source),
         grounding=goal.backend,
         captions=captions,
         summary=summary,
