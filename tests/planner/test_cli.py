@@ -99,3 +99,20 @@ def test_plan_offline_in_the_simulator(runner, cli, tmp_path, target):
     assert cv2.imread(str(ann)) is not None
     res = runner.invoke(cli, ["plan", "--replay", str(trace), "--json", "-q"])
     assert res.exit_code == 0 and json.loads(res.stdout)["goal"] == result["goal"]
+
+
+def test_failed_run_still_writes_its_trace_and_replays_the_failure(runner, cli, server, tmp_path):
+    img = tmp_path / "v.png"
+    cv2.imwrite(str(img), np.zeros((48, 64, 3), np.uint8))
+    server.script("A bedroom.", "A bed.", "no json, sorry", "still none")
+    trace = tmp_path / "t.json"
+    args = ["--set", "planner.max_repair_attempts=1", "plan", str(img), "-t", "bed", "--llm-url", server.url, "--llm-model", "test-model",
+            "--no-cache", "--trace", str(trace)]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 2 and "stage 'summarize' in 2 tries" in res.output
+    data = json.loads(trace.read_text())
+    assert data["result"] is None and "summarize" in data["error"]
+    assert [e["stage"] for e in data["exchanges"]] == ["perceive", "perceive", "summarize", "summarize"]
+    assert data["exchanges"][2]["error"] == "the reply contains no JSON object"
+    res = runner.invoke(cli, ["plan", "--replay", str(trace), "-q"])
+    assert res.exit_code == 2 and "stage 'summarize' in 2 tries" in res.output

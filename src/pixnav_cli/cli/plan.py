@@ -8,10 +8,10 @@ from pathlib import Path
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
-from pixnav_cli.errors import InputError
+from pixnav_cli.errors import InputError, PixnavError
 
 # a group (so `pixnav plan IMAGE --target bed` works with a callback) must allow options after arguments
-app = typer.Typer(context_settings={"allow_interspersed_args": True})
+app = typer.Typer(context_settings={"allow_interspersed_args": True}, subcommand_metavar="")
 
 
 def stage_panel(stage: str, value) -> None:
@@ -163,7 +163,15 @@ def plan_cmd(
         panorama = _panorama(cfg, sim_seed, xyyaw, images, angles)
         mem = load_memory(memory)
         session = pipeline.build_session(cfg.planner, panorama)
-        result = pipeline.plan(target, panorama, cfg.planner, mem, session=session, on_stage=hook)
+        try:
+            result = pipeline.plan(target, panorama, cfg.planner, mem, session=session, on_stage=hook)
+        except PixnavError as exc:
+            if trace is not None:  # keep what was asked and answered up to the failure
+                traces.save_trace(trace, traces.make_trace(target, cfg.planner, mem, panorama, session, None, str(exc)))
+                console.print(f"trace of the failed run written to {trace}")
+            raise
+        finally:
+            session.close()
         if trace is not None:
             traces.save_trace(trace, traces.make_trace(result.target, cfg.planner, mem, panorama, session, result))
             console.print(f"trace written to {trace}")

@@ -167,6 +167,13 @@ class LLMSession:
             f"use a stronger model (planner.{role}.model) or raise planner.max_repair_attempts"
         )
 
+    def close(self) -> None:
+        """Close the HTTP clients (a session may be reused across many plans before this)."""
+        for backend in {id(b): b for b in self.backends.values() if b is not None}.values():
+            close = getattr(backend, "close", None)
+            if close is not None:
+                close()
+
     @property
     def usage(self) -> list[dict[str, Any]]:
         return usage_table(self.exchanges)

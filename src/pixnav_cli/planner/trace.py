@@ -28,10 +28,20 @@ class Trace(BaseModel):
     memory: PlanMemory
     panorama: dict[str, Any] = Field(description="The input views (arrays base64 .npz)")
     exchanges: list[Exchange]
-    result: PlanResult
+    result: PlanResult | None = Field(None, description="The plan; None when the run failed (see error)")
+    error: str | None = Field(None, description="Why the run failed, for a trace of a failed run")
 
 
-def make_trace(target: str, cfg: PlannerConfig, memory: PlanMemory, panorama: Panorama, session: LLMSession, result: PlanResult) -> Trace:
+def make_trace(
+    target: str,
+    cfg: PlannerConfig,
+    memory: PlanMemory,
+    panorama: Panorama,
+    session: LLMSession,
+    result: PlanResult | None,
+    error: str | None = None,
+) -> Trace:
+    """A trace of a finished run, or of a failed one (result None, error set: every exchange up to the failure)."""
     return Trace(
         target=target,
         planner=cfg.model_dump(mode="json"),
@@ -39,6 +49,7 @@ def make_trace(target: str, cfg: PlannerConfig, memory: PlanMemory, panorama: Pa
         panorama=panorama_to_json(panorama),
         exchanges=session.exchanges,
         result=result,
+        error=error,
     )
 
 
