@@ -58,7 +58,8 @@ def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video
     assert np.isfinite(ep.track).all()  # the tiny model's predicted track (no ground truth on a real robot)
     assert ep.distance.tolist() == list(range(out["steps"] - 1, -1, -1))
     run = store.attrs["drive_runs"][0]
-    assert len(run["predicted_track"]) == out["steps"] and run["predicted_track"][0] == pytest.approx(ep.track[0].tolist(), abs=0.01)
+    assert len(run["predicted_track"]) == out["steps"] and ep.track[0].tolist() == [80.0, 60.0] and ep.track_visible[0]
+    assert run["predicted_track"][-1] == pytest.approx(ep.track[-1].tolist(), abs=0.01)  # later frames: predictions
     assert store.attrs["drive_runs"][0]["robot"] == "ros2"
 
 

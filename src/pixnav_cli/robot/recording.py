@@ -99,12 +99,15 @@ class DriveRecorder:
             writer = TrajectoryWriter.create(self.path, self.cfg, split=self.split)
         t = len(self.action)
         track = np.asarray(self.track, dtype=np.float32)
+        visible = np.asarray(self.visible, dtype=bool)
+        if self.truth is None:  # in the first frame the goal is, by definition, the chosen pixel
+            track[0], visible[0] = np.asarray(goal_pixel, dtype=np.float32), True
         nan3 = np.full(3, np.nan, dtype=np.float32)
         values = dict(
             rgb=np.stack(self.rgb),
             action=np.asarray(self.action, dtype=np.int8),
             track=track,
-            track_visible=np.asarray(self.visible, dtype=bool),
+            track_visible=visible,
             distance=np.arange(t - 1, -1, -1, dtype=np.int32),  # hindsight: steps until the run ended
             pose=np.asarray(self.pose, dtype=np.float32),
             collided=np.asarray(self.collided, dtype=bool),
