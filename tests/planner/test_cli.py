@@ -116,3 +116,20 @@ def test_failed_run_still_writes_its_trace_and_replays_the_failure(runner, cli, 
     assert data["exchanges"][2]["error"] == "the reply contains no JSON object"
     res = runner.invoke(cli, ["plan", "--replay", str(trace), "-q"])
     assert res.exit_code == 2 and "stage 'summarize' in 2 tries" in res.output
+
+
+def test_llm_planner_on_a_simulated_panorama(runner, cli, server, tmp_path):
+    """sim perception (exact records, no summarize call), LLM cluster and plan, sim grounding on true masks."""
+    graph = {"current_room": "r0", "rooms": [{"id": "r0", "room_type": "corridor", "view_ids": [0, 1, 2, 3, 4, 5]}], "edges": []}
+    decision = {"view_id": 5, "goal": "tv monitor", "target_in_sight": True, "reason": "a tv monitor is in view 5"}
+    server.script(json.dumps(graph), json.dumps(decision))
+    args = ["plan", "--sim-seed", "7", "--split", "val", "--planner", "llm", "-t", "tv_monitor", "--llm-url", server.url,
+            "--llm-model", "test-model", "--no-cache", "--json", "-q"]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    result = json.loads(res.stdout)
+    assert [r.body["response_format"]["json_schema"]["name"] for r in server.chat_requests] == ["cluster", "plan"]
+    records = server.chat_requests[0].body["messages"][0]["content"]
+    assert '"room_type":"office"' in records and "tv_monitor" in records  # ground-truth records reach the LLM
+    assert result["goal"]["source"] == "mask" and result["goal"]["view_id"] == 5
+    assert result["templates"] == {"cluster": "cluster.v1", "plan": "plan.v1"}
