@@ -59,7 +59,8 @@ def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video
     assert ep.distance.tolist() == list(range(out["steps"] - 1, -1, -1))
     run = store.attrs["drive_runs"][0]
     assert len(run["predicted_track"]) == out["steps"] and ep.track[0].tolist() == [80.0, 60.0] and ep.track_visible[0]
-    assert run["predicted_track"][-1] == pytest.approx(ep.track[-1].tolist(), abs=0.01)  # later frames: predictions
+    if out["steps"] > 1:  # later frames: the predictions
+        assert run["predicted_track"][-1] == pytest.approx(ep.track[-1].tolist(), abs=0.01)
     assert store.attrs["drive_runs"][0]["robot"] == "ros2"
 
 

@@ -31,7 +31,7 @@ def drive(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON"),
 ) -> None:
     """Drive toward a pixel goal: live status on stderr, the result on stdout, Stop on every exit."""
-    from pixnav_cli.robot.cli_support import LiveStatus, choose_sources
+    from pixnav_cli.robot.cli_support import LiveStatus, choose_sources, pick_pixel
 
     cfg = choose_sources(resolve_config(ctx, robot__safety__max_steps=max_steps, robot__safety__max_duration_s=max_duration), robot, camera)
     from pixnav_cli.robot.session import run_drive
@@ -42,7 +42,7 @@ def drive(
     confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else _confirm(cfg)
     with LiveStatus(console) as status:
         result = run_drive(cfg, policy, goal, target=target, dry_run=dry_run, confirm=confirm, on_step=status.update,
-                           on_note=status.note, record=record, first_frame_path=first_frame, device=device)
+                           on_note=status.note, record=record, first_frame_path=first_frame, device=device, pick=pick_pixel)
     if as_json:
         out.print_json(json.dumps(result.as_dict()))
     else:

@@ -7,12 +7,17 @@ import sys
 from typing import Any
 
 from pixnav_cli.config import with_overrides
+from pixnav_cli.errors import ConfigError
 from pixnav_cli.robot.camera import camera_config_from_source
 from pixnav_cli.robot.drive import DriveResult, StepInfo
 
 
 def choose_sources(cfg: Any, robot: str | None, camera: str | None) -> Any:
     """Apply --robot / --camera. A --robot equal to the configured type keeps its settings (from --config)."""
+    from pixnav_cli.robot.base import ROBOTS
+
+    if robot is not None and robot not in ROBOTS:
+        raise ConfigError(f"unknown --robot '{robot}': use one of {', '.join(sorted(ROBOTS))}")
     if robot is not None and robot != cfg.robot.backend.type:
         cfg = with_overrides(cfg, **{"robot.backend": {"type": robot}})
     if camera is not None:
@@ -39,12 +44,7 @@ class LiveStatus:
         self.last: StepInfo | None = None
 
     def __enter__(self) -> LiveStatus:
-        if self.console.is_terminal:
-            from rich.live import Live
-
-            self.live = Live(console=self.console, refresh_per_second=8, transient=False)
-            self.live.__enter__()
-        return self
+        return self  # Live starts at the first step, after any confirmation prompt
 
     def __exit__(self, *exc) -> None:
         if self.live is not None:
@@ -59,6 +59,11 @@ class LiveStatus:
 
     def update(self, s: StepInfo) -> None:
         self.last = s
+        if self.live is None and self.console.is_terminal:
+            from rich.live import Live
+
+            self.live = Live(console=self.console, refresh_per_second=8, transient=False)
+            self.live.__enter__()
         if self.live is not None:
             from rich.text import Text
 
@@ -74,3 +79,31 @@ class LiveStatus:
         extra = "".join(f" {k}={v}" for k, v in r.extra.items())
         rec = f" recorded as episode {r.episode_index}" if r.episode_index is not None else ""
         return f"{r.reason}: {r.steps} steps, {r.collisions} collisions, {r.duration_s:.1f} s{pose}{extra}{rec}"
+
+
+def pick_pixel(rgb: Any) -> tuple[float, float] | None:
+    """Let the user click the goal on the first frame in an OpenCV window; None without a display or GUI.
+
+    opencv-python-headless (the default install) has no GUI: then the frame is only saved to a file.
+    """
+    import os
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return None
+    import cv2
+
+    title = "pixnav: click the goal (Esc cancels)"
+    clicked: list[tuple[float, float]] = []
+    scale = max(1, 640 // max(1, rgb.shape[1]))
+    big = cv2.resize(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    try:
+        cv2.namedWindow(title)
+        cv2.setMouseCallback(title, lambda ev, x, y, *_: clicked.append((x / scale, y / scale)) if ev == cv2.EVENT_LBUTTONDOWN else None)
+        while not clicked:
+            cv2.imshow(title, big)
+            if cv2.waitKey(30) == 27:
+                break
+        cv2.destroyWindow(title)
+    except cv2.error:  # no GUI backend
+        return None
+    return (float(round(clicked[0][0])), float(round(clicked[0][1]))) if clicked else None

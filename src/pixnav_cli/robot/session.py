@@ -54,6 +54,7 @@ def run_drive(
     first_frame_path: str | Path | None = None,
     robot_kwargs: dict | None = None,
     device: str = "cpu",
+    pick: Callable[[np.ndarray], tuple[float, float] | None] | None = None,
 ) -> DriveResult:
     """Drive `policy` ('expert', a checkpoint path, or a StepPolicy) to `goal_pixel` in the first frame, or
     (with `target`) to the pixel the planner picks from a panorama taken by turning in place."""
@@ -87,6 +88,8 @@ def run_drive(
                         robot.stop()
                         return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped")
                     first = frames.read()
+                if goal_pixel is None and pick is not None:
+                    goal_pixel = pick(first)
                 if goal_pixel is None or first_frame_path:
                     frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
                     on_note(f"first frame saved to {frame_file}")
