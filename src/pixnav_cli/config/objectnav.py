@@ -40,6 +40,11 @@ class ObjectNavConfig(Section):
     policy_steps: int = Field(
         64, ge=1, le=512, description="Most actions the low-level policy gets per pixel goal before the agent replans"
     )
+    revisit_radius_m: float = Field(
+        1.0, ge=0.0, le=5.0,
+        description="View memory: an exploration goal this close to a place the robot already stood is withheld "
+        "from the planner and it is asked again without that view, metres (0 turns the memory off)",
+    )
     planner: Literal["llm", "prior", "random"] = Field(
         "prior",
         description="llm: the LLM clusters rooms and plans; prior: object-room priors, no model; random: a random "
