@@ -150,6 +150,16 @@ class SceneObject:
         return (float(self.bbox_min[0]), float(self.bbox_min[1]), float(self.bbox_max[0]), float(self.bbox_max[1]))
 
 
+@dataclass(eq=False)
+class Decor:
+    """Decoration with no semantic category (renders as structure, never blocks): kind in window,
+    painting, lamp, rug."""
+
+    room_id: int
+    kind: str
+    parts: list[Part]
+
+
 @dataclass(frozen=True)
 class Material:
     """A procedural surface: ``kind`` in wood, tile, carpet, paint, stripes; colours RGB in [0, 1];
@@ -187,6 +197,7 @@ class House:
     wall_height_m: float
     wall_thickness_m: float = WALL_THICKNESS_M
     door_height_m: float = DOOR_HEIGHT_M
+    decor: list[Decor] = field(default_factory=list)
     _by_category: dict[str, list[SceneObject]] = field(default_factory=dict, repr=False)
 
     @property
@@ -258,6 +269,11 @@ class House:
                 }
                 for o in self.objects
             ],
+            "decor": [
+                {"room_id": d.room_id, "kind": d.kind, "bbox_min": [round(float(v), 4) for v in lo], "bbox_max": [round(float(v), 4) for v in hi]}
+                for d in self.decor
+                for lo, hi in [_parts_bbox(d.parts)]
+            ],
             "lighting": {
                 "direction": list(self.lighting.direction),
                 "color": list(self.lighting.color),
@@ -266,6 +282,17 @@ class House:
                 "specular": self.lighting.specular,
             },
         }
+
+
+def _parts_bbox(parts: list[Part]) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for p in parts:
+        c, s = np.array(p.center), np.array(p.size)
+        if p.shape == "box":
+            cs, sn = abs(np.cos(p.yaw)), abs(np.sin(p.yaw))
+            s = np.array([cs * s[0] + sn * s[1], sn * s[0] + cs * s[1], s[2]])
+        lo, hi = np.minimum(lo, c - s), np.maximum(hi, c + s)
+    return lo, hi
 
 
 # ------------------------------------------------------------------------------------------ floorplan
@@ -569,6 +596,7 @@ def _lighting(rng) -> Lighting:
 
 def generate_house(split: str, index: int, scene_cfg) -> House:
     """The house `index` of `split`: deterministic for a given scene config."""
+    from pixnav_cli.sim.decor import decorate
     from pixnav_cli.sim.furniture import furnish
 
     seed = house_seed(split, index)
@@ -583,5 +611,7 @@ def generate_house(split: str, index: int, scene_cfg) -> House:
     ceiling = Material("paint", _jitter(mat_rng, (0.96, 0.96, 0.94), 0.02), (0.93, 0.93, 0.91), 2.0, int(mat_rng.integers(2**31)))
     lighting = _lighting(mat_rng)
     objects = furnish(rooms, doors, scene_cfg, np.random.default_rng([seed, 2]))
-    return House(seed, split, int(index), rooms, doors, walls, objects, floors, wall_mats, ceiling, lighting, height,
-                 door_height_m=door_h)
+    house = House(seed, split, int(index), rooms, doors, walls, objects, floors, wall_mats, ceiling, lighting, height,
+                  door_height_m=door_h)
+    house.decor = decorate(rooms, doors, objects, house.bounds, height, np.random.default_rng([seed, 3]))
+    return house

@@ -225,9 +225,14 @@ class World:
             bodies.append(self._mesh_body(walls, wm))
             self._room_bodies[r.id] += [(b, -1, [1.0, 1.0, 1.0, 1.0]) for b in bodies]
         for o in h.objects:
-            body = self._object_body(o)
-            links = [(body, i - 1, list(q.rgba)) for i, q in enumerate(o.parts)]
-            self._room_bodies[o.room_id] += links
+            body = self._object_body(o, o.parts)
+            self._instance_of_body[body] = o.id
+            self._room_bodies[o.room_id] += [(body, i - 1, list(q.rgba)) for i, q in enumerate(o.parts)]
+        for rid in {d.room_id for d in h.decor}:  # one body per room for all its decoration
+            parts = [q for d in h.decor if d.room_id == rid for q in d.parts]
+            body = self._object_body(None, parts)
+            self._instance_of_body[body] = 0
+            self._room_bodies[rid] += [(body, i - 1, list(q.rgba)) for i, q in enumerate(parts)]
 
     def _visual(self, part) -> int:
         p = self.p
@@ -239,17 +244,18 @@ class World:
                                        rgbaColor=list(part.rgba), physicsClientId=c)
         return p.createVisualShape(p.GEOM_SPHERE, radius=part.size[0], rgbaColor=list(part.rgba), physicsClientId=c)
 
-    def _object_body(self, obj) -> int:
+    def _object_body(self, obj, parts) -> int:
+        """One multi-link body: the first part is the base, the others fixed links."""
         p = self.p
-        vis = [self._visual(q) for q in obj.parts]
+        vis = [self._visual(q) for q in parts]
         k = len(vis) - 1
-        first = obj.parts[0]
+        first = parts[0]
         base_pos = np.array(first.center)
         base_yaw = first.yaw
         inv = np.array([[math.cos(base_yaw), math.sin(base_yaw)], [-math.sin(base_yaw), math.cos(base_yaw)]])
         link_pos = []
         link_orn = []
-        for q in obj.parts[1:]:
+        for q in parts[1:]:
             d = np.array(q.center) - base_pos
             xy = inv @ d[:2]
             link_pos.append([float(xy[0]), float(xy[1]), float(d[2])])
@@ -272,7 +278,6 @@ class World:
             linkJointAxis=[[0, 0, 1]] * k,
             physicsClientId=self.client,
         )
-        self._instance_of_body[body] = obj.id
         return body
 
     def _set_luts(self) -> None:
