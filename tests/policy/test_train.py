@@ -18,22 +18,45 @@ def read_metrics(run, split="train"):
     return [m for m in lines if m["split"] == split]
 
 
-def test_tiny_model_overfits_a_handful_of_episodes(stores, tiny_cfg, tmp_path):
+def majority_fraction(path) -> float:
+    actions = np.asarray(TrajectoryStore.open(path).root["data/action"][:])
+    return float(np.bincount(actions).max() / len(actions))
+
+
+def test_tiny_model_overfits_a_handful_of_generated_episodes(tiny_cfg, tmp_path):
+    """Real expert episodes from `pixnav gen` (small houses): accuracy well above the majority class."""
+    from pixnav_cli.config import load_config
+    from pixnav_cli.data.generate import generate
+
+    gen_cfg = load_config(None, ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=3",
+                                 "gen.max_geodesic_m=3.5", "gen.workers=1", "gen.episodes=8"])
+    store = tmp_path / "gen.zarr"
+    assert generate(gen_cfg, store).episodes == 8
+    cfg = with_overrides(tiny_cfg, **{"train.steps": 90, "train.checkpoint_interval": 90})
+    train_policy(cfg, store, tmp_path / "run")
+    logs = read_metrics(tmp_path / "run")
+    first, last = np.mean([m["loss"] for m in logs[:5]]), np.mean([m["loss"] for m in logs[-5:]])
+    acc, majority = np.mean([m["action_acc"] for m in logs[-5:]]), majority_fraction(store)
+    print(f"generated: loss {first:.2f} -> {last:.2f}, action acc {acc:.2f} (majority class {majority:.2f})")
+    assert last < 0.2 * first
+    assert acc > majority + 0.15
+
+
+def test_tiny_model_overfits_synthetic_episodes_and_validates(stores, tiny_cfg, tmp_path):
     train, val = stores
-    cfg = with_overrides(tiny_cfg, **{"train.steps": 100, "train.checkpoint_interval": 50, "train.val_interval": 50})
+    cfg = with_overrides(tiny_cfg, **{"train.steps": 80, "train.checkpoint_interval": 40, "train.val_interval": 40})
     summary = train_policy(cfg, train, tmp_path / "run", val=val)
     logs = read_metrics(tmp_path / "run")
-    actions = np.asarray(TrajectoryStore.open(train).root["data/action"][:])
-    majority = np.bincount(actions).max() / len(actions)
+    majority = majority_fraction(train)
     first, last = np.mean([m["loss"] for m in logs[:5]]), np.mean([m["loss"] for m in logs[-5:]])
     acc = np.mean([m["action_acc"] for m in logs[-5:]])
     print(f"loss {first:.2f} -> {last:.2f}, action acc {acc:.2f} (majority class {majority:.2f})")
     assert last < 0.3 * first
     assert acc > max(0.85, majority + 0.15)
-    assert summary.step == 100 and summary.best is not None and len(read_metrics(tmp_path / "run", "val")) == 2
+    assert summary.step == 80 and summary.best is not None and len(read_metrics(tmp_path / "run", "val")) == 2
     assert {"action_ce", "track_px", "distance_mae", "samples_per_s", "lr"} <= set(logs[-1])
     model, cfg2, meta = load_checkpoint(tmp_path / "run" / "last.safetensors")
-    assert meta["step"] == 100 and cfg2 == cfg and meta["params"] == model.num_params()
+    assert meta["step"] == 80 and cfg2 == cfg and meta["params"] == model.num_params()
 
 
 def test_resume_continues_exactly(stores, tiny_cfg, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import typer
@@ -46,6 +47,9 @@ def train(
     else:
         cfg = resolve_config(ctx, model__preset=preset, model__use_tracking=_flag(no_tracking),
                              model__use_distance=_flag(no_distance), model__use_fusion=_flag(no_fusion), **flags)
+    if os.environ.get("RANK", "0") != "0":  # under torchrun only rank 0 shows progress and results
+        train_policy(cfg, data, out_dir, val=val, resume=resume)
+        return
     with _progress(cfg.train.steps) as on_step:
         summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step)
     result = {"step": summary.step, "params": summary.params, "last": str(summary.last),

@@ -324,6 +324,7 @@ def train_policy(
         t_wait = time.perf_counter()
     if dist.world > 1:
         torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
     best_path = out_dir / "best.safetensors"
     return TrainSummary(step, meta["params"], out_dir / "last.safetensors", best_path if best_path.exists() else None,
                         last_metrics, val_metrics)
