@@ -164,3 +164,31 @@ def test_target_not_in_sight_goes_to_floor_centre(sim_like_panorama, tmp_path):
     x, y = result.goal.pixel
     assert view.floor[y, x] and y >= 34
     assert np.isfinite(list(result.scores.values())).all()
+
+
+def test_parallel_perceive_keeps_view_order(tmp_path, sim_like_panorama):
+    import base64
+
+    import cv2
+
+    from pixnav_cli.planner.perception import perceive
+    from tests.fakes.llm_server import FakeLLMServer, Reply
+
+    names = {90: "living room", 120: "corridor", 60: "bedroom"}
+
+    def answer(body):  # a stand-in VLM that reads the image it is sent
+        text, image = body["messages"][0]["content"]
+        png = base64.b64decode(image["image_url"]["url"].split(",", 1)[1])
+        rgb = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+        room = names[int(rgb[0, 0, 0])]
+        return Reply(content=f"A {room}." if "type of room" in text["text"] else f"things in the {room}", delay_s=0.05)
+
+    with FakeLLMServer(models=["test-model"], responder=answer) as srv:
+        cfg = make_cfg(srv.url, tmp_path, parallel_requests=3)
+        pano = image_panorama(sim_like_panorama)
+        session = build_session(cfg, pano)
+        captions = perceive(pano, cfg, session)
+        assert [c.room for c in captions] == ["A living room.", "A corridor.", "A bedroom."]
+        assert [c.objects for c in captions] == ["things in the living room", "things in the corridor", "things in the bedroom"]
+        assert [e.template for e in session.exchanges] == ["perceive_room.v1", "perceive_objects.v1"] * 3
+        assert len(srv.chat_requests) == 6

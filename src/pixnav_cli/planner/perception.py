@@ -94,8 +94,19 @@ def resolve_perception(cfg: PlannerConfig, source: str) -> str:
 
 def perceive(panorama: Panorama, cfg: PlannerConfig, session: LLMSession) -> list[Caption]:
     """Stage 1: one caption per view."""
-    perceiver = PERCEIVERS[resolve_perception(cfg, panorama.source)](cfg, session)
-    return [perceiver.caption(i, view) for i, view in enumerate(panorama.views)]
+    kind = resolve_perception(cfg, panorama.source)
+    if kind != "vlm" or cfg.parallel_requests == 1 or len(panorama.views) == 1:
+        perceiver = PERCEIVERS[kind](cfg, session)
+        return [perceiver.caption(i, view) for i, view in enumerate(panorama.views)]
+    from concurrent.futures import ThreadPoolExecutor
+
+    forks = [session.fork() for _ in panorama.views]
+    with ThreadPoolExecutor(max_workers=cfg.parallel_requests) as pool:
+        futures = [pool.submit(PERCEIVERS[kind](cfg, fork).caption, i, view) for i, (fork, view) in enumerate(zip(forks, panorama.views, strict=True))]
+        captions = [f.result() for f in futures]
+    for fork in forks:  # the exchange log stays in view order, as if run one by one
+        session.exchanges += fork.exchanges
+    return captions
 
 
 def _format_captions(captions: list[Caption]) -> str:

@@ -94,6 +94,13 @@ class LLMSession:
         self.prompts = PromptSet(cfg)
         self.exchanges: list[Exchange] = []
 
+    def fork(self) -> LLMSession:
+        """A session sharing this one's backends and prompt set, with its own exchange log (for threads)."""
+        child = LLMSession.__new__(LLMSession)
+        child.cfg, child.endpoints, child.backends, child.prompts = self.cfg, self.endpoints, self.backends, self.prompts
+        child.exchanges = []
+        return child
+
     def backend(self, role: str) -> ChatBackend:
         found = self.backends.get(role)
         if found is None:
