@@ -63,7 +63,8 @@ class ListCamera:
     in_process = False
     hfov_deg = 79.0
 
-    def __init__(self, frames, block_on: set[int] | None = None, block_s: float = 0.0) -> None:
+    def __init__(self, frames, block_on: set[int] | None = None, block_s: float = 0.0, replay: bool = True) -> None:
+        self.replay = replay
         self.frames = list(frames)
         self.block_on = block_on or set()
         self.block_s = block_s

@@ -79,3 +79,65 @@ def test_wide_aspect_camera_warns_about_the_narrower_view():
     b = FrameAdapter(79.0, 79.0, 160, 120)
     b(np.zeros((720, 1280, 3), np.uint8))
     assert "1280x720" in b.warning and "instead of 79.0 deg" in b.warning
+
+
+def _fake_depthai_v2(frames):
+    """A stand-in for the depthai 2.x API surface the oakd backend uses."""
+    import types
+
+    calls = []
+
+    class Node:
+        def __init__(self, kind):
+            self.kind, self.input, self.preview = kind, object(), types.SimpleNamespace(link=lambda inp: calls.append("link"))
+
+        def __getattr__(self, name):  # setPreviewSize, setInterleaved, setColorOrder, setFps, setStreamName
+            return lambda *a: calls.append((name, *a))
+
+    class Pipeline:
+        def create(self, kind):
+            return Node(kind)
+
+    class Frame:
+        def __init__(self, bgr):
+            self.bgr = bgr
+
+        def getCvFrame(self):  # noqa: N802 (depthai's name)
+            return self.bgr
+
+    class Queue:
+        def get(self):
+            return Frame(frames.pop(0))
+
+    class Device:
+        def __init__(self, pipeline):
+            calls.append("device")
+
+        def getOutputQueue(self, name, maxSize, blocking):  # noqa: N802, N803
+            calls.append(("queue", name, maxSize, blocking))
+            return Queue()
+
+        def close(self):
+            calls.append("close")
+
+    node = types.SimpleNamespace(ColorCamera="ColorCamera", XLinkOut="XLinkOut")
+    order = types.SimpleNamespace(BGR="BGR")
+    dai = types.SimpleNamespace(Pipeline=Pipeline, node=node, Device=Device,
+                                ColorCameraProperties=types.SimpleNamespace(ColorOrder=order))
+    return dai, calls
+
+
+def test_oakd_backend_builds_a_preview_pipeline(monkeypatch):
+    import sys
+
+    bgr = np.zeros((480, 640, 3), np.uint8)
+    bgr[..., 0] = 255  # blue in BGR
+    dai, calls = _fake_depthai_v2([bgr])
+    monkeypatch.setitem(sys.modules, "depthai", dai)
+    cfg = with_overrides(PixnavConfig(), **{"robot.camera": {"type": "oakd"}})
+    with make_camera(cfg) as cam:
+        rgb = cam.read()
+        assert frame_adapter(cfg, cam).warning is not None  # 69 deg OAK-D < the policy's 79 deg
+    assert rgb.shape == (480, 640, 3) and rgb[0, 0].tolist() == [0, 0, 255]  # converted to RGB
+    assert ("setPreviewSize", 640, 480) in calls and ("setFps", 15.0) in calls and ("queue", "rgb", 1, False) in calls
+    assert calls[-1] == "close"

@@ -96,7 +96,11 @@ def test_robot_error_and_camera_stall_stop_the_robot():
 def test_camera_end_stops():
     robot = FakeRobot()
     result = run(robot, ScriptedPolicy([M] * 10), n_frames=4)
-    assert result.reason == "camera_ended" and result.steps == 4
+    assert result.reason == "camera_ended" and result.steps == 4 and result.ok
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 10), n_frames=4, cam={"replay": False})  # a live camera unplugged
+    assert result.reason == "camera_lost" and not result.ok and "lost the camera after 4 frames" in result.message
+    assert robot.calls[-2:] == ["stop", "disconnect"]
 
 
 CHILD = """

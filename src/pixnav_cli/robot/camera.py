@@ -33,6 +33,8 @@ class Camera(ABC):
     type: ClassVar[str] = ""
     #: read() renders synchronously in this process (the sim): no reader thread, no stall possible
     in_process: ClassVar[bool] = False
+    #: a recorded file: its end is a normal end of the run, not a lost camera
+    replay: bool = False
 
     def __init__(self, cfg, camera_cfg) -> None:
         self.cfg = cfg
@@ -119,6 +121,7 @@ class OpenCVCamera(Camera):
         super().__init__(cfg, camera_cfg)
         src = camera_cfg.source.strip()
         self.is_file = not src.isdigit() and not _is_url(src)
+        self.replay = self.is_file
         if self.is_file and not Path(src).is_file():
             raise InputError(f"camera source '{src}' is not a device index, a URL, or an existing video file: check --camera")
         self.source: int | str = int(src) if src.isdigit() else src

@@ -25,7 +25,14 @@ from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.errors import RobotError
 from pixnav_cli.robot.base import Robot
 from pixnav_cli.robot.policies import StepPolicy
-from pixnav_cli.robot.safety import CameraEnded, CameraStalled, FrameSource, Limits, stop_on_signal
+from pixnav_cli.robot.safety import (
+    CameraEnded,
+    CameraLost,
+    CameraStalled,
+    FrameSource,
+    Limits,
+    stop_on_signal,
+)
 
 
 @dataclass
@@ -46,7 +53,7 @@ class StepInfo:
 
 @dataclass
 class DriveResult:
-    reason: str  # stop | max_steps | max_duration | interrupted | camera_stalled | camera_ended | robot_error | declined | error
+    reason: str  # stop | max_steps | max_duration | interrupted | camera_stalled | camera_ended | camera_lost | robot_error | declined | error
     steps: int
     actions: list[int] = field(default_factory=list)
     collisions: int = 0
@@ -155,6 +162,8 @@ def drive(
         result.reason, result.message = "camera_stalled", str(exc)
     except CameraEnded as exc:
         result.reason, result.message = "camera_ended", str(exc)
+    except CameraLost as exc:
+        result.reason, result.message = "camera_lost", str(exc)
     except RobotError as exc:
         result.reason, result.message = "robot_error", str(exc)
     except Exception as exc:

@@ -29,7 +29,11 @@ class CameraStalled(RobotError):
 
 
 class CameraEnded(RobotError):
-    """The camera stream ended (a replayed file ran out, or the device went away)."""
+    """A replayed video file ran out of frames (a normal end)."""
+
+
+class CameraLost(RobotError):
+    """A live camera stopped giving frames (unplugged, stream closed)."""
 
 
 class FrameSource:
@@ -60,7 +64,9 @@ class FrameSource:
                 if self._pending is not None and self._pending.done():
                     self._pending = None
         if rgb is None:
-            raise CameraEnded(f"the camera stream ended after {self.frames} frames (end of a replayed file, or the device went away)")
+            if getattr(self.camera, "replay", False):
+                raise CameraEnded(f"the replayed video ended after {self.frames} frames")
+            raise CameraLost(f"lost the camera after {self.frames} frames: the robot was stopped; check the cable or stream and rerun")
         self.frames += 1
         return self.adapter(rgb) if self.adapter is not None else rgb
 
