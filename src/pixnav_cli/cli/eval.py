@@ -17,7 +17,10 @@ POLICY_HELP = "expert, random, heuristic, or a checkpoint (.safetensors, run dir
 @app.callback(invoke_without_command=True)
 def eval_cmd(
     ctx: typer.Context,
-    policy: str = typer.Option(..., "--policy", "-p", help=POLICY_HELP),
+    policy: str | None = typer.Option(None, "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
+    task: str = typer.Option("pixelnav", "--task", help="pixelnav (pixel goals), objectnav (the hierarchical agent) or planner (room localization/clustering)"),
+    planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior or random (objectnav.planner); planner: geometric and/or llm, repeatable"),
+    perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
     split: str | None = typer.Option(None, "--split", help="House split: val or test (eval.split)"),
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level (eval.episodes)"),
     level: list[str] = typer.Option([], "--level", help="Goal-distance level 1-3 or 3-5, repeatable (eval.levels)"),
@@ -32,6 +35,19 @@ def eval_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
+    if task != "pixelnav":  # docs/objectnav.md
+        from pixnav_cli.objectnav import cli_support as on
+
+        cfg = resolve_config(ctx, **on.task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
+                                                  seed=seed, houses=houses, protocol=protocol, max_steps=max_steps,
+                                                  workers=workers, max_videos=max_videos))
+        if task == "objectnav":
+            on.run_objectnav(cfg, policy, report, videos, as_json, console, out)
+        else:
+            on.run_planner(cfg, report, as_json, console, out)
+        return
+    if not policy:
+        raise typer.BadParameter("--policy is required for --task pixelnav", param_hint="--policy")
     from pixnav_cli.evaluation.evaluate import evaluate, write_report
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,

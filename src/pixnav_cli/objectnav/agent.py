@@ -270,7 +270,8 @@ class ObjectNavAgent:
         self.transport = transport
 
     def describe(self) -> dict:
-        return {"planner": self.planner_name, "perception": self.cfg.planner.perception,
+        perception = self.cfg.planner.perception
+        return {"planner": self.planner_name, "perception": "sim" if perception == "auto" else perception,
                 "grounding": self.cfg.planner.grounding.type, "policy": self.policy.describe()}
 
     def _plan(self, target: str, panorama, memory, session, rng):
