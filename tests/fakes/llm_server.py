@@ -59,6 +59,7 @@ class FakeLLMServer:
         self._lock = threading.Lock()
         self._server = ThreadingHTTPServer(("127.0.0.1", 0), self._handler_class())
         self._server.daemon_threads = True
+        self._stopped = False
         self._thread = threading.Thread(target=self._server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
 
     # ------------------------------------------------------------------ control
@@ -95,6 +96,10 @@ class FakeLLMServer:
         return self
 
     def stop(self) -> None:
+        """Stop serving (idempotent: a test may stop the server early to prove no request is needed)."""
+        if self._stopped:
+            return
+        self._stopped = True
         self._server.shutdown()
         self._server.server_close()
 

@@ -54,7 +54,6 @@ def test_plan_images_json_trace_out_then_replay(runner, cli, server, tmp_path):
     drawn = cv2.imread(str(ann))
     assert drawn is not None and drawn.shape[0] > 240 and drawn.shape[1] >= 3 * 64 * 5
     server.stop()
-    server.start = server.stop = lambda: None
     res = runner.invoke(cli, ["plan", "--replay", str(trace), "--json", "-q"])
     assert res.exit_code == 0, res.output
     again = json.loads(res.stdout)

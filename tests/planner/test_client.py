@@ -109,8 +109,6 @@ def test_wrong_path_and_refused_connection(server):
     server.stop()
     with pytest.raises(LLMError, match=f"cannot connect to http://127.0.0.1:{port}/v1.*planner.llm.base_url"):
         ask(HttpChatClient(endpoint(f"http://127.0.0.1:{port}/v1")))
-    server.start = lambda: None  # already stopped: keep the fixture's teardown happy
-    server.stop = lambda: None
 
 
 def test_json_schema_rejected_falls_back_to_json_object(tmp_path):

@@ -92,7 +92,6 @@ def test_trace_replay_gives_same_result_without_server(server, cfg, sim_like_pan
         assert getattr(again, field) == getattr(result, field), field
     data = json.loads(path.read_text())
     assert len(data["exchanges"]) == 10 and "base64" not in json.dumps(data["exchanges"])
-    server.start = server.stop = lambda: None
 
 
 def test_malformed_json_is_repaired_with_the_error_quoted(server, tmp_path, sim_like_panorama):
