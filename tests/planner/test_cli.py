@@ -92,6 +92,7 @@ def test_plan_offline_in_the_simulator(runner, cli, tmp_path, target):
     assert res.exit_code == 0, res.output
     result = json.loads(res.stdout)
     assert result["perception"] == "sim" and result["grounding"] == "sim" and result["usage"] == []
+    assert result["config"]["type"] == "prior" and result["config"]["num_views"] == 6
     assert len(result["captions"]) == 6 and [c["angle_deg"] for c in result["captions"]] == [0, 60, 120, 180, 240, 300]
     x, y = result["goal"]["pixel"]
     assert 0 <= x < 160 and 0 <= y < 120 and result["goal"]["source"] in ("mask", "floor_mask")

@@ -67,9 +67,11 @@ def _panorama(cfg, sim_seed: int | None, xyyaw: list[float] | None, images: list
     from pixnav_cli.planner.pipeline import check_endpoints
 
     if sim_seed is None:
+        if xyyaw is not None:
+            raise InputError("--pose places the robot in a simulated house: use it with --sim-seed N")
         return images_panorama(images or [], _floats(angles, "--angles"), cfg.planner.view_spacing_deg)
-    if images:
-        raise InputError("give images or --sim-seed, not both")
+    if images or angles:
+        raise InputError("give images (with --angles) or --sim-seed, not both")
     check_endpoints(cfg.planner, "sim")  # before building the house
     return sim_panorama(cfg, None if xyyaw is None else (xyyaw[0], xyyaw[1], math.radians(xyyaw[2])))
 

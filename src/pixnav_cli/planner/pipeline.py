@@ -97,4 +97,5 @@ def plan(
         templates=dict(sorted(session.prompts.used.items())),
         usage=session.usage,
         scores=planner.scores,
+        config=cfg.model_dump(mode="json"),
     )

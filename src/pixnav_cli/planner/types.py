@@ -167,6 +167,7 @@ class PlanResult(BaseModel):
     templates: dict[str, str] = Field(description="prompt name -> version ref used (e.g. plan -> plan.v1)")
     usage: list[dict[str, Any]] = Field(default_factory=list, description="per-stage calls, cache hits, tokens, latency")
     scores: dict[int, float] | None = Field(None, description="'prior' planner: score per view id")
+    config: dict[str, Any] = Field(default_factory=dict, description="The resolved planner config section of the run")
 
 
 def normalize_name(text: str) -> str:
