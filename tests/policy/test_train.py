@@ -107,6 +107,14 @@ def test_cli_train_writes_a_run_and_resume_extends_it(cli, runner, stores, tmp_p
     assert res.exit_code == 0, res.output
     assert "trained 5 steps" in res.stdout
     assert [m["step"] for m in read_metrics(out)] == [1, 2, 3, 4, 5]
+    fresh = ["--set", "train.log_interval=1", "train", "--data", str(train), "--preset", "tiny", "--out", str(out), "--steps", "2"]
+    res = runner.invoke(cli, fresh)
+    assert res.exit_code == 2 and "--force" in res.output  # a run is never overwritten by accident
+    res = runner.invoke(cli, [*fresh, "--force"])
+    assert res.exit_code == 0, res.output
+    assert [m["step"] for m in read_metrics(out)] == [1, 2]
+    best = json.loads((out / "best.json").read_text())["meta"]
+    assert best["step"] == 2 and "val" not in best  # the old run's best (chosen on --val) is gone
 
 
 def test_cli_refusal_is_one_red_line(cli, runner, tmp_path):

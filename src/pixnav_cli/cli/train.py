@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
+from pixnav_cli.errors import InputError
 
 app = typer.Typer()
 
@@ -35,6 +36,7 @@ def train(
     no_distance: bool = typer.Option(False, "--no-distance", help="Ablation: no distance head (model.use_distance=false)"),
     no_fusion: bool = typer.Option(False, "--no-fusion", help="Ablation: goal only as memory (model.use_fusion=false)"),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out exactly (its stored config; --steps may extend it)"),
+    force: bool = typer.Option(False, "--force", help="Start over in an --out that already holds a run (deletes its run files)"),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON"),
 ) -> None:
     """Train the PixNav policy; writes OUT/last.safetensors, OUT/best.safetensors and OUT/metrics.jsonl."""
@@ -47,11 +49,13 @@ def train(
     else:
         cfg = resolve_config(ctx, model__preset=preset, model__use_tracking=_flag(no_tracking),
                              model__use_distance=_flag(no_distance), model__use_fusion=_flag(no_fusion), **flags)
+    if resume and force:
+        raise InputError("--resume and --force contradict each other: keep one")
     if os.environ.get("RANK", "0") != "0":  # under torchrun only rank 0 shows progress and results
-        train_policy(cfg, data, out_dir, val=val, resume=resume)
+        train_policy(cfg, data, out_dir, val=val, resume=resume, force=force)
         return
     with _progress(cfg.train.steps) as on_step:
-        summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step)
+        summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step, force=force)
     result = {"step": summary.step, "params": summary.params, "last": str(summary.last),
               "best": str(summary.best) if summary.best else None, "train": summary.train, "val": summary.val}
     if as_json:

@@ -21,6 +21,9 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.errors import CheckpointError, StoreError
 from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
 
+#: the files a run writes in its directory (`--force` deletes exactly these)
+RUN_FILES = ("metrics.jsonl", "last.safetensors", "last.json", "last.optim.pt", "best.safetensors", "best.json")
+
 
 @dataclass
 class TrainSummary:
@@ -224,8 +227,10 @@ def train_policy(
     val: str | Path | None = None,
     resume: bool = False,
     on_step: Callable[[int, int, dict | None], None] | None = None,
+    force: bool = False,
 ) -> TrainSummary:
     """Train (or, with resume=True, continue) a policy; writes checkpoints and metrics.jsonl to out_dir.
+    force=True starts over in an out_dir that holds a run (its run files are deleted first).
 
     `on_step(step, total, metrics_or_None)` is called after every optimizer step (metrics on log steps).
     """
@@ -255,8 +260,11 @@ def train_policy(
             _truncate_log(out_dir / "metrics.jsonl", start)
     else:
         torch.manual_seed(tcfg.seed + dist.rank)
+        if dist.main and force:
+            for name in RUN_FILES:
+                (out_dir / name).unlink(missing_ok=True)
         if dist.main and (out_dir / "metrics.jsonl").exists():
-            raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it or choose another --out")
+            raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
     train_model = model
     if dist.world > 1:
         from torch.nn.parallel import DistributedDataParallel
