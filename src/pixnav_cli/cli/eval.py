@@ -53,6 +53,8 @@ def eval_cmd(
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers,
                          eval__max_videos=max_videos)
+    if cfg.eval.split == "train":
+        console.print("[yellow]warning:[/] evaluating in training houses (--split train): use val or test for held-out numbers")
     total = cfg.eval.episodes * len(cfg.eval.levels)
     with eval_progress(f"eval {policy}", total) as update:
         result = evaluate(cfg, policy, video_dir=videos, progress=update)

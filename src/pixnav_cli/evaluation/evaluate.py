@@ -1,6 +1,7 @@
 """`evaluate`: run a policy on the evaluation episode set, in parallel, and build the results report.
 
-Work is grouped by the house of each slot's first attempt (one house build per group per worker);
+Work is grouped by the house of each slot's first attempt (a worker rebuilds a house only when it moves
+to another one);
 every slot's episode and rollout depend only on the slot, so the rows are identical for any worker
 count and any scheduling. The parent sorts rows back into report order (level-major, then index).
 """
@@ -89,9 +90,18 @@ def _worker_init() -> None:
     os.environ["MKL_NUM_THREADS"] = "1"
 
 
+#: most episodes per task sent to a worker (smaller: smoother progress; larger: fewer house rebuilds)
+CHUNK_EPISODES = 5
+
+
 def _groups(cfg: PixnavConfig, slots: list[EpisodeSlot]) -> list[list[EpisodeSlot]]:
+    """Slots grouped by the house of their first attempt, in chunks of at most CHUNK_EPISODES."""
     keyed = sorted(slots, key=lambda s: (slot_house(cfg, s, 0), s))
-    return [list(g) for _, g in groupby(keyed, key=lambda s: slot_house(cfg, s, 0))]
+    chunks = []
+    for _, group in groupby(keyed, key=lambda s: slot_house(cfg, s, 0)):
+        group = list(group)
+        chunks += [group[i : i + CHUNK_EPISODES] for i in range(0, len(group), CHUNK_EPISODES)]
+    return chunks
 
 
 def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path | None, videos: set,
