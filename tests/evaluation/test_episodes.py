@@ -46,3 +46,10 @@ def test_seed_and_split_change_the_episodes():
     assert sample_slot(other_seed, EpisodeSlot("1-3", 0), WorldCache(other_seed))[1] != base
     s = sample_slot(test_split, EpisodeSlot("1-3", 0), WorldCache(test_split))[1]
     assert s.split == "test" and s.scene_seed != base.scene_seed
+
+
+def test_a_checkpoint_gives_identical_rows_with_one_or_two_workers(tiny_checkpoint):
+    cfg = small_cfg(**{"eval.episodes": 2, "eval.max_steps": 8, "eval.houses": 1})
+    one = evaluate(cfg, str(tiny_checkpoint))
+    two = evaluate(cfg.model_copy(update={"eval": cfg.eval.model_copy(update={"workers": 2})}), str(tiny_checkpoint))
+    assert one["episodes"] == two["episodes"] and one["policy"]["sha256"] == two["policy"]["sha256"]
