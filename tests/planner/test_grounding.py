@@ -99,3 +99,17 @@ def test_vlm_grounding_box_pixels_and_fractions(server, tmp_path, cfg):
     assert "x_max < x_min" in server.chat_requests[-1].body["messages"][-1]["content"]
     prompt = server.chat_requests[0].body["messages"][0]["content"][0]["text"]
     assert "Find the tv" in prompt and "64 pixels wide and 48 pixels high" in prompt
+
+
+def test_vlm_sees_a_shrunk_image_and_boxes_are_scaled_back(server, tmp_path):
+    from pixnav_cli.planner.pipeline import build_session
+
+    pano = Panorama(views=[View(angle_deg=0, rgb=np.zeros((100, 200, 3), np.uint8))], source="images")
+    cfg = make_cfg(server.url, tmp_path, type="prior", perception="vlm", vlm_max_side_px=100)
+    server.script('{"found": true, "box": [40, 20, 60, 30]}')
+    goal = ground(Decision(view_id=0, goal="bed", target_in_sight=True, reason=""), pano, cfg, build_session(cfg, pano))
+    assert goal.pixel == (100, 50) and goal.box == [80, 40, 120, 60]  # in the original 200x100 image
+    text, image = server.chat_requests[0].body["messages"][0]["content"]
+    assert "100 pixels wide and 50 pixels high" in text["text"]
+    sent = cv2.imdecode(np.frombuffer(base64.b64decode(image["image_url"]["url"].split(",", 1)[1]), np.uint8), cv2.IMREAD_COLOR)
+    assert sent.shape == (50, 100, 3)

@@ -83,6 +83,9 @@ class PlannerConfig(Section):
     view_spacing_deg: float = Field(60.0, gt=0.0, le=180.0, description="Turn between panorama views, degrees (CCW)")
     max_repair_attempts: int = Field(2, ge=0, le=10, description="Re-asks with the validation error quoted back after a malformed reply")
     max_objects: int = Field(12, ge=1, le=50, description="Most objects the VLM is asked to list per view")
+    vlm_max_side_px: int = Field(
+        768, ge=64, le=4096, description="Images sent to the VLM are shrunk so their longer side is at most this, pixels (boxes are scaled back)"
+    )
     parallel_requests: int = Field(
         1, ge=1, le=32, description="Views perceived at once (1 = one by one; raise it for batching servers such as vLLM)"
     )

@@ -71,6 +71,18 @@ def png_data_url(rgb: Any) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.tobytes()).decode()
 
 
+def fit_image(rgb: Any, max_side: int) -> tuple[Any, float]:
+    """The image shrunk (INTER_AREA) so its longer side is <= max_side, and the factor applied (<= 1)."""
+    import cv2
+
+    h, w = rgb.shape[:2]
+    scale = min(1.0, max_side / max(h, w))
+    if scale == 1.0:
+        return rgb, 1.0
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), scale
+
+
 def user_message(text: str, images: list[Any] = ()) -> dict[str, Any]:
     """A user turn: text only, or a text part followed by image parts as base64 data URLs."""
     if not images:

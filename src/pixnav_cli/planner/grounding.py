@@ -21,7 +21,7 @@ from pydantic import BaseModel, Field
 
 from pixnav_cli.config.planner import HttpGroundingConfig, PlannerConfig, SimGroundingConfig
 from pixnav_cli.errors import InputError, LLMError
-from pixnav_cli.planner.client import png_data_url, user_message
+from pixnav_cli.planner.client import fit_image, png_data_url, user_message
 from pixnav_cli.planner.priors import canonical_object
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Decision, GoalSource, Panorama, PixelGoal, View
@@ -147,19 +147,22 @@ class VlmGrounder:
 
     def __init__(self, gcfg: Any, cfg: PlannerConfig, session: LLMSession):
         self.session = session
+        self.max_side = cfg.vlm_max_side_px
 
     def _ask(self, view: View, query: str) -> list[float] | None:
+        """The box in the view's own pixels (the VLM sees a copy shrunk to planner.vlm_max_side_px)."""
         tpl = self.session.prompts.get("ground")
-        width, height = view.size
+        image, scale = fit_image(view.rgb, self.max_side)
+        height, width = image.shape[:2]
         schema = json.dumps(BoxReply.model_json_schema(), separators=(",", ":"))
         prompt = tpl.render(query=query.replace("_", " "), width=width, height=height, schema=schema)
-        reply = self.session.ask_json("vlm", "ground", tpl.ref, [user_message(prompt, [view.rgb])], BoxReply, check_box)
+        reply = self.session.ask_json("vlm", "ground", tpl.ref, [user_message(prompt, [image])], BoxReply, check_box)
         if not reply.found or reply.box is None:
             return None
         box = list(reply.box)
         if max(box) <= 1.0:
             box = [box[0] * (width - 1), box[1] * (height - 1), box[2] * (width - 1), box[3] * (height - 1)]
-        return box
+        return [c / scale for c in box]
 
     def locate(self, view: View, query: str) -> Hit | None:
         box = self._ask(view, query)

@@ -11,7 +11,7 @@ from typing import Protocol
 
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.errors import InputError
-from pixnav_cli.planner.client import user_message
+from pixnav_cli.planner.client import fit_image, user_message
 from pixnav_cli.planner.priors import ROOM_TYPES
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Caption, Panorama, Summary, View, ViewRecord
@@ -44,8 +44,9 @@ class VlmPerceiver:
         obj_tpl = self.session.prompts.get("perceive_objects")
         room_q = room_tpl.render(room_types=", ".join(ROOM_TYPES))
         obj_q = obj_tpl.render(max_objects=self.cfg.max_objects)
-        room = self.session.ask_text("vlm", "perceive", room_tpl.ref, [user_message(room_q, [view.rgb])])
-        objects = self.session.ask_text("vlm", "perceive", obj_tpl.ref, [user_message(obj_q, [view.rgb])])
+        image, _ = fit_image(view.rgb, self.cfg.vlm_max_side_px)
+        room = self.session.ask_text("vlm", "perceive", room_tpl.ref, [user_message(room_q, [image])])
+        objects = self.session.ask_text("vlm", "perceive", obj_tpl.ref, [user_message(obj_q, [image])])
         return Caption(view_id=view_id, angle_deg=view.angle_deg, room=room, objects=objects, source="vlm")
 
 
