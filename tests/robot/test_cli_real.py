@@ -86,3 +86,26 @@ def test_create3_without_sdk_prints_the_install_line(runner, cli, video, monkeyp
     monkeypatch.setattr(builtins, "__import__", no_sdk)
     res = runner.invoke(cli, ["drive", "--robot", "create3", "--camera", str(video), "--policy", "expert", "--pixel", "1,1", "--yes"])
     assert res.exit_code == 2 and "pip install 'pixnav-cli[create3]'" in res.stderr
+
+
+def test_sim_drive_with_a_checkpoint_uses_its_camera(runner, cli, tmp_path):
+    import torch
+
+    from pixnav_cli.data.inspect import verify_store
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+
+    cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny", "camera.hfov_deg": 90.0, "camera.width": 128, "camera.height": 96})
+    torch.manual_seed(1)
+    ckpt = save_checkpoint(tmp_path / "wide", PixNavPolicy(PixNavConfig.from_section(cfg.model)), cfg, {"step": 0})
+    sets = ["scene.split=val", "scene.seed=0", "scene.max_rooms=4", "robot.backend={type: sim, start_seed: 1}"]
+    res = runner.invoke(cli, [*[a for s in sets for a in ("--set", s)], "drive", "--policy", str(ckpt), "--pixel", "64,90",
+                              "--max-steps", "3", "--record", str(tmp_path / "rec"), "--json"])
+    assert res.exit_code == 0, res.output
+    assert "camera set from the checkpoint: hfov_deg 79.0->90.0, width 160->128, height 120->96" in res.stderr
+    out = json.loads(res.stdout)
+    store = TrajectoryStore.open(tmp_path / "rec")
+    assert store.config.camera.hfov_deg == 90.0 and store.read_episode(0).rgb.shape[1:] == (96, 128, 3)
+    assert np.isfinite(out["start_geodesic_m"]) and out["steps"] <= 3
+    report = verify_store(store)  # true track labels from the sim, whatever the untrained policy did
+    assert all("track" not in v for v in report.violations), report.violations

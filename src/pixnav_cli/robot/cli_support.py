@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 from pixnav_cli.config import with_overrides
@@ -69,10 +68,12 @@ class LiveStatus:
 
             self.live.update(Text(self.line(s)))
         else:
-            self.console.print(self.line(s), markup=False, highlight=False)
+            self.console.print(self.line(s), markup=False, highlight=False, soft_wrap=True)
 
     def note(self, msg: str) -> None:
-        self.console.print(f"[dim]{msg}[/]" if sys.stderr.isatty() else msg, highlight=False)
+        from rich.markup import escape
+
+        self.console.print(f"[dim]{escape(msg)}[/]" if self.console.is_terminal else escape(msg), highlight=False, soft_wrap=True)
 
     def summary(self, r: DriveResult) -> str:
         pose = "" if r.final_pose is None else f" final pose ({r.final_pose[0]:.2f}, {r.final_pose[1]:.2f}, {math.degrees(r.final_pose[2]):.0f} deg)"
