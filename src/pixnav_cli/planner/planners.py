@@ -91,26 +91,27 @@ class LLMPlanner:
         return self.session.ask_json("llm", "plan", tpl.ref, [user_message(prompt)], Decision, check)
 
 
-def adjacent(i: int, j: int, n: int, spacing_deg: float) -> bool:
-    """Views i and j look in neighbouring directions (wrapping round when the panorama closes the circle)."""
-    if abs(i - j) == 1:
-        return True
-    closes = n > 2 and abs(n * spacing_deg - 360.0) < 1e-6
-    return closes and {i, j} == {0, n - 1}
+def closes_circle(angles_deg: list[float]) -> bool:
+    """True if the last view is as close to the first (going on round 360 deg) as neighbouring views are."""
+    if len(angles_deg) < 3:
+        return False
+    gaps = [b - a for a, b in zip(angles_deg, angles_deg[1:], strict=False)]
+    return 360.0 - (angles_deg[-1] - angles_deg[0]) <= max(gaps) + 1e-6
 
 
-def cluster_by_adjacency(summary: Summary, spacing_deg: float) -> RoomGraph:
+def cluster_by_adjacency(summary: Summary) -> RoomGraph:
     """Runs of adjacent views with the same room type become one room; the longest run holds the robot."""
-    views = sorted(summary.views, key=lambda v: v.id)
+    views = sorted(summary.views, key=lambda v: (v.angle_deg % 360.0, v.id))
     n = len(views)
     types = [canonical_room(v.room_type) for v in views]
     groups: list[list[int]] = []
-    for k in range(n):
-        if groups and types[k] == types[groups[-1][-1]] and adjacent(k - 1, k, n, spacing_deg):
+    for k in range(n):  # neighbours by heading
+        if groups and types[k] == types[groups[-1][-1]]:
             groups[-1].append(k)
         else:
             groups.append([k])
-    if len(groups) > 1 and types[groups[0][0]] == types[groups[-1][-1]] and adjacent(0, n - 1, n, spacing_deg):
+    wraps = closes_circle([v.angle_deg % 360.0 for v in views])
+    if len(groups) > 1 and types[groups[0][0]] == types[groups[-1][-1]] and wraps:
         groups[0] = groups.pop() + groups[0]  # the run that wraps round 360 deg
     # the robot stands in the largest run; other runs of that room type are taken to be the same room
     # (standing in a corridor, you see the corridor both ways)
@@ -142,7 +143,7 @@ class PriorPlanner:
         self.scores: dict[int, float] | None = None
 
     def cluster(self, summary: Summary) -> RoomGraph:
-        return cluster_by_adjacency(summary, self.cfg.view_spacing_deg)
+        return cluster_by_adjacency(summary)
 
     def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision:
         visible = [v for v in summary.views if mentions(v.objects, target)]
@@ -178,10 +179,12 @@ class PriorPlanner:
         best_id = max(scores, key=lambda i: (scores[i], -i))
         self.scores = scores
         view = next(v for v in summary.views if v.id == best_id)
+        tied = [i for i in scores if i != best_id and abs(scores[i] - scores[best_id]) < 1e-9]
+        tie = f"; tied with views {tied}, lowest id taken" if tied else ""
         return Decision(
             view_id=best_id,
             goal="floor",
             target_in_sight=False,
             reason=f"no {target} in sight; view {best_id} ({view.room_type}) scores {scores[best_id]:.2f} "
-            f"[{', '.join(notes[best_id])}], the highest of {len(scores)} views (explore)",
+            f"[{', '.join(notes[best_id])}], the highest of {len(scores)} views{tie} (explore)",
         )
