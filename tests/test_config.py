@@ -78,3 +78,8 @@ def test_help_does_not_import_heavy_libraries():
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "[]", res.stdout
+
+
+def test_set_reaches_into_a_discriminated_union_section():
+    cfg = load_config(None, ["planner.grounding.type=http", "planner.grounding.url=http://127.0.0.1:9/g"])
+    assert cfg.planner.grounding.type == "http" and cfg.planner.grounding.url == "http://127.0.0.1:9/g"

@@ -23,11 +23,24 @@ def _deep_merge(base: dict, update: dict) -> dict:
     return out
 
 
+_ANY_SECTION: Any = object()
+
+
+def _is_model_union(annotation: Any) -> bool:
+    """True for `A | B` / `Annotated[A | B, Field(discriminator=...)]` where every member is a section."""
+    args = getattr(annotation, "__args__", None) or ()
+    if getattr(annotation, "__metadata__", None) is not None:  # Annotated[...]
+        return _is_model_union(args[0]) if args else False
+    return bool(args) and all(isinstance(a, type) and issubclass(a, BaseModel) for a in args)
+
+
 def _set_dotted(tree: dict, dotted: str, value: Any) -> None:
     parts = dotted.split(".")
     node = tree
     model: type[BaseModel] | None = PixnavConfig
     for i, part in enumerate(parts):
+        if model is _ANY_SECTION:
+            model = None
         fields = model.model_fields if model is not None else {}
         if model is not None and part not in fields:
             where = ".".join(parts[:i]) or "the top level"
@@ -35,6 +48,8 @@ def _set_dotted(tree: dict, dotted: str, value: Any) -> None:
             raise ConfigError(f"unknown config key '{dotted}': '{part}' is not a key under {where} (valid: {valid})")
         annotation = fields[part].annotation if model is not None else None
         sub = annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+        if sub is None and model is not None and _is_model_union(annotation):
+            sub = _ANY_SECTION  # a discriminated union of sections: keys are checked when the tree is validated
         if i == len(parts) - 1:
             node[part] = value
         else:
