@@ -212,9 +212,10 @@ def run_random_planner(target: str, panorama, pcfg, memory, session, rng):
     graph = planner.cluster(summary)
     decision = planner.decide(target, summary, graph, memory)
     goal = ground(decision, panorama, pcfg, session)
-    return PlanResult(target=target, planner="random", perception=resolve_perception(pcfg, panorama), grounding=goal.backend,
-                      captions=captions, summary=summary, graph=graph, decision=decision, goal=goal,
-                      templates=dict(sorted(session.prompts.used.items())), usage=session.usage, scores=planner.scores)
+    return PlanResult(target=target, planner="random", perception=resolve_perception(pcfg, panorama.source),
+                      grounding=goal.backend, captions=captions, summary=summary, graph=graph, decision=decision,
+                      goal=goal, templates=dict(sorted(session.prompts.used.items())), usage=session.usage,
+                      scores=planner.scores, config={**pcfg.model_dump(mode="json"), "type": "random"})
 
 
 def goal_from_pixel(view, pixel: tuple[int, int], pose: AgentPose, grid, cfg: PixnavConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +267,9 @@ class ObjectNavAgent:
         self.protocol = ObjectNavProtocol.from_config(cfg)
         self.policy = make_policy(policy_name, cfg, self.protocol.policy_protocol(cfg))
         self.planner_name = cfg.objectnav.planner
-        self.pcfg = cfg.planner if self.planner_name == "random" else cfg.planner.model_copy(update={"type": self.planner_name})
+        # the random baseline runs the stages itself; its stages need no model beyond the prior planner's
+        kind = "prior" if self.planner_name == "random" else self.planner_name
+        self.pcfg = cfg.planner.model_copy(update={"type": kind})
         self.transport = transport
 
     def describe(self) -> dict:

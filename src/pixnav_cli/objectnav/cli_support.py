@@ -135,12 +135,18 @@ def planner_table(result: dict):
     t = Table(title=f"planner cluster stage: {p['panoramas']} panoramas, {p['split']} split, seed {p['seed']}, "
                     f"perception {p['perception']} (view room types {_pct(result['view_type_accuracy'])} % right)",
               title_justify="left")
-    for col in ("baseline", "room localization % (95% CI)", "room clustering % (95% CI)", "Rand index",
-                "|room count error|", "calls", "tokens", "failed"):
-        t.add_column(col, justify="right")
-    for name, s in result["summary"].items():
-        t.add_row(name, _pct(s["localization"]["rate"], s["localization"]["ci95"]),
-                  _pct(s["clustering"]["rate"], s["clustering"]["ci95"]), _num(s["rand_index"], 3),
-                  _num(s["mean_abs_room_count_error"]), _num(s["mean_calls"], 1), _num(s["mean_tokens"], 0),
-                  str(s["failed_calls"]))
+    t.add_column("metric")
+    for name in result["summary"]:
+        t.add_column(name, justify="right")
+    rows = [
+        ("room localization % (95% CI)", lambda s: _pct(s["localization"]["rate"], s["localization"]["ci95"])),
+        ("room clustering % (95% CI)", lambda s: _pct(s["clustering"]["rate"], s["clustering"]["ci95"])),
+        ("view-pair Rand index", lambda s: _num(s["rand_index"], 3)),
+        ("mean |room count error|", lambda s: _num(s["mean_abs_room_count_error"])),
+        ("model calls / panorama", lambda s: _num(s["mean_calls"], 1)),
+        ("tokens / panorama", lambda s: _num(s["mean_tokens"], 0)),
+        ("failed calls", lambda s: str(s["failed_calls"])),
+    ]
+    for label, cell in rows:
+        t.add_row(label, *(cell(s) for s in result["summary"].values()))
     return t

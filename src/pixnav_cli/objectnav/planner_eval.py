@@ -96,10 +96,10 @@ def score_graph(graph, truth_room: str, view_rooms: list[int], room_types: dict[
 
 
 def _cluster(name: str, summary, pcfg, session):
-    from pixnav_cli.planner.planners import LLMPlanner, cluster_by_adjacency
+    from pixnav_cli.planner.planners import LLMPlanner, PriorPlanner
 
-    if name == "geometric":
-        return cluster_by_adjacency(summary, pcfg.view_spacing_deg)
+    if name == "geometric":  # the prior planner's cluster stage: runs of adjacent views of one room type
+        return PriorPlanner(pcfg, session).cluster(summary)
     return LLMPlanner(pcfg, session).cluster(summary)
 
 
@@ -160,7 +160,7 @@ def evaluate_planner(cfg: PixnavConfig, baselines: list[str] | None = None, *, t
     finally:
         worlds.close()
     rows.sort(key=lambda r: r["index"])
-    return build_planner_report(cfg, baselines, rows, resolve_perception(pcfg, pano) if rows else cfg.planner.perception,
+    return build_planner_report(cfg, baselines, rows, resolve_perception(pcfg, pano.source) if rows else cfg.planner.perception,
                                 time.perf_counter() - t0)
 
 
