@@ -109,3 +109,14 @@ def test_sim_drive_with_a_checkpoint_uses_its_camera(runner, cli, tmp_path):
     assert np.isfinite(out["start_geodesic_m"]) and out["steps"] <= 3
     report = verify_store(store)  # true track labels from the sim, whatever the untrained policy did
     assert all("track" not in v for v in report.violations), report.violations
+
+
+def test_wrong_flags_fail_before_connecting(runner, cli, video):
+    # nothing listens on this port: a connection attempt would fail differently
+    args = ["--set", "robot.backend={type: ros2, url: 'ws://127.0.0.1:9'}", "drive", "--robot", "ros2", "--camera", str(video)]
+    res = runner.invoke(cli, [*args, "--policy", "expert", "--pixel", "1,1"])
+    assert res.exit_code == 2 and "--policy expert needs the simulator's map" in res.stderr
+    res = runner.invoke(cli, ["drive", "--policy", "expert", "--pixel", "500,60"])
+    assert res.exit_code == 2 and "outside the policy's 160x120 frame" in res.stderr
+    res = runner.invoke(cli, ["drive", "--policy", "expert", "--pixel", "5,6", "--target", "bed"])
+    assert res.exit_code == 2 and "not both" in res.stderr

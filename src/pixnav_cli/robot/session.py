@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from pixnav_cli.errors import InputError
+from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.robot.base import make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
@@ -66,6 +66,7 @@ def run_drive(
         for note in notes:
             on_note(note)
         policy = runner
+    _check_before_connecting(cfg, policy, goal_pixel)
     robot = make_robot(cfg, **(robot_kwargs or {}))
     with robot:
         camera = make_camera(cfg, robot)
@@ -115,6 +116,15 @@ def run_drive(
                 return result
             finally:
                 frames.close()
+
+
+def _check_before_connecting(cfg: Any, policy: Any, goal_pixel: tuple[float, float] | None) -> None:
+    """Fail on a wrong flag before a robot is woken up."""
+    if policy == "expert" and cfg.robot.backend.type != "sim":
+        raise ConfigError(f"--policy expert needs the simulator's map: use --robot sim, or pass a checkpoint for --robot {cfg.robot.backend.type}")
+    w, h = cfg.camera.width, cfg.camera.height
+    if goal_pixel is not None and not (0 <= goal_pixel[0] <= w - 1 and 0 <= goal_pixel[1] <= h - 1):
+        raise InputError(f"--pixel {goal_pixel[0]:g},{goal_pixel[1]:g} is outside the policy's {w}x{h} frame: pick one inside it")
 
 
 def _run_info(result: DriveResult, robot_type: str) -> dict:
