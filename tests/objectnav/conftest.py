@@ -44,3 +44,18 @@ def living_room_episode(world, target: str = "toilet", yaw: float = START_YAW):
     vp = Viewpoints(house, world.navgrid, target, 1.0)
     start = AgentPose(float(xy[0]), float(xy[1]), yaw, 0.0)
     return ObjectNavEpisode("val", 0, TINY_HOUSE, house.seed, 123, target, start, vp.distance(xy)), vp
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    """An untrained tiny-preset PixNav checkpoint (exercises the learned-policy path, not its skill)."""
+    import torch
+
+    from pixnav_cli.config import with_overrides
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+
+    torch.manual_seed(0)
+    cfg = with_overrides(load_config(), **{"model.preset": "tiny"})
+    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0})

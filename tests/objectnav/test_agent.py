@@ -116,3 +116,14 @@ def test_random_exploration_baseline_is_deterministic(tiny_world):
     plans = [e for e in ta.events if e["kind"] == "plan"]
     assert plans and all(e["planner"] == "random" for e in plans)
     assert all("random exploration" in e["decision"]["reason"] or e["decision"]["target_in_sight"] for e in plans)
+
+
+def test_a_checkpoint_as_the_low_level_policy(tiny_world, tiny_checkpoint):
+    episode, vp = living_room_episode(tiny_world)
+    agent = ObjectNavAgent(tiny_cfg("objectnav.max_steps=40", "objectnav.policy_steps=8"), str(tiny_checkpoint))
+    assert agent.describe()["policy"]["kind"] == "checkpoint"
+    row, trace = agent.run(tiny_world, episode, vp)
+    policies = [e for e in trace.events if e["kind"] == "policy"]
+    assert policies and all(e["actions"] <= 8 for e in policies)
+    assert sum(e["actions"] for e in policies) == trace.phases.count("N")
+    assert row["steps"] <= 40 and len(trace.actions) == row["steps"]
