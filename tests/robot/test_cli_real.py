@@ -73,7 +73,7 @@ def test_confirmation_declined_sends_no_motion(runner, cli, ckpt, video):
         assert "Drive the ros2 robot" in res.stderr
 
 
-def test_create3_without_sdk_prints_the_install_line(runner, cli, video, monkeypatch):
+def test_create3_without_sdk_prints_the_install_line(runner, cli, ckpt, video, monkeypatch):
     import builtins
 
     real_import = builtins.__import__
@@ -84,7 +84,7 @@ def test_create3_without_sdk_prints_the_install_line(runner, cli, video, monkeyp
         return real_import(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_sdk)
-    res = runner.invoke(cli, ["drive", "--robot", "create3", "--camera", str(video), "--policy", "expert", "--pixel", "1,1", "--yes"])
+    res = runner.invoke(cli, ["drive", "--robot", "create3", "--camera", str(video), "--policy", ckpt, "--pixel", "1,1", "--yes"])
     assert res.exit_code == 2 and "pip install 'pixnav-cli[create3]'" in res.stderr
 
 
