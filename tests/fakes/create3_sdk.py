@@ -53,7 +53,9 @@ class Create3:
         self._when_play: list = []
         self._when_bumped: list = []
         self._when_cliff: list = []
+        self._when_stalled: list = []
         self._moves = 0
+        self._disable_motors = False
         signal.signal(signal.SIGINT, lambda *_: sys.exit(0))  # as the real SDK does
 
     # -- events ------------------------------------------------------------------------------------
@@ -65,6 +67,14 @@ class Create3:
 
     def when_cliff_sensor(self, condition, callback) -> None:
         self._when_cliff.append((condition, callback))
+
+    def when_motor_stalled(self, condition, callback) -> None:
+        self._when_stalled.append((condition, callback))
+
+    def fire_stall(self) -> None:
+        self._disable_motors = True  # as the real SDK: later motion commands return without moving
+        for _cond, cb in self._when_stalled:
+            self._loop.create_task(cb(self))
 
     def fire_bump(self) -> None:
         for _cond, cb in self._when_bumped:
@@ -117,9 +127,11 @@ class Create3:
     async def get_position(self) -> Pose:
         return Pose(self.pose.x, self.pose.y, self.pose.heading)
 
-    async def move(self, distance: float) -> Pose:
+    async def move(self, distance: float) -> Pose | None:
         self._moves += 1
         self.calls.append(("move", float(distance)))
+        if self._disable_motors:
+            return None
         if self._moves in self.fail_on_move:
             raise RuntimeError("BLE write failed")
         if self._moves in self.bump_on_move:

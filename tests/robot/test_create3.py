@@ -91,10 +91,28 @@ def test_cliff_event_stops_robot(cfg):
 
         async def move_over_cliff(distance):
             fake.fire_cliff()
-            return await original(distance)
+            return await original(distance)  # (the fake move awaits, so the cliff handler runs first)
 
         fake.move = move_over_cliff
         r = robot.act(Action.MOVE_AHEAD)
     assert r.bumped and r.hazard == "cliff"
     i = fake.calls.index(("move", 25.0))
     assert ("stop",) in fake.calls[i + 1 :]
+
+
+def test_motor_stall_is_reported(cfg):
+    sdk = FakeSDK()
+    with make_robot(cfg, sdk=sdk) as robot:
+        fake = sdk.robot
+        original = fake.move
+
+        async def stall_then_move(distance):
+            import asyncio
+
+            fake.fire_stall()
+            await asyncio.sleep(0.01)  # the stall event is handled while the command is in flight
+            return await original(distance)
+
+        fake.move = stall_then_move
+        r = robot.act(Action.MOVE_AHEAD)
+    assert r.bumped and r.hazard == "stall" and r.pose[0] == 0.0  # it did not move

@@ -88,9 +88,14 @@ class Create3Robot(Robot):
                 self._hazard = "cliff"
                 await _robot.stop()
 
+        async def on_stall(_robot: Any) -> None:  # the SDK then silently ignores motion commands
+            self._hazard = "stall"
+            await _robot.stop()
+
         robot.when_play(on_play)
         robot.when_bumped([], on_bump)  # an empty condition fires on either bumper
         robot.when_cliff_sensor([True], on_cliff)
+        robot.when_motor_stalled([], on_stall)
         self._thread = threading.Thread(target=self._run_loop, name="create3-sdk", daemon=True)
         self._thread.start()
         if not self._ready.wait(self.bcfg.connect_timeout_s):
