@@ -157,6 +157,7 @@ class Create3Robot(Robot):
             self._call(r.turn_left(self.cfg.actions.turn_deg), t, "turn left")
         else:
             self._call(r.turn_right(self.cfg.actions.turn_deg), t, "turn right")
+        self._call(asyncio.sleep(0), t, "settle")  # let hazard events queued during the motion run first
         hazard = self._hazard
         return ActResult(action, bumped=hazard is not None, hazard=hazard, pose=self.odometry())
 
