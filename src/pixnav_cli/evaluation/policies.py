@@ -166,10 +166,12 @@ class HeuristicPolicy:
     floor assumption: right for floor pixels, too far for pixels on furniture) or a fixed 3 m for pixels
     at or above the horizon. It then turns toward that point and walks, tracking its own position by
     integrating its commanded actions (a MoveAhead that collided is assumed not to have moved), and stops
-    when the point is within 0.6 m, or when it bumps into something while facing the point with less than
-    half of the guessed range left (goals lie on surfaces, and the range guess is too long for goals above
-    the floor). Other collisions make it sidestep: two turns toward the goal's side, then ahead. It uses no
-    depth, no map, no true pose, and never looks at the frames after the first.
+    when the point is within 0.6 m, or when it bumps into something while facing the point once half of
+    the guessed range is left (or, for the fixed 3 m guess, after walking a metre): goals lie on surfaces,
+    and the range guess is too long for goals above the floor. Other bumps make it sidestep: turns toward
+    the goal's side (one more after each bump that did not get it free, up to five), then two steps
+    ahead. It uses no depth, no map, no true pose, and never looks at the frames after the first. Its
+    constants were chosen on train-split houses, not on the evaluation splits.
     """
 
     privileged: ClassVar[bool] = False
@@ -201,6 +203,8 @@ class HeuristicPolicy:
         h, w = start.first_rgb.shape[:2]
         self.goal = self.goal_guess(start.goal_pixel, w, h)
         self.range0 = float(np.hypot(*self.goal))
+        self.range_guessed = self.range0 == HEURISTIC_DEFAULT_RANGE_M
+        self.bumps, self.free_moves = 0, 0
         self.xy = np.zeros(2)
         self.yaw = 0.0
         self.last: Action | None = None
@@ -220,11 +224,19 @@ class HeuristicPolicy:
         dist = float(np.hypot(*to_goal))
         bearing = (math.atan2(to_goal[1], to_goal[0]) - self.yaw + math.pi) % (2 * math.pi) - math.pi
         bumped = collided and self.last == Action.MOVE_AHEAD
-        # goals lie on surfaces: bumping into something while heading for a near goal means arriving
-        arrived = bumped and abs(bearing) <= self.turn and dist <= HEURISTIC_ARRIVE_FRACTION * self.range0
-        if bumped and not arrived:
+        if self.last == Action.MOVE_AHEAD and not collided:
+            self.free_moves += 1
+            if self.free_moves >= 3:
+                self.bumps = 0
+        # goals lie on surfaces: bumping into something while heading for the goal guess means arriving
+        # once most of the guessed range is walked (or, for a guessed range, after a metre)
+        walked = self.range0 - dist
+        near = dist <= HEURISTIC_ARRIVE_FRACTION * self.range0 or (self.range_guessed and walked >= 1.0)
+        arrived = bumped and abs(bearing) <= self.turn and near
+        if bumped and not arrived:  # sidestep, wider after each bump that did not get it free
+            self.bumps, self.free_moves = self.bumps + 1, 0
             side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
-            self.queue = [side, side, Action.MOVE_AHEAD]
+            self.queue = [side] * min(1 + self.bumps, 5) + [Action.MOVE_AHEAD, Action.MOVE_AHEAD]
         if dist <= HEURISTIC_STOP_M or arrived:
             action = Action.STOP
         elif self.queue:
