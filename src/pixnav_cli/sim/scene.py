@@ -37,7 +37,7 @@ def _imwrite(path: Path, rgb: np.ndarray) -> None:
         raise InputError(f"could not write {path}: check that the folder is writable")
 
 
-def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0) -> SceneSummary:
+def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per_m: float = 60) -> SceneSummary:
     """House `cfg.scene.seed` of split `cfg.scene.split`: topdown.png, view_k_{rgb,depth,semantic,sheet}.png
     from navigable poses looking at objects (ObjectNav categories first), and house.json."""
     from pixnav_cli.sim.house import generate_house
@@ -86,7 +86,7 @@ def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0) -> Sce
             for fname, img in files.items():
                 _imwrite(out / fname, img)
                 summary.files.append(fname)
-        top = draw_topdown(house, grid, agents=poses)
+        top = draw_topdown(house, grid, agents=poses, px_per_m=px_per_m)
         _imwrite(out / "topdown.png", top)
         summary.files.insert(0, "topdown.png")
     gt = house.to_json()

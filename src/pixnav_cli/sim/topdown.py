@@ -87,6 +87,7 @@ def draw_topdown(
     labels: bool = True,
     agents: Sequence = (),
     legend: bool | None = None,
+    agent_labels: bool = True,
 ) -> np.ndarray:
     """(H, W, 3) uint8 RGB map. `paths`: (K, 2) world polylines; `points`: xy or (xy, (r, g, b)) pairs;
     `agents`: AgentPose-like objects (x, y, yaw) drawn as arrows. `legend` defaults to `labels`."""
@@ -109,6 +110,12 @@ def draw_topdown(
     for w in house.walls:
         if w.z0 <= 0.0:
             _rect(img, house, s, w.x0, w.y0, w.x1, w.y1, (55, 55, 60))
+    for dec in house.decor:  # windows: a light blue band on the outside wall
+        if dec.kind == "window":
+            glass = dec.parts[1]
+            c, h = np.array(glass.center[:2]), np.array(glass.size[:2])
+            grow = np.where(h < 0.01, 0.06, 0.0)
+            _rect(img, house, s, *(c - h - grow), *(c + h + grow), (120, 190, 240))
     for d in house.doors:  # door thresholds
         a, b = _pt((d.x0, d.y0), house, s), _pt((d.x1, d.y1), house, s)
         cv2.line(img, a, b, (170, 140, 100), max(1, int(s * 0.04)), cv2.LINE_AA)
@@ -120,23 +127,49 @@ def draw_topdown(
     for item in points:
         xy, color = (item if isinstance(item, tuple) and len(item) == 2 and np.ndim(item[0]) == 1 else (item, (30, 90, 220)))
         cv2.circle(img, _pt(xy, house, s), max(3, int(s / 8)), tuple(int(c) for c in color), -1, cv2.LINE_AA)
-    for a in agents:
-        tip = (a.x + 0.45 * np.cos(a.yaw), a.y + 0.45 * np.sin(a.yaw))
-        cv2.circle(img, _pt((a.x, a.y), house, s), max(3, int(s * 0.18)), (230, 120, 0), -1, cv2.LINE_AA)
-        cv2.arrowedLine(img, _pt((a.x, a.y), house, s), _pt(tip, house, s), (120, 50, 0), 2, cv2.LINE_AA, tipLength=0.35)
+    for k, a in enumerate(agents):
+        tip = (a.x + 0.5 * np.cos(a.yaw), a.y + 0.5 * np.sin(a.yaw))
+        cv2.arrowedLine(img, _pt((a.x, a.y), house, s), _pt(tip, house, s), (150, 60, 0), 2, cv2.LINE_AA, tipLength=0.35)
+        cv2.circle(img, _pt((a.x, a.y), house, s), max(5, int(s * 0.16)), (235, 120, 0), -1, cv2.LINE_AA)
+        if agent_labels:
+            _text(img, str(k), world_to_map((a.x, a.y), house, s), max(0.3, s / 150), (255, 255, 255), 1, False)
     if labels:
-        fs = s / 100
+        fs = max(s / 100, 0.3)
         for o in house.objects:
             if o.bbox_min[2] > 1.0:
                 continue
-            _text(img, o.category.replace("_", " "), world_to_map(o.center[:2], house, s), 0.55 * fs * 0.75, (20, 20, 20))
+            _text(img, o.category.replace("_", " "), world_to_map(o.center[:2], house, s), 0.62 * fs, (20, 20, 20))
         for r in house.rooms:
-            c = world_to_map(r.center, house, s)
-            _text(img, r.type.replace("_", " ").upper(), (c[0], c[1] - 0.12 * s), 1.0 * fs, (40, 40, 90), 2)
-            _text(img, f"{r.area:.1f} m2", (c[0], c[1] + 0.22 * s), 0.7 * fs, (70, 70, 90))
+            c = world_to_map(_label_spot(house, r), house, s)
+            name, area = r.type.replace("_", " ").upper(), f"{r.area:.1f} m2"
+            thick = 2 if s >= 50 else 1
+            (_, th), _ = cv2.getTextSize(name, _FONT, 0.95 * fs, thick)
+            _text(img, name, (c[0], c[1] - th * 0.7), 0.95 * fs, (40, 40, 100), thick)
+            _text(img, area, (c[0], c[1] + th * 0.9), 0.7 * fs, (70, 70, 100))
     if legend if legend is not None else labels:
         img = np.hstack([img, _legend(house, Hm)])
     return img
+
+
+def _label_spot(house: House, room) -> np.ndarray:
+    """A point near the room centre that is far from furniture, for the room's label."""
+    x0, y0, x1, y1 = room.interior()
+    mx, my = min(0.6, (x1 - x0) / 3), min(0.45, (y1 - y0) / 3)
+    xs = np.linspace(x0 + mx, x1 - mx, 12)
+    ys = np.linspace(y0 + my, y1 - my, 12)
+    X, Y = np.meshgrid(xs, ys)
+    clear = np.full(X.shape, 3.0)
+    for o in house.objects:
+        if o.room_id != room.id or o.bbox_min[2] > 1.0:
+            continue
+        ox0, oy0, ox1, oy1 = o.footprint()
+        dx = np.maximum(np.maximum(ox0 - X, X - ox1), 0)
+        dy = np.maximum(np.maximum(oy0 - Y, Y - oy1), 0)
+        clear = np.minimum(clear, np.hypot(dx * 0.6, dy))  # labels are wide: horizontal room matters less
+    c = room.center
+    score = np.minimum(clear, 0.9) - 0.25 * np.hypot(X - c[0], Y - c[1])
+    i = np.unravel_index(np.argmax(score), score.shape)
+    return np.array([X[i], Y[i]])
 
 
 def _legend(house: House, height: int) -> np.ndarray:
