@@ -58,6 +58,9 @@ def eval_cmd(
     total = cfg.eval.episodes * len(cfg.eval.levels)
     with eval_progress(f"eval {policy}", total) as update:
         result = evaluate(cfg, policy, video_dir=videos, progress=update)
+    missing = sum(s["unsampled"] for s in result["levels"].values())
+    if missing:
+        console.print(f"[yellow]warning:[/] {missing} episode slots found no goal in range and are left out of the metrics")
     if report is not None:
         console.print(f"report: {write_report(result, report)}")
     if videos is not None:

@@ -19,14 +19,14 @@ def _panel(title: str, labels: list[str], series: dict[str, list[float | None]],
     img = np.full((PANEL_H, PANEL_W, 3), 255, np.uint8)
     x0, y0, y1 = MARGIN_L, MARGIN_T, PANEL_H - MARGIN_B
     vals = [v * scale for s in series.values() for v in s if v is not None]
-    top = max(vals + [1e-9]) * 1.15
+    top = _nice_top(max(vals + [1e-9]) * 1.05)
     if scale == 100.0:
-        top = min(max(top, 10.0), 100.0)
+        top = min(top, 100.0)
     font = cv2.FONT_HERSHEY_SIMPLEX
     for frac in (0.0, 0.25, 0.5, 0.75, 1.0):  # y grid and ticks
         y = int(y1 - frac * (y1 - y0))
         cv2.line(img, (x0, y), (PANEL_W - 8, y), (225, 225, 225), 1)
-        cv2.putText(img, f"{frac * top:.1f}" if top < 10 else f"{frac * top:.0f}", (4, y + 4), font, 0.35, (80, 80, 80), 1, cv2.LINE_AA)
+        cv2.putText(img, f"{frac * top:.2f}".rstrip("0").rstrip(".") if top < 10 else f"{frac * top:.0f}", (4, y + 4), font, 0.35, (80, 80, 80), 1, cv2.LINE_AA)
     cv2.putText(img, title, (x0, 22), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     n, k = len(labels), max(len(series), 1)
     group_w = (PANEL_W - 8 - x0) / max(n, 1)
@@ -45,6 +45,15 @@ def _panel(title: str, labels: list[str], series: dict[str, list[float | None]],
             cv2.putText(img, text, (int(gx), y1 + 16 + 14 * line), font, 0.38, colour, 1, cv2.LINE_AA)
     cv2.line(img, (x0, y1), (PANEL_W - 8, y1), (0, 0, 0), 1)
     return img
+
+
+def _nice_top(value: float) -> float:
+    """The smallest 4 x step above `value` with step 1, 2, 2.5 or 5 times a power of ten."""
+    exp = 10.0 ** np.floor(np.log10(max(value, 1e-9) / 4))
+    for m in (1.0, 2.0, 2.5, 5.0, 10.0):
+        if 4 * m * exp >= value:
+            return float(4 * m * exp)
+    return float(40 * exp)
 
 
 def plot_sweep(report: dict, path: Path) -> Path:

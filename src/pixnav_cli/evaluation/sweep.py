@@ -66,14 +66,17 @@ def sweep_camera(
     per_camera = cfg.eval.episodes * len(cfg.eval.levels)
     results = []
     t0 = time.perf_counter()
+    won = 0  # successes in the cameras already finished
     for i, cam in enumerate(cameras):
         c = with_overrides(cfg, **{"camera.height_m": cam.height_m, "camera.hfov_deg": cam.hfov_deg})
 
-        def step(p: EvalProgress, i: int = i) -> None:
+        def step(p: EvalProgress, i: int = i, won: int = won) -> None:
             if progress is not None:
-                progress(EvalProgress(i * per_camera + p.done, len(cameras) * per_camera, p.successes, time.perf_counter() - t0))
+                progress(EvalProgress(i * per_camera + p.done, len(cameras) * per_camera, won + p.successes,
+                                      time.perf_counter() - t0))
 
         report = evaluate(c, policy_name, progress=step)
+        won += sum(bool(r.get("success")) for r in report["episodes"])
         results.append((cam, report))
     base = next(r for cam, r in results if cam.baseline)
     rows = []
