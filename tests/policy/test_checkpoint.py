@@ -47,6 +47,8 @@ def test_resolve_checkpoint_understands_dirs_stems_and_names_the_fix(tiny_cfg, t
     assert resolve_checkpoint(tmp_path / "last") == tmp_path / "last.safetensors"
     with pytest.raises(CheckpointError, match="pixnav train"):
         resolve_checkpoint(tmp_path / "nope.safetensors")
+    with pytest.raises(CheckpointError, match="no pretrained checkpoints yet"):
+        resolve_checkpoint("pretrained")
     (tmp_path / "empty").mkdir()
     with pytest.raises(CheckpointError, match="no best.safetensors or last.safetensors"):
         resolve_checkpoint(tmp_path / "empty")

@@ -93,7 +93,8 @@ class _progress:
         def on_step(step: int, total: int, metrics: dict | None) -> None:
             info = None
             if metrics:
-                info = f"loss {metrics['loss']:.3f} acc {metrics['action_acc']:.2f} {metrics['samples_per_s']:.1f} ep/s"
+                track = f" track {metrics['track_px']:.1f}px" if "track_px" in metrics else ""
+                info = f"loss {metrics['loss']:.3f} acc {metrics['action_acc']:.2f}{track} {metrics['samples_per_s']:.1f} ep/s"
             self.bar.update(self.task, completed=step, **({"info": info} if info else {}))
 
         return on_step

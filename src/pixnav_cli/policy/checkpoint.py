@@ -42,6 +42,11 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
             return candidate
     if path.is_dir():
         raise CheckpointError(f"{path} holds no best.safetensors or last.safetensors: train one with `pixnav train --out {path}`")
+    if not path.suffix and len(path.parts) == 1:  # a bare name, e.g. "pretrained"
+        raise CheckpointError(
+            f"no checkpoint named '{path}': pixnav ships no pretrained checkpoints yet; train one with "
+            "`pixnav train --out DIR` and pass DIR or DIR/best.safetensors"
+        )
     raise CheckpointError(
         f"no checkpoint at {path}: pass a .safetensors file or a run directory written by `pixnav train --out DIR`"
     )
