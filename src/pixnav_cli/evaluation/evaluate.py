@@ -144,8 +144,12 @@ def evaluate(
         if progress is not None:
             progress(EvalProgress(len(rows), total, sum(bool(r.get("success")) for r in rows), time.perf_counter() - t0))
 
-    _run_all(cfg, policy_name, workers, Path(video_dir) if video_dir else None, videos, on_rows)
-    _STATE.clear()
+    try:
+        _run_all(cfg, policy_name, workers, Path(video_dir) if video_dir else None, videos, on_rows)
+    finally:  # the in-process state of a one-worker run: close its pybullet client now
+        if _STATE.get("worlds") is not None:
+            _STATE["worlds"].close()
+        _STATE.clear()
     rank = {level: i for i, level in enumerate(cfg.eval.levels)}
     rows.sort(key=lambda r: (rank[r["level"]], r["index"]))
     return build_report(cfg, protocol, policy_info, rows, elapsed_s=time.perf_counter() - t0, workers=workers)
