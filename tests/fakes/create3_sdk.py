@@ -1,8 +1,8 @@
 """A stand-in for `irobot_edu_sdk` with the same shape as the real one (Create3, Bluetooth, events).
 
-It mirrors the parts of the real SDK the create3 backend relies on: the constructor picks up the current
-asyncio loop and takes over SIGINT (as the real `Robot.__init__` does), `play()` runs the program loop
-until it is cancelled and then runs its own cleanup (stop + disconnect), commands are coroutines in cm
+It mirrors the parts of the released SDK (0.6.0) the create3 backend relies on: the constructor picks up
+the current asyncio loop and takes over SIGINT (as the real `Robot.__init__` does), `play()` starts the
+program as a task and runs the loop forever, then its own cleanup (stop + disconnect), commands are coroutines in cm
 and degrees, bumper/cliff events are dispatched as tasks on the loop while a command is in flight, and
 `get_position()` reports (x, y, heading) with heading 90 at reset.
 """
@@ -101,9 +101,10 @@ class Create3:
             await self.disconnect()
             await self._backend.disconnect()
 
-    def play(self) -> None:
+    def play(self) -> None:  # as irobot-edu-sdk 0.6.0: start _main as a task and run the loop forever
         try:
-            self._loop.run_until_complete(self._main())
+            self._main_task = self._loop.create_task(self._main())
+            self._loop.run_forever()
         except (KeyboardInterrupt, SystemExit):
             self._run = False
         finally:

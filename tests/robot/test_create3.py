@@ -116,3 +116,14 @@ def test_motor_stall_is_reported(cfg):
         fake.move = stall_then_move
         r = robot.act(Action.MOVE_AHEAD)
     assert r.bumped and r.hazard == "stall" and r.pose[0] == 0.0  # it did not move
+
+
+def test_bluetooth_failure_is_reported_at_once(cfg):
+    def no_bluetooth(robot):
+        async def connect():
+            raise FileNotFoundError(2, "No such file or directory")  # what bleak raises without D-Bus
+
+        robot._backend.connect = connect
+
+    with pytest.raises(RobotError, match="Bluetooth connection to the Create 3 failed .*bluetoothctl"):
+        make_robot(cfg, sdk=FakeSDK(configure=no_bluetooth)).connect()

@@ -16,6 +16,7 @@ import asyncio
 import math
 import signal
 import threading
+import time
 from concurrent.futures import TimeoutError as FutureTimeout
 from types import SimpleNamespace
 from typing import Any
@@ -55,6 +56,7 @@ class Create3Robot(Robot):
         self._ready = threading.Event()
         self._loop_error: BaseException | None = None
         self._hazard: str | None = None
+        self._closing = False
         self.stops_sent = 0
 
     @property
@@ -98,10 +100,13 @@ class Create3Robot(Robot):
         robot.when_motor_stalled([], on_stall)
         self._thread = threading.Thread(target=self._run_loop, name="create3-sdk", daemon=True)
         self._thread.start()
-        if not self._ready.wait(self.bcfg.connect_timeout_s):
+        if not self._wait_ready(robot, self.bcfg.connect_timeout_s):
             self.disconnect()
             if self._loop_error is not None:
-                raise RobotError(f"Create 3 connection failed ({self._loop_error!r}): check Bluetooth is on and the robot is awake")
+                raise RobotError(
+                    f"Bluetooth connection to the Create 3 failed ({self._loop_error!r}): check that Bluetooth is on "
+                    "(bluetoothd and D-Bus running, `bluetoothctl show`) and the robot is awake"
+                )
             who = f"named '{self.bcfg.name}'" if self.bcfg.name else "(any name)"
             raise RobotError(
                 f"no Create 3 {who} answered over Bluetooth within {self.bcfg.connect_timeout_s:g} s: switch it on, "
@@ -109,13 +114,27 @@ class Create3Robot(Robot):
             )
         self._call(robot.reset_navigation(), 5.0, "reset its odometry")
 
+    def _wait_ready(self, robot: Any, timeout_s: float) -> bool:
+        """Wait for the SDK's when_play; give up early if its connect task (`_main_task`, SDK 0.6) failed."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._ready.wait(0.1):
+                return True
+            task = getattr(robot, "_main_task", None)
+            if task is not None and task.done() and not task.cancelled() and task.exception() is not None:
+                self._loop_error = task.exception()
+                return False
+            if self._thread is not None and not self._thread.is_alive():
+                return False
+        return self._ready.is_set()
+
     def _run_loop(self) -> None:
         assert self._loop is not None
         asyncio.set_event_loop(self._loop)
         try:
             self._robot.play()
-        except BaseException as exc:  # CancelledError on disconnect; anything else is a lost connection
-            if not isinstance(exc, asyncio.CancelledError | SystemExit | KeyboardInterrupt):
+        except BaseException as exc:  # CancelledError/RuntimeError on disconnect; else a lost connection
+            if not isinstance(exc, asyncio.CancelledError | SystemExit | KeyboardInterrupt) and not self._closing:
                 self._loop_error = exc
 
     def _alive(self) -> bool:
@@ -181,11 +200,13 @@ class Create3Robot(Robot):
         loop, thread = self._loop, self._thread
         if loop is None or thread is None:
             return
+        self._closing = True
         if thread.is_alive():
 
             def cancel_all() -> None:
                 for task in asyncio.all_tasks(loop):
                     task.cancel()
+                loop.call_soon(loop.stop)  # irobot-edu-sdk 0.6 runs `loop.run_forever()` in play()
 
             try:
                 loop.call_soon_threadsafe(cancel_all)  # play() then runs the SDK's own cleanup (stop, disconnect)
