@@ -260,11 +260,11 @@ def train_policy(
             _truncate_log(out_dir / "metrics.jsonl", start)
     else:
         torch.manual_seed(tcfg.seed + dist.rank)
-        if dist.main and force:
+        if not force and (out_dir / "metrics.jsonl").exists():  # every rank refuses, so none waits forever
+            raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
+        if force and dist.main:
             for name in RUN_FILES:
                 (out_dir / name).unlink(missing_ok=True)
-        if dist.main and (out_dir / "metrics.jsonl").exists():
-            raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
     train_model = model
     if dist.world > 1:
         from torch.nn.parallel import DistributedDataParallel
