@@ -23,7 +23,7 @@ from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
 from pixnav_cli.policy.dataset import EpisodeDataset, StepBatchSampler, collate_episodes
 from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
 from pixnav_cli.policy.runner import PolicyRunner
-from pixnav_cli.policy.train import make_optimizer, policy_loss
+from pixnav_cli.policy.train import make_optimizer, train_step
 
 H, W = 120, 160
 
@@ -110,11 +110,7 @@ def bench_train(preset: str, store: Path, batch: int, steps: int) -> float:
     times, n_frames = [], []
     for k, b in enumerate(batches):
         t0 = time.perf_counter()
-        out = model(b["goal_rgb"], b["goal_pixel"], b["rgb"], b["valid"])
-        loss, _ = policy_loss(out, b, cfg.train, W, H)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        train_step(model, b, opt, sched, cfg.train, W, H)
         if k:  # the first step warms up allocators
             times.append(time.perf_counter() - t0)
             n_frames.append(int(b["valid"].sum()))

@@ -140,6 +140,24 @@ def save_training_state(stem: Path, opt, sched, step: int, best: float, train_me
     path.with_name(path.name + ".tmp").replace(path)
 
 
+def train_step(model, batch: dict, opt, sched, tcfg, width: int, height: int, autocast=None) -> dict:
+    """One optimizer step on a collated batch (already on the model's device) -> float metrics."""
+    import contextlib
+
+    import torch
+
+    with (autocast or contextlib.nullcontext)():
+        out = model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"])
+    loss, m = policy_loss(out, batch, tcfg, width, height)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if tcfg.grad_clip > 0:
+        m["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip))
+    opt.step()
+    sched.step()
+    return m
+
+
 def evaluate(model, loader, tcfg, width: int, height: int, device, autocast) -> dict:
     """Frame-weighted mean of the loss metrics over `loader`, in eval mode."""
     import torch
@@ -295,15 +313,7 @@ def train_policy(
     for batch in loader:
         batch = to_device(batch, dev)
         wait += time.perf_counter() - t_wait
-        with autocast():
-            out = train_model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"])
-        loss, m = policy_loss(out, batch, tcfg, W, H)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if tcfg.grad_clip > 0:
-            m["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip))
-        opt.step()
-        sched.step()
+        m = train_step(train_model, batch, opt, sched, tcfg, W, H, autocast)
         step += 1
         m["episodes"] = len(batch["valid"])
         window.append(m)
