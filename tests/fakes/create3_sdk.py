@@ -56,6 +56,7 @@ class Create3:
         self._when_stalled: list = []
         self._moves = 0
         self._disable_motors = False
+        self.USE_ROBOT_POSE = False  # the backend turns it on: poses then come from the robot (here: the sim below)
         signal.signal(signal.SIGINT, lambda *_: sys.exit(0))  # as the real SDK does
 
     # -- events ------------------------------------------------------------------------------------

@@ -116,6 +116,15 @@ def test_motor_stall_is_reported(cfg):
         fake.move = stall_then_move
         r = robot.act(Action.MOVE_AHEAD)
     assert r.bumped and r.hazard == "stall" and r.pose[0] == 0.0  # it did not move
+    assert sdk.robot.USE_ROBOT_POSE  # odometry from the robot, not dead reckoning
+
+
+def test_motors_disabled_after_a_stall_is_an_error(cfg):
+    sdk = FakeSDK()
+    with make_robot(cfg, sdk=sdk) as robot:
+        sdk.robot._disable_motors = True
+        with pytest.raises(RobotError, match="disabled the motors"):
+            robot.act(Action.TURN_LEFT)
 
 
 def test_bluetooth_failure_is_reported_at_once(cfg):

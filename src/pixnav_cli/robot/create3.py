@@ -6,8 +6,9 @@ blocking API. Bumper and cliff events stop the robot from inside the SDK's loop,
 motors even while `act()` is still waiting for the move to finish.
 
 SDK conventions: distances in cm, angles in degrees, `get_position()` is (x, y, heading) with heading 90
-looking along +y at reset. `odometry()` converts that to the robot's start frame (yaw 0 = initial
-heading, metres, radians).
+looking along +y at reset. With `USE_ROBOT_POSE` on, that is the robot's own odometry (not dead reckoning
+of the commands, which would ignore a move cut short by a bump). `odometry()` converts it to the robot's
+start frame (yaw 0 = initial heading, metres, radians).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ class Create3Robot(Robot):
             asyncio.set_event_loop(None)
             for name, handler in saved.items():
                 signal.signal(getattr(signal, name), handler)
+        robot.USE_ROBOT_POSE = True  # odometry from the robot's own pose reports, not dead reckoning of commands
         self._robot, self._loop = robot, loop
 
         async def on_play(_robot: Any) -> None:
@@ -168,6 +170,8 @@ class Create3Robot(Robot):
             return ActResult(action, pose=self.odometry())
         if action not in BASE_ACTIONS:
             raise RobotError(f"the Create 3 has no camera tilt: {action.name} is not possible (it should have been masked)")
+        if getattr(self._robot, "_disable_motors", False):
+            raise RobotError("the Create 3 SDK disabled the motors after a wheel stall: free the wheels, then rerun")
         self._hazard = None
         r, t = self._robot, self.bcfg.command_timeout_s
         if action == Action.MOVE_AHEAD:
