@@ -107,3 +107,16 @@ def test_lost_rosbridge_raises_robot_error():
             robot.act(Action.MOVE_AHEAD)
     robot.stop()  # never raises, even with the connection gone
     robot.disconnect()
+
+
+def test_pressed_bumper_does_not_stop_a_turn_but_a_cliff_does():
+    robot = make_robot(_cfg("ws://127.0.0.1:9"))
+    bump, cliff = {"detections": [{"type": 1}]}, {"detections": [{"type": 2}]}
+    robot._action = Action.TURN_LEFT
+    robot._on_hazards(bump)
+    assert robot._hazard is None
+    robot._on_hazards(cliff)
+    assert robot._hazard == "cliff"
+    robot._hazard, robot._action = None, Action.MOVE_AHEAD
+    robot._on_hazards({"detections": [{"type": 5}, {"type": 1}]})  # proximity is ignored, the bump is not
+    assert robot._hazard == "bump"

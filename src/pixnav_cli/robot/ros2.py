@@ -6,8 +6,8 @@ Two modes (`robot.backend.mode`):
 - `cmd_vel`: each action publishes `geometry_msgs/msg/Twist` at `cmd_vel_rate_hz` until odometry says the
   step length or turn angle is covered (or, with no odometry, for the nominal duration).
 
-Hazards come from `irobot_create_msgs/msg/HazardDetectionVector` (bump, cliff, stall, wheel drop); one
-stops the motion at once. `stop()` cancels the goal in flight and publishes a zero Twist.
+Hazards come from `irobot_create_msgs/msg/HazardDetectionVector`: a cliff or wheel drop stops any motion
+at once, a bump or stall stops a MoveAhead (not a turn, which may be what frees a pressed bumper). `stop()` cancels the goal in flight and publishes a zero Twist.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ class Ros2Robot(Robot):
         self._hazard: str | None = None
         self._hazard_event = threading.Event()
         self._goal: tuple[str, Pending] | None = None
+        self._action: Action | None = None  # the motion in progress
         self._connected = False
 
     @property
@@ -108,6 +109,8 @@ class Ros2Robot(Robot):
     def _on_hazards(self, msg: dict) -> None:
         for det in msg.get("detections", []) or []:
             kind = STOPPING_HAZARDS.get(int(det.get("type", -1)))
+            if kind in ("bump", "stall") and self._action != Action.MOVE_AHEAD:
+                continue  # a bumper still pressed against a wall must not stop the turn that frees it
             if kind is not None:
                 self._hazard = kind
                 self._hazard_event.set()
@@ -135,10 +138,11 @@ class Ros2Robot(Robot):
             raise RobotError(f"lost rosbridge at {self.bcfg.url} ({self.client.close_reason}): check the network, then rerun")
         self._hazard = None
         self._hazard_event.clear()
-        if self.bcfg.mode == "actions":
-            info = self._act_with_goal(action)
-        else:
-            info = self._act_with_cmd_vel(action)
+        self._action = action
+        try:
+            info = self._act_with_goal(action) if self.bcfg.mode == "actions" else self._act_with_cmd_vel(action)
+        finally:
+            self._action = None
         hazard = self._hazard or info.pop("hazard", None)
         return ActResult(action, bumped=hazard is not None, hazard=hazard, pose=self.odometry(), info=info)
 
