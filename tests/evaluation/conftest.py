@@ -10,7 +10,7 @@ def small_cfg(**flags):
     return load_config(flags={**base, **flags})
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def tiny_checkpoint(tmp_path_factory):
     """An untrained tiny-preset PixNav checkpoint (enough to exercise the runner end to end)."""
     import torch
