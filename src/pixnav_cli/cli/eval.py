@@ -94,7 +94,7 @@ def results_table(result: dict):
     proto = result["protocol"]
     t = Table(title=f"{result['policy']['name']}: {proto['name']} protocol, {proto['split']} split, seed {proto['seed']}",
               title_justify="left")
-    for col in ("level", "episodes", "SR % (95% CI)", "SPL % (95% CI)", "DTG m (95% CI)", "steps", "collisions", "stopped %"):
+    for col in ("level", "n", "SR %\n95% CI", "SPL %\n95% CI", "DTG m\n95% CI", "steps", "bumps", "stop %"):
         t.add_column(col, justify="right")
     for name, s in result["levels"].items():
         t.add_row(
@@ -103,8 +103,8 @@ def results_table(result: dict):
             _pct(s["sr"], s["sr_ci95"]),
             _pct(s["spl"], s["spl_ci95"]),
             _num(s["dtg_m"], s["dtg_ci95"]),
-            _num(s["mean_steps"]),
-            _num(s["mean_collisions"]),
+            _num(s["mean_steps"], digits=1),
+            _num(s["mean_collisions"], digits=1),
             _pct(s["stop_rate"]),
         )
     return t
@@ -119,14 +119,14 @@ def _pct(x, ci=None) -> str:
         return "-"
     text = f"{100 * x:.1f}"
     if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f" ({100 * ci[0]:.1f}-{100 * ci[1]:.1f})"
+        text += f"\n{100 * ci[0]:.1f}-{100 * ci[1]:.1f}"
     return text
 
 
-def _num(x, ci=None) -> str:
+def _num(x, ci=None, digits: int = 2) -> str:
     if not _ok(x):
         return "-"
-    text = f"{x:.2f}"
+    text = f"{x:.{digits}f}"
     if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f" ({ci[0]:.2f}-{ci[1]:.2f})"
+        text += f"\n{ci[0]:.2f}-{ci[1]:.2f}"
     return text
