@@ -1,6 +1,7 @@
 """Camera sweep: the grid, the rendering really changes, and the command's table, JSON and PNG."""
 
 import json
+import re
 
 import numpy as np
 
@@ -50,7 +51,8 @@ def test_sweep_camera_command_writes_table_json_and_plot(runner, cli, tmp_path):
                                  "--level", "1-3", "--houses", "2", "--max-steps", "12", "--report", str(report),
                                  "--plot", str(plot)])
     assert result.exit_code == 0, result.output
-    assert "0.48" in result.stdout and "0.88" in result.stdout and "1-3 m SR %" in result.stdout
+    assert "0.48" in result.stdout and "0.88" in result.stdout and "SR %" in result.stdout
+    assert re.search(r"[+-]\d+%", result.stdout)  # the variation's change from the baseline
     data = json.loads(report.read_text())
     assert data["format"] == "pixnav-sweep" and data["policy"]["name"] == "random"
     cams = data["cameras"]

@@ -60,11 +60,11 @@ def sweep_table(result: dict):
     levels = list(result["cameras"][0]["levels"])
     t = Table(title=f"camera sweep: {result['policy']['name']} ({proto['name']} protocol, {proto['split']} split, "
               f"{proto['episodes_per_level']} episodes per level)", title_justify="left")
-    t.add_column("height m", justify="right")
-    t.add_column("HFOV deg", justify="right")
+    t.add_column("height\nm", justify="right")
+    t.add_column("HFOV\ndeg", justify="right")
     for lv in levels:
         for m in ("SR %", "SPL %", "DTG m"):
-            t.add_column(f"{lv} m {m}", justify="right")
+            t.add_column(f"{lv} m\n{m}", justify="right")
     for cam in result["cameras"]:
         cells = [f"{cam['height_m']:.2f}", f"{cam['hfov_deg']:g}"]
         for lv in levels:
@@ -73,7 +73,7 @@ def sweep_table(result: dict):
                 v = s[key]
                 text = "-" if v is None or v != v else (f"{scale * v:.1f}" if scale == 100 else f"{v:.2f}")
                 if not cam["baseline"] and rel[key] is not None:
-                    text += f" ({100 * rel[key]:+.0f}%)"
+                    text += f"\n{100 * rel[key]:+.0f}%"
                 cells.append(text)
         t.add_row(*cells, style="bold" if cam["baseline"] else None)
     return t
