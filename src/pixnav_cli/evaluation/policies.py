@@ -282,7 +282,6 @@ class CheckpointPolicy:
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         self.runner.reset(start.first_rgb, start.goal_pixel)
-        self.first = start.first_rgb
 
     def act(self, rgb: np.ndarray, collided: bool) -> PolicyDecision:
         full = self.runner.t >= self.runner.max_steps  # the model's history is full: it can only Stop

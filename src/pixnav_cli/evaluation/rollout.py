@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pixnav_cli.actions import ACTION_NAMES, Action
+from pixnav_cli.actions import Action
 from pixnav_cli.data.episodes import EpisodeSpec, goal_visibility
 from pixnav_cli.evaluation.metrics import spl
 from pixnav_cli.evaluation.policies import EpisodeStart, EvalPolicy, Oracle
@@ -87,6 +87,3 @@ def _record(trace: EpisodeTrace, obs, world, spec: EpisodeSpec, cfg, decision, a
     trace.distance.append(decision.distance)
     trace.action.append(int(action))
     trace.pose.append(world.pose)
-
-
-__all__ = ["run_episode", "EpisodeTrace", "ACTION_NAMES"]
