@@ -359,8 +359,11 @@ class ObjectNavAgent:
             _, target = goal_from_pixel(panorama.views[index], result.goal.pixel, world.pose, world.navgrid, self.cfg)
             near = float(np.min(np.linalg.norm(pts - target, axis=1)))
             event = self._plan_event(run, result, memory, session, since, time.perf_counter() - tp)
+            withheld = [i for i in range(len(panorama.views)) if i not in remaining]
             event.update(view_index=index, goal_target=[round(float(v), 4) for v in target],
-                         nearest_visited_m=round(near, 3), withheld=[i for i in range(len(panorama.views)) if i not in remaining])
+                         nearest_visited_m=round(near, 3), withheld=withheld)
+            if withheld:  # the planner saw only the remaining views, numbered 0.. in order
+                event["reason_view_ids"] = f"the reason numbers the remaining views {remaining} as 0..{len(remaining) - 1}"
             run.trace.events.append(event)
             if result.decision.target_in_sight or near >= radius:
                 return result, index
@@ -418,7 +421,8 @@ class ObjectNavAgent:
                 taken += 1
         finally:
             event.update(actions=taken, stopped=stopped, note=note, end_step=run.steps)
-        return stopped and decision.target_in_sight
+        # Stop only at the target itself: a target 'in sight' that grounding could not find became a floor goal
+        return stopped and decision.target_in_sight and goal.query != "floor"
 
     def _row(self, run: EpisodeRunner, episode: ObjectNavEpisode, vp: Viewpoints, stopped: bool, end: str,
              plans: int, session, wall_s: float) -> dict:
