@@ -78,3 +78,14 @@ def test_obstacles_are_inflated_by_radius(house, cfg):
     big = NavGrid.build(house, 0.3, cfg.scene.grid_cell_m)
     assert big.free.sum() < small.free.sum()
     assert not (big.free & ~small.free).any()
+
+
+def test_every_object_can_be_reached_within_a_metre(houses, cfg):
+    for h in houses:
+        g = NavGrid.build(h, cfg.agent.radius_m, cfg.scene.grid_cell_m)
+        H, W = g.shape
+        X, Y = np.meshgrid(g.origin[0] + (np.arange(W) + 0.5) * g.cell_m, g.origin[1] + (np.arange(H) + 0.5) * g.cell_m)
+        for o in h.objects:
+            x0, y0, x1, y1 = o.footprint()
+            dist = np.hypot(np.maximum(np.maximum(x0 - X, X - x1), 0), np.maximum(np.maximum(y0 - Y, Y - y1), 0))
+            assert ((dist < 1.0) & g.largest).any(), f"house {h.index}: {o.category} {o.id} unreachable"

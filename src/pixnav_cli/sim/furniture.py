@@ -91,6 +91,30 @@ def bed(rng) -> tuple[float, float, list[Local]]:
     return w, d, parts
 
 
+def office_chair(rng) -> tuple[float, float, list[Local]]:
+    s, sh, bh = rng.uniform(0.46, 0.52), rng.uniform(0.45, 0.5), rng.uniform(0.4, 0.55)
+    fab, dark = _pick(rng, _FABRIC), _rgba(_DARK)
+    h = s / 2
+    return s, s, [
+        _cyl(0.0, 0.0, 0.02, 0.05, h, dark),
+        _cyl(0.0, 0.0, 0.05, sh - 0.04, 0.03, _rgba(_METAL)),
+        _box(-h, -h, sh - 0.04, h, h, sh + 0.04, fab),
+        _box(-0.04, -h, sh + 0.04, 0.04, -h + 0.05, sh + 0.15, dark),
+        _box(-h + 0.03, -h, sh + 0.12, h - 0.03, -h + 0.07, sh + 0.12 + bh, fab),
+    ]
+
+
+def round_table(rng, diameter: float | None = None) -> tuple[float, float, list[Local]]:
+    dia = diameter if diameter is not None else rng.uniform(0.9, 1.25)
+    h = rng.uniform(0.72, 0.77)
+    top, base = _pick(rng, _WOOD + _STONE[:1]), _pick(rng, _WOOD + _PAINTED)
+    return dia, dia, [
+        _cyl(0.0, 0.0, h - 0.04, h, dia / 2, top),
+        _cyl(0.0, 0.0, 0.03, h - 0.04, 0.05, base),
+        _cyl(0.0, 0.0, 0.0, 0.03, min(0.3, dia / 3), base),
+    ]
+
+
 def chair(rng) -> tuple[float, float, list[Local]]:
     s, sh, bh = rng.uniform(0.42, 0.5), rng.uniform(0.43, 0.48), rng.uniform(0.38, 0.5)
     frame = _pick(rng, _WOOD + _PAINTED)
@@ -622,7 +646,7 @@ def _desk_corner(f: Furnisher, rid: int) -> None:
     if got is None:
         return
     dk, _ = got
-    w, d, parts = chair(rng)
+    w, d, parts = office_chair(rng) if rng.random() < 0.7 else chair(rng)
     front = np.array([-np.sin(dk.yaw), np.cos(dk.yaw)])
     depth = float(np.abs(front) @ (dk.bbox_max - dk.bbox_min)[:2])
     p = dk.center[:2] + front * (depth / 2 + d / 2 + 0.04)
@@ -686,14 +710,42 @@ def _kitchen(f: Furnisher, rid: int, k: float) -> None:
         if ok:
             break
     f.against_wall(rid, "refrigerator", refrigerator, tries=40)
+    if rng.random() < 0.6:
+        f.against_wall(rid, "counter", lambda r: counter(r, r.uniform(0.8, 1.6), palette))
     if f.rooms[rid].area > 10.5 and rng.random() < 0.6 * k:
         _table_with_chairs(f, rid, small=True)
     if rng.random() < 0.4 * k:
         f.against_wall(rid, "plant", plant)
 
 
+def _round_table_with_chairs(f: Furnisher, rid: int) -> bool:
+    rng, pl = f.rng, f.placers[rid]
+    dia, _, parts = round_table(rng)
+    n = 4  # on the axes, so that footprints (axis-aligned boxes) do not overlap the table's
+    chair_parts = [chair(rng)] * n
+    phase = 0.0
+    for _ in range(25):
+        p = pl.free_pose(dia, dia, margin=0.6)
+        if p is None:
+            return False
+        members = [("table", dia, dia, parts, p[0], p[1], 0.0, 0.0, True)]
+        for k in range(n):
+            cw, cd, cp = chair_parts[k]
+            a = phase + 2 * np.pi * k / n
+            r = dia / 2 + cd / 2 + 0.04
+            c = p + r * np.array([np.cos(a), np.sin(a)])
+            # the chair's front (+y local) points at the table centre: (-sin yaw, cos yaw) = -(cos a, sin a)
+            members.append(("chair", cw, cd, cp, c[0], c[1], a + np.pi / 2, 0.0, True))
+        keep = [members[0]] + [m for m in members[1:] if pl.fits(_footprint_aabb(m[1], m[2], m[4], m[5], m[6]))]
+        if len(keep) >= 3 and f.place_group(rid, keep) is not None:
+            return True
+    return False
+
+
 def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> None:
     rng, pl = f.rng, f.placers[rid]
+    if rng.random() < 0.35 and _round_table_with_chairs(f, rid):
+        return
     size = (rng.uniform(0.8, 1.1), rng.uniform(0.7, 0.85)) if small else None
     w, d, parts = table(rng, size=size)
     long_x = rng.random() < 0.5

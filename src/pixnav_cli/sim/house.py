@@ -520,7 +520,7 @@ def _walls(rooms: list[Room], doors: list[Door], height: float, door_h: float) -
 
 def _floorplan(scene_cfg, rng: np.random.Generator) -> tuple[list[Room], list[Door]]:
     n = int(rng.integers(scene_cfg.min_rooms, scene_cfg.max_rooms + 1))
-    corridor = n >= 6 or (n == 5 and rng.random() < 0.4)
+    corridor = (n >= 6 and rng.random() < 0.75) or (n == 5 and rng.random() < 0.4)
     types = _room_types(n - 1 if corridor else n, rng)
     for _ in range(200):
         rects = _plan_corridor(types, rng) if corridor else _plan_treemap(types, rng)
