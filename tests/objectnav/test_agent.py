@@ -47,6 +47,7 @@ def test_prior_expert_agent_finds_it(found, tiny_world):
     assert row["success"] and row["stopped"] and row["end"] == "stop"
     assert row["dtg_m"] < 0.1
     assert row["steps"] < 500 and row["plans"] >= 2
+    assert row["planner_calls"] == sum(e["kind"] == "plan" for e in trace.events) >= row["plans"]
     assert row["model_calls"] == 0 and row["prompt_tokens"] == 0  # offline: no model
     walked = path_length(np.asarray(trace.xy))
     assert row["path_m"] == pytest.approx(walked)

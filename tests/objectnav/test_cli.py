@@ -89,7 +89,7 @@ def test_llm_planner_agent_against_a_loopback_server(tiny_world, tmp_path):
     plans = [e for e in trace.events if e["kind"] == "plan"]
     assert plans and all(e["planner"] == "llm" and e["usage"]["calls"] == 2 for e in plans)
     assert stages == ["cluster", "plan"] * len(plans)
-    assert row["model_calls"] == len(stages) and row["plans"] <= len(plans)
+    assert row["model_calls"] == len(stages) and row["plans"] <= row["planner_calls"] == len(plans)
     assert row["prompt_tokens"] == 11 * len(stages) and row["completion_tokens"] == 7 * len(stages)
     if row["success"]:
         assert plans[-1]["decision"]["target_in_sight"] and trace.phases[-1] == "S"

@@ -339,6 +339,9 @@ class ObjectNavAgent:
                                               f"{goal.angle_deg:g} deg (step {run.steps})")
         except StepLimit:
             run.trace.events.append({"kind": "step_limit", "cycle": run.cycle, "step": run.steps})
+        finally:
+            if session is not None and hasattr(session, "close"):
+                session.close()
         return self._row(run, episode, viewpoints, stopped, end, plans, session, time.perf_counter() - t0), run.trace
 
     def _plan_with_view_memory(self, run, episode, panorama, memory, session, rng, visited):
@@ -443,7 +446,8 @@ class ObjectNavAgent:
             "collisions": int(sum(t.collided)),
             "stopped": bool(stopped),
             "end": end,
-            "plans": plans,
+            "plans": plans,  # cycles that planned
+            "planner_calls": sum(1 for e in t.events if e["kind"] == "plan"),  # plan() runs, view-memory re-asks included
             "model_calls": usage["calls"],
             "cached_calls": usage["cached"],
             "prompt_tokens": usage["prompt_tokens"],

@@ -111,15 +111,16 @@ def objectnav_table(result: dict):
     t = Table(title=f"objectnav: planner {a['planner']}, perception {a['perception']}, policy {a['policy']['name']}; "
                     f"{proto['name']} protocol (Stop < {proto['success_distance_m']:g} m of a viewpoint), "
                     f"{proto['split']} split, seed {proto['seed']}", title_justify="left")
-    for col in ("target", "episodes", "SR % (95% CI)", "SPL % (95% CI)", "DTG m", "steps", "plans", "model calls",
-                "tokens", "model s"):
+    for col in ("target", "episodes", "SR % (95% CI)", "SPL % (95% CI)", "DTG m", "steps", "cycles", "plan calls",
+                "model calls", "tokens", "model s"):
         t.add_column(col, justify="right")
     rows = [("all", result["summary"])] + list(result["per_category"].items())
     for name, s in rows:
         if not s.get("episodes"):
             continue
         t.add_row(name, str(s["episodes"]), _pct(s["sr"], s["sr_ci95"]), _pct(s["spl"], s["spl_ci95"]), _num(s["dtg_m"]),
-                  _num(s["mean_steps"], 0), _num(s["mean_plans"], 1), _num(s["mean_model_calls"], 1),
+                  _num(s["mean_steps"], 0), _num(s["mean_plans"], 1), _num(s.get("mean_planner_calls"), 1),
+                  _num(s["mean_model_calls"], 1),
                   _num(s["mean_prompt_tokens"] + s["mean_completion_tokens"], 0), _num(s["mean_model_latency_s"]))
     other = {p: b["overall"] for p, b in result["protocols"].items() if p != proto["name"]}
     for p, s in other.items():

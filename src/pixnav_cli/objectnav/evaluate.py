@@ -172,6 +172,7 @@ def summarize_rows(name: str, rows: list[dict]) -> dict:
 
     s.update(
         mean_plans=mean("plans"),
+        mean_planner_calls=float(np.mean([float(r.get("planner_calls", r["plans"])) for r in rows])),
         mean_model_calls=mean("model_calls"),
         mean_prompt_tokens=mean("prompt_tokens"),
         mean_completion_tokens=mean("completion_tokens"),
