@@ -5,6 +5,10 @@ throughput per preset, and DataLoader throughput vs what training consumes.
 
 Without --data it writes a temporary store of random-noise frames (the worst case for compression, so
 loader numbers are a lower bound). Numbers are printed, never asserted.
+
+Model timings are CPU time of this process (`time.process_time`): with one torch thread that is the work
+done, and it stays meaningful on a shared, overloaded machine where wall time is not. Wall time is printed
+next to it. Loader throughput is wall time (the work happens in worker processes too).
 """
 
 from __future__ import annotations
@@ -48,7 +52,17 @@ def bench_params() -> None:
     print(f"paper vs 54.5M: {(build('paper').num_params() / 54.5e6 - 1) * 100:+.2f}%")
 
 
-def bench_runner(preset: str, at=(1, 16, 64), repeats: int = 3) -> None:
+class Clock:
+    """Wall and CPU seconds since construction."""
+
+    def __init__(self):
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def read(self) -> tuple[float, float]:
+        return time.perf_counter() - self.wall, time.process_time() - self.cpu
+
+
+def bench_runner(preset: str, at=(1, 16, 64), repeats: int = 5) -> None:
     cfg = with_overrides(PixnavConfig(), **{"model.preset": preset})
     model = build(preset).eval()
     seq = frames(max(at), seed=1)
@@ -57,10 +71,10 @@ def bench_runner(preset: str, at=(1, 16, 64), repeats: int = 3) -> None:
     for _ in range(repeats):
         runner.reset(seq[0], (80.0, 60.0))
         for t in range(1, max(at) + 1):
-            t0 = time.perf_counter()
+            clock = Clock()
             runner.step(seq[t - 1])
             if t in cached:
-                cached[t].append(time.perf_counter() - t0)
+                cached[t].append(clock.read())
     goal = torch.from_numpy(seq[:1])
     gp = torch.tensor([[80.0, 60.0]])
     full = {}
@@ -69,16 +83,17 @@ def bench_runner(preset: str, at=(1, 16, 64), repeats: int = 3) -> None:
             hist = torch.from_numpy(seq[:t])[None]
             times = []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                clock = Clock()
                 model(goal, gp, hist)
-                times.append(time.perf_counter() - t0)
+                times.append(clock.read())
             full[t] = times
-    print(f"## runner step latency, {preset} (median of {repeats}; ms)")
-    print("   t   cached   full recompute   full/cached")
+    print(f"## runner step latency, {preset} (median of {repeats}; CPU ms, wall ms in brackets)")
+    print("   t          cached      full recompute   full/cached")
+    med = {t: (np.median(cached[t], axis=0) * 1e3, np.median(full[t], axis=0) * 1e3) for t in at}
     for t in at:
-        c, f = np.median(cached[t]) * 1e3, np.median(full[t]) * 1e3
-        print(f"{t:4d} {c:8.2f} {f:16.2f} {f / c:13.1f}x")
-    print(f"cached t={max(at)} / t=1: {np.median(cached[max(at)]) / np.median(cached[1]):.2f}")
+        (cw, cc), (fw, fc) = med[t]
+        print(f"{t:4d} {cc:7.2f} ({cw:6.1f}) {fc:9.2f} ({fw:7.1f}) {fc / cc:9.1f}x")
+    print(f"cached t={max(at)} / t=1 (CPU): {med[max(at)][0][1] / med[1][0][1]:.2f}")
 
 
 def synthetic_store(path: Path, episodes: int, length: int) -> Path:
@@ -107,16 +122,19 @@ def bench_train(preset: str, store: Path, batch: int, steps: int) -> float:
     ds = EpisodeDataset(store, cfg.model.max_steps)
     sampler = StepBatchSampler(len(ds), batch, 0, 0, steps + 1)
     batches = [collate_episodes([ds[i] for i in idx]) for idx in sampler]
-    times, n_frames = [], []
+    times, walls, n_frames = [], [], []
     for k, b in enumerate(batches):
-        t0 = time.perf_counter()
+        clock = Clock()
         train_step(model, b, opt, sched, cfg.train, W, H)
         if k:  # the first step warms up allocators
-            times.append(time.perf_counter() - t0)
+            wall, cpu = clock.read()
+            times.append(cpu)
+            walls.append(wall)
             n_frames.append(int(b["valid"].sum()))
     eps = batch * len(times) / sum(times)
-    print(f"train {preset:6s} batch {batch:2d}: {np.mean(times):6.3f} s/step, {eps:6.1f} episodes/s, "
-          f"{sum(n_frames) / sum(times):7.1f} frames/s (mean episode {np.mean(n_frames) / batch:.0f} steps)")
+    print(f"train {preset:6s} batch {batch:2d}: {np.mean(times):6.3f} CPU s/step ({np.mean(walls):.3f} wall), "
+          f"{eps:6.1f} episodes/s, {sum(n_frames) / sum(times):7.1f} frames/s "
+          f"(mean episode {np.mean(n_frames) / batch:.0f} steps)")
     return eps
 
 
