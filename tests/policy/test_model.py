@@ -67,3 +67,10 @@ def test_goal_mask_is_a_box_of_plus_minus_delta_pixels():
 def test_runner_budget_cannot_exceed_max_steps():
     with pytest.raises(ConfigError, match="step_budget"):
         with_overrides(PixnavConfig(), **{"model.max_steps": 32})
+
+
+def test_inconsistent_sizes_are_refused_naming_the_keys():
+    with pytest.raises(ConfigError, match="model.n_head"):
+        with_overrides(PixnavConfig(), **{"model.preset": "tiny", "model.n_head": 5})
+    with pytest.raises(ConfigError, match="model.d_goal"):
+        with_overrides(PixnavConfig(), **{"model.preset": "tiny", "model.d_goal": 96})

@@ -56,6 +56,11 @@ class ModelConfig(Section):
     def _check(self) -> "ModelConfig":
         if self.runner.step_budget > self.max_steps:
             raise ValueError("model.runner.step_budget must not exceed model.max_steps (set either with --set)")
+        sizes = self.sizes()
+        if sizes["d_model"] % sizes["n_head"]:
+            raise ValueError(f"model.d_model ({sizes['d_model']}) must be divisible by model.n_head ({sizes['n_head']})")
+        if self.use_fusion and sizes["d_goal"] >= sizes["d_model"]:
+            raise ValueError(f"model.d_goal ({sizes['d_goal']}) must be smaller than model.d_model ({sizes['d_model']}) with goal fusion")
         return self
 
     def sizes(self) -> dict:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig, with_overrides
-from pixnav_cli.errors import CheckpointError, StoreError
+from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
@@ -105,7 +105,7 @@ def pick_device(name: str) -> str:
     if name == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
-        raise StoreError("train.device=cuda but torch sees no GPU: pass --device cpu or --device auto")
+        raise ConfigError("train.device=cuda but torch sees no GPU: pass --device cpu or --device auto")
     return name
 
 
