@@ -1,9 +1,34 @@
 #!/usr/bin/env bash
-# The main job on a small default. Grows as commands land.
+# The main job on a small default: look at a house, generate a small dataset, train a tiny policy,
+# evaluate it next to the expert and heuristic baselines, and plan offline in a simulated house.
+# Takes ~10-15 minutes on a 2-core laptop. Outputs land in $DEMO_OUT (default demo-out/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PIX=.venv/bin/pixnav
 OUT=${DEMO_OUT:-demo-out}
 mkdir -p "$OUT"
-$PIX config show > "$OUT/config.yaml"
-echo "demo outputs in $OUT/"
+step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
+
+step "1/6 a procedural house: $OUT/house7/"
+$PIX scene --seed 7 --out "$OUT/house7" --views 3
+
+step "2/6 expert trajectories (200 train + 40 val episodes)"
+$PIX gen --episodes 200 --out "$OUT/train.zarr" --force
+$PIX gen --episodes 40 --split val --seed 1 --out "$OUT/val.zarr" --force
+$PIX data verify "$OUT/train.zarr"
+$PIX data show "$OUT/train.zarr" --episode 0 --out "$OUT/episode0.png"
+
+step "3/6 train a tiny PixNav policy"
+$PIX train --data "$OUT/train.zarr" --val "$OUT/val.zarr" --preset tiny --steps 300 --out "$OUT/run" --force
+
+step "4/6 evaluate: tiny policy vs expert and heuristic (strict protocol, 20 episodes per level)"
+for policy in "$OUT/run/last.safetensors" expert heuristic; do
+  name=$(basename "$policy" .safetensors)
+  $PIX eval --policy "$policy" --episodes 20 --level 1-3 --level 3-5 --report "$OUT/eval_$name.json"
+done
+
+step "5/6 offline planning in a simulated house (prior planner, ground-truth perception)"
+$PIX plan --sim-seed 7 --target bed --planner prior --out "$OUT/plan.png" --json > "$OUT/plan.json"
+
+step "6/6 done"
+echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png"

@@ -89,8 +89,9 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
             rep.add(f"episode {i}: Stop before the last step")
         if not np.array_equal(np.diff(dist), -np.ones(t - 1)) or (not truncated and dist[-1] != 0) or dist[-1] < 0:
             rep.add(f"episode {i}: distance does not count down by one to 0")
-        if not (lo - 1e-4 <= metas["geodesic_m"][i] <= hi + 1e-4):
-            rep.add(f"episode {i}: geodesic {metas['geodesic_m'][i]:.2f} m outside gen range {lo}-{hi} m")
+        geo = metas["geodesic_m"][i]
+        if np.isfinite(geo) and not (lo - 1e-4 <= geo <= hi + 1e-4):  # nan: a real run, no ground truth
+            rep.add(f"episode {i}: geodesic {geo:.2f} m outside gen range {lo}-{hi} m")
         poses = arrays["pose"][sl]
         if np.any(poses[:, 3] < min_pitch - 1e-4) or np.any(poses[:, 3] > max_pitch + 1e-4):
             rep.add(f"episode {i}: pitch outside the configured limits")

@@ -21,7 +21,7 @@ def annotate_frame(rgb: np.ndarray, track, visible: bool, text: str, scale: int 
     img = cv2.resize(rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST).copy()
     h, w = img.shape[:2]
     for pt, colour, filled in ((track, GOAL_COLOUR, visible), (pred, PRED_COLOUR, True)):
-        if pt is None:
+        if pt is None or not np.all(np.isfinite(np.asarray(pt, dtype=float))):
             continue
         x, y = (float(pt[0]) + 0.5) * scale, (float(pt[1]) + 0.5) * scale
         cx, cy = int(np.clip(x, 4, w - 5)), int(np.clip(y, 4, h - 5))
