@@ -266,8 +266,11 @@ def wardrobe(rng) -> tuple[float, float, list[Local]]:
     return w, d + 0.045, parts
 
 
-def sink(rng, kitchen: bool = False) -> tuple[float, float, list[Local]]:
-    if kitchen:
+def sink(rng, kitchen: bool = False, small: bool = False) -> tuple[float, float, list[Local]]:
+    if small:
+        w, d, h = rng.uniform(0.42, 0.5), 0.38, 0.82
+        body, top = _pick(rng, _WOOD + _PAINTED), _rgba(_CERAMIC)
+    elif kitchen:
         w, d, h = rng.uniform(0.8, 1.0), 0.6, 0.9
         body, top = _pick(rng, _WOOD + _PAINTED), _pick(rng, _STONE)
     else:
@@ -665,10 +668,11 @@ def _office(f: Furnisher, rid: int, k: float) -> None:
 
 
 def _bathroom(f: Furnisher, rid: int, k: float) -> None:
-    f.against_wall(rid, "toilet", toilet)
-    f.against_wall(rid, "sink", sink)
-    if f.rooms[rid].area > 4.5:
-        f.against_wall(rid, "bathtub", bathtub)
+    if f.rooms[rid].area > 4.2 and f.rng.random() < 0.8:  # the tub first: it needs the most wall
+        f.against_wall(rid, "bathtub", bathtub, tries=40)
+    f.against_wall(rid, "toilet", toilet, tries=40)
+    if f.against_wall(rid, "sink", sink, tries=40) is None:
+        f.against_wall(rid, "sink", lambda r: sink(r, small=True), tries=60)
     if f.rng.random() < 0.4 * k:
         f.against_wall(rid, "cabinet", lambda r: cabinet(r, (r.uniform(0.4, 0.7), 0.35, r.uniform(0.8, 1.2))))
     if f.rng.random() < 0.3 * k:
@@ -826,7 +830,7 @@ def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Gene
         if rng.random() >= scene_cfg.misplace_prob:
             continue
         cat = cats[rng.integers(len(cats))]
-        hosts = [r for r in rooms if cat not in _USUAL[r.type]]
+        hosts = [r for r in rooms if cat not in _USUAL[r.type] and (r.type != "bathroom" or cat == "shelf")]
         if hosts:
             f.against_wall(hosts[rng.integers(len(hosts))].id, cat, _MISPLACEABLE[cat], misplaced=True)
     return f.objects

@@ -474,7 +474,8 @@ def _connect(rooms: list[Room], door_w: float, rng: np.random.Generator) -> list
         w = door_w
         if frozenset((a.type, b.type)) in _OPEN_PLAN and rng.random() < 0.5:
             w = min(hi - lo - 2 * margin, rng.uniform(1.3, 2.0))
-        c = rng.uniform(lo + margin + w / 2, hi - margin - w / 2)
+        c_lo, c_hi = lo + margin + w / 2, hi - margin - w / 2
+        c = rng.uniform(c_lo, c_hi) if c_hi > c_lo else (lo + hi) / 2
         c0, c1 = round(c - w / 2, 4), round(c + w / 2, 4)
         if axis == "y":
             doors.append(Door(len(doors), k[0], k[1], line, c0, line, c1))

@@ -143,9 +143,16 @@ def draw_topdown(
             c = world_to_map(_label_spot(house, r), house, s)
             name, area = r.type.replace("_", " ").upper(), f"{r.area:.1f} m2"
             thick = 2 if s >= 50 else 1
-            (_, th), _ = cv2.getTextSize(name, _FONT, 0.95 * fs, thick)
-            _text(img, name, (c[0], c[1] - th * 0.7), 0.95 * fs, (40, 40, 100), thick)
-            _text(img, area, (c[0], c[1] + th * 0.9), 0.7 * fs, (70, 70, 100))
+            scale = 0.95 * fs
+            (tw, th), _ = cv2.getTextSize(name, _FONT, scale, thick)
+            room_px = (r.x1 - r.x0 - 0.2) * s
+            if tw > room_px:  # shrink the name to fit a narrow room
+                scale = max(0.28, scale * room_px / tw)
+                (tw, th), _ = cv2.getTextSize(name, _FONT, scale, thick)
+            u0, u1 = world_to_map((r.x0, r.y0), house, s)[0], world_to_map((r.x1, r.y0), house, s)[0]
+            c = (float(np.clip(c[0], u0 + tw / 2 + 3, max(u0 + tw / 2 + 3, u1 - tw / 2 - 3))), c[1])
+            _text(img, name, (c[0], c[1] - th * 0.7), scale, (40, 40, 100), thick)
+            _text(img, area, (c[0], c[1] + th * 0.9), min(0.7 * fs, scale), (70, 70, 100))
     if legend if legend is not None else labels:
         img = np.hstack([img, _legend(house, Hm)])
     return img
