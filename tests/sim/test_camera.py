@@ -88,5 +88,5 @@ def test_projected_object_centre_hits_the_object(world, house, cfg):
         iu, iv = int(round(u)), int(round(v))
         hits += obs.instance[iv, iu] == bed.id
         assert obs.semantic[iv, iu] == 1  # 'bed' is category 1
-        assert (obs.instance == bed.id).mean() > 0.05
+        assert (obs.instance == bed.id).mean() > 0.02  # and a real part of the picture
     assert hits == len(beds)

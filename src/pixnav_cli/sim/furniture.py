@@ -69,8 +69,8 @@ def _sphere(x, y, z, r, rgba) -> Local:
 # each returns (width, depth, parts)
 
 
-def bed(rng) -> tuple[float, float, list[Local]]:
-    double = rng.random() < 0.6
+def bed(rng, single: bool = False) -> tuple[float, float, list[Local]]:
+    double = not single and rng.random() < 0.6
     w = rng.uniform(1.4, 1.8) if double else rng.uniform(0.9, 1.05)
     d = rng.uniform(2.0, 2.15)
     fh, mh, hb = rng.uniform(0.22, 0.34), 0.2, rng.uniform(0.85, 1.15)
@@ -623,6 +623,8 @@ def _living_room(f: Furnisher, rid: int, k: float) -> None:
 def _bedroom(f: Furnisher, rid: int, k: float) -> None:
     rng = f.rng
     got = f.against_wall(rid, "bed", bed, tries=40)
+    if got is None:  # a single bed fits where a double does not
+        got = f.against_wall(rid, "bed", lambda r: bed(r, single=True), tries=80)
     if got is not None:
         b, side = got
         # nightstands beside the head of the bed
@@ -679,40 +681,48 @@ def _bathroom(f: Furnisher, rid: int, k: float) -> None:
         f.against_wall(rid, "plant", plant)
 
 
+def _unit_run(f: Furnisher, rid: int, built, side: int, tries: int = 15) -> bool:
+    """Place units (category, w, d, parts) side by side, backs to one wall."""
+    pl = f.placers[rid]
+    total = sum(w for _, w, _, _ in built)
+    for _ in range(tries):
+        base = pl.wall_pose(total, 0.62, side)
+        if base is None:
+            return False
+        cx, cy, yaw, _ = base
+        R = _rot(yaw)
+        members, x = [], -total / 2
+        for cat, w, d, parts in built:
+            off = R @ np.array([x + w / 2, 0.0])
+            back = R @ np.array([0.0, (d - 0.62) / 2])
+            members.append((cat, w, d, parts, cx + off[0] + back[0], cy + off[1] + back[1], yaw, 0.0, True))
+            x += w
+        if f.place_group(rid, members) is not None:
+            return True
+    return False
+
+
 def _kitchen(f: Furnisher, rid: int, k: float) -> None:
+    """A run of counter / sink / stove / counter along one wall (shorter runs if it does not fit), the
+    refrigerator, sometimes a second counter (an L) and a small table."""
     rng, pl = f.rng, f.placers[rid]
     palette = (_pick(rng, _WOOD + _PAINTED), _pick(rng, _STONE))
+    full = [("counter", *counter(rng, rng.uniform(0.6, 1.0), palette)), ("sink", *sink(rng, kitchen=True)),
+            ("stove", *stove(rng, palette)), ("counter", *counter(rng, rng.uniform(0.6, 1.2), palette))]
+    runs = [full, full[:3], full[1:], full[1:3]]
     sides = sorted(range(4), key=lambda s: -pl.side_length(s) + rng.uniform(0, 0.8))
-    for side in sides:  # a run of units along one wall: counter, sink, stove, counter
-        length = pl.side_length(side) - 0.2
-        if length < 2.0:
-            continue
-        units = [("counter", lambda r: counter(r, rng.uniform(0.6, 1.0), palette)),
-                 ("sink", lambda r: sink(r, kitchen=True)),
-                 ("stove", lambda r: stove(r, palette)),
-                 ("counter", lambda r: counter(r, rng.uniform(0.6, 1.2), palette))]
-        built = [(cat, *b(rng)) for cat, b in units]
-        total = sum(w for _, w, _, _ in built)
-        while total > length and len(built) > 2:
-            total -= built.pop()[1]
-        ok = False
-        for _ in range(12):
-            base = pl.wall_pose(total, 0.62, side)
-            if base is None:
+    placed = False
+    for run in runs:
+        for side in sides:
+            if sum(u[1] for u in run) <= pl.side_length(side) - 0.1 and _unit_run(f, rid, run, side):
+                placed = True
                 break
-            cx, cy, yaw, _ = base
-            R = _rot(yaw)
-            members, x = [], -total / 2
-            for cat, w, d, parts in built:
-                off = R @ np.array([x + w / 2, 0.0])
-                back = R @ np.array([0.0, (d - 0.62) / 2])
-                members.append((cat, w, d, parts, cx + off[0] + back[0], cy + off[1] + back[1], yaw, 0.0, True))
-                x += w
-            if f.place_group(rid, members) is not None:
-                ok = True
-                break
-        if ok:
+        if placed:
             break
+    if not placed:  # units one by one, wherever they fit
+        for cat, b in (("sink", lambda r: sink(r, kitchen=True)), ("stove", lambda r: stove(r, palette)),
+                       ("counter", lambda r: counter(r, r.uniform(0.6, 1.0), palette))):
+            f.against_wall(rid, cat, b, tries=40)
     f.against_wall(rid, "refrigerator", refrigerator, tries=40)
     if rng.random() < 0.6:
         f.against_wall(rid, "counter", lambda r: counter(r, r.uniform(0.8, 1.6), palette))
@@ -746,10 +756,18 @@ def _round_table_with_chairs(f: Furnisher, rid: int) -> bool:
     return False
 
 
-def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> None:
-    rng, pl = f.rng, f.placers[rid]
+def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool:
+    """A rectangular or round table with chairs around it; smaller tables if the big one does not fit."""
+    rng = f.rng
     if rng.random() < 0.35 and _round_table_with_chairs(f, rid):
-        return
+        return True
+    if _rect_table_with_chairs(f, rid, small):
+        return True
+    return (not small and _rect_table_with_chairs(f, rid, True)) or _round_table_with_chairs(f, rid)
+
+
+def _rect_table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool:
+    rng, pl = f.rng, f.placers[rid]
     size = (rng.uniform(0.8, 1.1), rng.uniform(0.7, 0.85)) if small else None
     w, d, parts = table(rng, size=size)
     long_x = rng.random() < 0.5
@@ -758,7 +776,7 @@ def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> None:
     for _ in range(25):
         p = pl.free_pose(*(w, d) if long_x else (d, w), margin=0.55)
         if p is None:
-            return
+            return False
         R = _rot(yaw)
         members = [("table", w, d, parts, p[0], p[1], yaw, 0.0, True)]
         n_side = 1 if w < 1.3 else 2
@@ -782,7 +800,8 @@ def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> None:
             if pl.fits(r):
                 keep.append(m)
         if len(keep) >= 3 and f.place_group(rid, keep) is not None:
-            return
+            return True
+    return False
 
 
 def _dining_room(f: Furnisher, rid: int, k: float) -> None:

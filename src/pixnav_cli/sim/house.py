@@ -446,6 +446,8 @@ def _connect(rooms: list[Room], door_w: float, rng: np.random.Generator) -> list
                     w -= 2.0
                 if "bathroom" in types:
                     w += 3.0
+                if "bedroom" in types:  # bedrooms are rarely walked through
+                    w += 0.6
                 if frozenset(types) in _OPEN_PLAN:
                     w -= 0.5
                 edges[(a.id, b.id)] = (w, e)
@@ -462,7 +464,7 @@ def _connect(rooms: list[Room], door_w: float, rng: np.random.Generator) -> list
         inside |= set(k)
     for k, (_, _) in edges.items():
         a, b = rooms[k[0]], rooms[k[1]]
-        if k in chosen or "bathroom" in (a.type, b.type):
+        if k in chosen or "bathroom" in (a.type, b.type) or "bedroom" in (a.type, b.type):
             continue
         p = 0.6 if frozenset((a.type, b.type)) in _OPEN_PLAN else 0.15
         if rng.random() < p:

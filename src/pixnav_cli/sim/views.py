@@ -44,9 +44,10 @@ def look_at_pose(house: House, grid, target, rng: np.random.Generator, camera_cf
                  dist_m: tuple[float, float] = (1.2, 3.0), ignore: int | None = None, tries: int = 60) -> AgentPose | None:
     """A navigable pose (largest component) from which the camera looks straight at 3-D point `target`."""
     target = np.asarray(target, float)
-    for _ in range(tries):
+    wide = (max(0.5, dist_m[0] - 0.6), dist_m[1] + 1.5)
+    for k in range(2 * tries):
         ang = rng.uniform(0, 2 * np.pi)
-        r = rng.uniform(*dist_m)
+        r = rng.uniform(*(dist_m if k < tries else wide))  # then a wider ring
         xy = target[:2] + r * np.array([np.cos(ang), np.sin(ang)])
         if not grid.is_navigable(xy) or not grid.in_largest(xy):
             continue
