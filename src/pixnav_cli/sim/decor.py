@@ -1,4 +1,4 @@
-"""Decoration without a semantic category: windows, paintings, ceiling lamps and rugs.
+"""Decoration without a semantic category: windows, paintings, mirrors, ceiling lamps and rugs.
 
 They render as structure (semantic 0, instance 0) and never block the agent, but give rooms the
 landmarks real homes have: a policy learns more from a wall with a window or a painting than from
@@ -137,6 +137,17 @@ def decorate(rooms: list[Room], doors: list[Door], objects: list[SceneObject], b
             if c is not None:
                 out.append(Decor(r.id, "painting", _painting(rng, side, line, c, normal, width, hgt, rng.uniform(1.45, 1.7))))
                 taken[side].append((c - width / 2 - 0.05, c + width / 2 + 0.05))
+        for o in objects:  # a mirror on the wall above each bathroom basin
+            if o.room_id == r.id and o.category == "sink" and r.type == "bathroom":
+                back = np.array([np.sin(o.yaw), -np.cos(o.yaw)])
+                half = np.abs(back) @ (o.bbox_max[:2] - o.bbox_min[:2]) / 2
+                width = float(np.abs(back[::-1]) @ (o.bbox_max[:2] - o.bbox_min[:2]))
+                c = o.center[:2] + back * (half - 0.012)
+                out.append(Decor(r.id, "mirror", [
+                    Part("box", (float(c[0]), float(c[1]), 1.5), (width / 2 + 0.02, 0.01, 0.32), o.yaw, _rgba(_FRAMES[0])),
+                    Part("box", (float(c[0] - back[0] * 0.012), float(c[1] - back[1] * 0.012), 1.5), (width / 2 - 0.02, 0.004, 0.28),
+                         o.yaw, _rgba((0.70, 0.80, 0.86))),
+                ]))
         cx, cy = r.center
         lamp = _rgba((0.98, 0.97, 0.9))
         out.append(Decor(r.id, "lamp", [

@@ -286,8 +286,6 @@ def sink(rng, kitchen: bool = False, small: bool = False) -> tuple[float, float,
         _box(-0.015, -y + 0.05, h + 0.2, 0.015, -y + 0.2, h + 0.23, _rgba(_METAL)),
         _box(-x + 0.05, y - 0.03, 0.08, x - 0.05, y - 0.01, h - 0.1, body),
     ]
-    if not kitchen:  # a mirror above the basin
-        parts.append(_box(-x + 0.03, -y, 1.2, x - 0.03, -y + 0.02, 1.8, _rgba((0.72, 0.80, 0.85))))
     return w, d, parts
 
 

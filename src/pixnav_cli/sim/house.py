@@ -153,7 +153,7 @@ class SceneObject:
 @dataclass(eq=False)
 class Decor:
     """Decoration with no semantic category (renders as structure, never blocks): kind in window,
-    painting, lamp, rug."""
+    painting, mirror, lamp, rug."""
 
     room_id: int
     kind: str
