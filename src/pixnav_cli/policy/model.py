@@ -282,9 +282,6 @@ class PixNavPolicy(nn.Module):
         for name, p in self.named_parameters():  # nanoGPT: scaled init of residual projections
             if name.endswith("c_proj.weight") and name.startswith("blocks"):
                 nn.init.normal_(p, 0.0, 0.02 / math.sqrt(3 * cfg.n_layer))
-        # channels_last convolutions: 10-25% faster on this CPU (bench/policy.py) as on GPUs; load_state_dict
-        # copies into these parameters and keeps the layout, checkpoints store plain contiguous tensors
-        self.to(memory_format=torch.channels_last)
 
     @staticmethod
     def _init_weights(m):
@@ -310,8 +307,7 @@ class PixNavPolicy(nn.Module):
     def _pixels(self, rgb):  # (N, H, W, 3) uint8 -> (N, 3, h, w) normalised float, resized as uint8 (fast path)
         x = self._resize(rgb.permute(0, 3, 1, 2)).float()
         x = (x / 255.0 - self.mean) / self.std
-        channels_last = self.obs_encoder.conv1.weight.is_contiguous(memory_format=torch.channels_last)
-        return x.contiguous(memory_format=torch.channels_last if channels_last else torch.contiguous_format)
+        return x.contiguous(memory_format=torch.channels_last) if x.is_cuda else x.contiguous()
 
     def encode_goal(self, goal_rgb, goal_pixel):  # (B, H, W, 3) u8, (B, 2) px -> (B, d_goal)
         _, H, W, _ = goal_rgb.shape

@@ -266,7 +266,9 @@ def train_policy(
     autocast = _autocast_factory(device, tcfg.amp)
 
     torch.manual_seed(tcfg.seed)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model)).to(dev)  # channels_last convolutions
+    model = PixNavPolicy(PixNavConfig.from_section(cfg.model)).to(dev)
+    if device == "cuda" and tcfg.amp:
+        model = model.to(memory_format=torch.channels_last)
     opt, sched = make_optimizer(model, tcfg)
     start, best, last_metrics = 0, math.inf, {}
     last_stem = out_dir / "last"
