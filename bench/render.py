@@ -102,6 +102,27 @@ def field_times(grid: NavGrid, rng, reps: int = 5) -> dict[str, float]:
     return out
 
 
+def reference_fps(n: int = 300) -> dict[str, float]:
+    """Frames/s of PERF-NOTES' reference scenes (empty; one 6 m x 6 m floor box) right now, so that the
+    house numbers can be compared across machines and loads (the notes measured ~3,600 and ~1,140)."""
+    import pybullet as p
+
+    out = {}
+    for name, half in (("empty", None), ("floor 6x6 m", 3.0)):
+        c = p.connect(p.DIRECT)
+        if half:
+            vs = p.createVisualShape(p.GEOM_BOX, halfExtents=[half, half, 0.05], rgbaColor=[0.5, 0.5, 0.5, 1], physicsClientId=c)
+            p.createMultiBody(0, -1, vs, basePosition=[0, 0, -0.05], physicsClientId=c)
+        vm = p.computeViewMatrix([0, 0, 1.0], [3, 0, 0.8], [0, 0, 1])
+        pm = p.computeProjectionMatrixFOV(60, 4 / 3, 0.05, 20)
+        with Clock() as ck:
+            for _ in range(n):
+                p.getCameraImage(160, 120, vm, pm, renderer=p.ER_TINY_RENDERER, physicsClientId=c)
+        p.disconnect(c)
+        out[name] = n / ck.cpu
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--houses", type=int, default=6, help="houses per size class")
@@ -147,6 +168,12 @@ def main() -> None:
     print()
     print(f"raw render (no segmentation), all houses: mean {statistics.mean(all_fps):.0f} frames/s, "
           f"min {min(all_fps):.0f}, max {max(all_fps):.0f} (one core)")
+    ref = reference_fps()
+    scale = 1140.0 / ref["floor 6x6 m"]
+    print("reference scenes now: " + ", ".join(f"{k} {v:.0f} frames/s" for k, v in ref.items())
+          + f" (PERF-NOTES: empty ~3600, floor 6x6 m ~1140): this machine runs at 1/{scale:.2f} of the notes' speed, "
+          f"so the houses would render at roughly ~{statistics.mean(all_fps) * scale:.0f} frames/s there "
+          "(rough: the notes' camera for those scenes is not recorded)")
     keys = sorted({k for f in fields for k in f})
     print("distance field per goal, mean over houses: " + ", ".join(f"{k[:-3]} {statistics.mean(f[k] for f in fields if k in f):.1f} ms" for k in keys))
 

@@ -589,7 +589,7 @@ def _tv_on_cabinet(rng, monitor=False):
 
 
 def _living_room(f: Furnisher, rid: int, k: float) -> None:
-    rng, pl = f.rng, f.placers[rid]
+    rng = f.rng
     got = f.against_wall(rid, "sofa", sofa)
     if got is not None:
         s_obj, side = got
@@ -615,7 +615,6 @@ def _living_room(f: Furnisher, rid: int, k: float) -> None:
         f.against_wall(rid, "shelf", shelf)
     if rng.random() < 0.3 * k:
         f.against_wall(rid, "cabinet", cabinet)
-    del pl
 
 
 def _bedroom(f: Furnisher, rid: int, k: float) -> None:
