@@ -47,8 +47,8 @@ def test_resolve_checkpoint_understands_dirs_stems_and_names_the_fix(tiny_cfg, t
     assert resolve_checkpoint(tmp_path / "last") == tmp_path / "last.safetensors"
     with pytest.raises(CheckpointError, match="pixnav train"):
         resolve_checkpoint(tmp_path / "nope.safetensors")
-    with pytest.raises(CheckpointError, match="no pretrained checkpoints yet"):
-        resolve_checkpoint("pretrained")
+    with pytest.raises(CheckpointError, match="shipped names: pretrained"):
+        resolve_checkpoint("no-such-model")
     (tmp_path / "empty").mkdir()
     with pytest.raises(CheckpointError, match="no best.safetensors or last.safetensors"):
         resolve_checkpoint(tmp_path / "empty")
@@ -61,3 +61,14 @@ def test_foreign_and_corrupt_files_are_refused(tmp_path):
     (tmp_path / "junk.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(CheckpointError, match="not a readable safetensors"):
         load_checkpoint(tmp_path / "junk.safetensors")
+
+
+def test_shipped_pretrained_checkpoint_loads():
+    from pixnav_cli.policy.checkpoint import load_checkpoint, pretrained_path
+
+    path = pretrained_path("pretrained")
+    if path is None:
+        pytest.skip("this install ships no pretrained checkpoint")
+    assert resolve_checkpoint("pretrained") == path
+    model, cfg, meta = load_checkpoint(path)
+    assert path.stat().st_size < 20e6 and cfg.camera.width == 160 and meta["step"] > 0

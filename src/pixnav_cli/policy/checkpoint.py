@@ -30,10 +30,24 @@ def stem_of(path: str | Path) -> Path:
     return path.with_suffix("") if path.suffix == ".safetensors" else path
 
 
+#: checkpoints shipped inside the package (src/pixnav_cli/assets/), by name; how each was trained: docs/results.md
+PRETRAINED = {"pretrained": "pretrained.safetensors"}
+
+
+def pretrained_path(name: str) -> Path | None:
+    """The shipped checkpoint called `name`, or None if there is none of that name in this install."""
+    if name not in PRETRAINED:
+        return None
+    path = Path(__file__).resolve().parents[1] / "assets" / PRETRAINED[name]
+    return path if path.is_file() else None
+
+
 def resolve_checkpoint(name_or_path: str | Path) -> Path:
-    """A checkpoint's .safetensors path from a file path, a stem (`runs/x/best`) or a run directory
-    (its `best`, else its `last`). Named pretrained checkpoints are not shipped yet."""
+    """A checkpoint's .safetensors path from a shipped name (`pretrained`), a file path, a stem
+    (`runs/x/best`) or a run directory (its `best`, else its `last`)."""
     path = Path(name_or_path)
+    if not path.exists() and (shipped := pretrained_path(str(name_or_path))) is not None:
+        return shipped
     candidates = [path, path.with_name(path.name + ".safetensors")]
     if path.is_dir():
         candidates = [path / "best.safetensors", path / "last.safetensors"]
@@ -44,8 +58,8 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
         raise CheckpointError(f"{path} holds no best.safetensors or last.safetensors: train one with `pixnav train --out {path}`")
     if not path.suffix and len(path.parts) == 1:  # a bare name, e.g. "pretrained"
         raise CheckpointError(
-            f"no checkpoint named '{path}': pixnav ships no pretrained checkpoints yet; train one with "
-            "`pixnav train --out DIR` and pass DIR or DIR/best.safetensors"
+            f"no checkpoint named '{path}' (shipped names: {', '.join(PRETRAINED)}; a source checkout without "
+            "src/pixnav_cli/assets/ lacks them): train one with `pixnav train --out DIR` and pass DIR"
         )
     raise CheckpointError(
         f"no checkpoint at {path}: pass a .safetensors file or a run directory written by `pixnav train --out DIR`"
