@@ -108,3 +108,17 @@ def test_report_blocks_break_down_by_category(corridor):
     lo, hi = block["overall"]["sr_ci95"]
     assert lo < 2 / 3 < hi
     assert protocol_block(tiny_cfg(), rows, "pixnav-official")["success_distance_m"] == 1.0
+
+
+class _Wall:
+    def __init__(self, x0, y0, x1, y1, z0=0.0):
+        self.x0, self.y0, self.x1, self.y1, self.z0 = x0, y0, x1, y1, z0
+
+
+def test_no_viewpoints_behind_a_wall(corridor):
+    grid, house = corridor
+    house.walls = [_Wall(5.2, 0.0, 5.3, 1.0)]  # a full-height wall 0.2-0.3 m before the sofa, across the corridor
+    vp = Viewpoints(house, grid, "sofa", 1.0)
+    assert vp.points()[:, 0].min() > 5.3  # only the cells between the wall and the sofa
+    house.walls = [_Wall(5.2, 0.0, 5.3, 1.0, z0=2.05)]  # a lintel over a doorway does not hide it
+    assert Viewpoints(house, grid, "sofa", 1.0).points()[:, 0].min() == np.float64(4.525)

@@ -7,7 +7,8 @@ house's largest component with a uniform heading, at least `min_start_geodesic_m
 viewpoint. A slot that finds no episode after `sample_attempts` tries is reported as unsampled.
 
 Viewpoints (Habitat's definition): the navigable points within `viewpoint_radius_m` of the footprint of
-any instance of the target category. Distances to them are geodesic: one Dijkstra from the query point
+any instance of the target category, with no full-height wall on the straight line to it (a point behind
+the wall of the object's room is not a viewpoint). Distances to them are geodesic: one Dijkstra from the query point
 (`NavGrid.distance_field`) and the minimum over the viewpoint cells.
 """
 
@@ -59,13 +60,20 @@ class Viewpoints:
         H, W = grid.free.shape
         xs = grid.origin[0] + (np.arange(W) + 0.5) * grid.cell_m
         ys = grid.origin[1] + (np.arange(H) + 0.5) * grid.cell_m
+        walls = wall_mask(house, xs, ys)
         near = np.zeros((H, W), bool)
         for o in self.objects:
             x0, y0, x1, y1 = o.footprint()
             dx = np.maximum(np.maximum(x0 - xs, 0.0), xs - x1)[None, :]  # (1, W)
             dy = np.maximum(np.maximum(y0 - ys, 0.0), ys - y1)[:, None]  # (H, 1)
-            near |= np.hypot(dx, dy) <= radius_m
-        self.mask = near & grid.largest  # reachable viewpoint cells (H, W)
+            cand = (np.hypot(dx, dy) <= radius_m) & grid.largest & ~near
+            ij = np.argwhere(cand)  # (K, 2)
+            if len(ij):
+                p = np.stack([xs[ij[:, 1]], ys[ij[:, 0]]], 1)  # (K, 2) cell centres
+                q = np.stack([np.clip(p[:, 0], x0, x1), np.clip(p[:, 1], y0, y1)], 1)  # nearest footprint points
+                seen = ~segments_hit(p, q, walls, grid)
+                near[ij[seen, 0], ij[seen, 1]] = True
+        self.mask = near  # reachable viewpoint cells with no wall between them and the object (H, W)
         self.grid = grid
 
     @property
@@ -82,6 +90,32 @@ class Viewpoints:
     def points(self) -> np.ndarray:
         """(K, 2) world xy of the viewpoint cells (for maps)."""
         return self.grid.to_world(np.argwhere(self.mask)).reshape(-1, 2)
+
+
+def wall_mask(house, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """(H, W) cells whose centre lies inside a full-height wall (lintels over doorways do not count)."""
+    mask = np.zeros((len(ys), len(xs)), bool)
+    for w in getattr(house, "walls", []):
+        if w.z0 > 0.0:
+            continue
+        cols = (xs >= w.x0) & (xs <= w.x1)
+        rows = (ys >= w.y0) & (ys <= w.y1)
+        mask[np.ix_(rows, cols)] = True
+    return mask
+
+
+def segments_hit(p: np.ndarray, q: np.ndarray, walls: np.ndarray, grid) -> np.ndarray:
+    """(K,) whether the straight segment p[k] -> q[k] crosses a wall cell (sampled every cell / 2)."""
+    length = float(np.max(np.linalg.norm(q - p, axis=1))) if len(p) else 0.0
+    n = max(2, int(np.ceil(length / (grid.cell_m / 2))) + 1)
+    t = np.linspace(0.0, 1.0, n)[None, :, None]  # (1, S, 1)
+    pts = p[:, None, :] + t * (q - p)[:, None, :]  # (K, S, 2)
+    ij = grid.to_cell(pts)  # (K, S, 2) rows, cols
+    H, W = walls.shape
+    ok = (ij[..., 0] >= 0) & (ij[..., 0] < H) & (ij[..., 1] >= 0) & (ij[..., 1] < W)
+    hit = np.zeros(ok.shape, bool)
+    hit[ok] = walls[ij[..., 0][ok], ij[..., 1][ok]]
+    return hit.any(axis=1)
 
 
 def slot_house(cfg: PixnavConfig, k: int, attempt: int) -> int:
