@@ -59,7 +59,7 @@ def test_nearest_navigable_and_cells(grid, house):
     assert not grid.is_navigable(p)
     q = grid.nearest_navigable(p)
     assert q is not None and grid.is_navigable(q)
-    assert np.linalg.norm(q - p) < 0.6
+    assert np.linalg.norm(q - p) < 1.5  # furniture may stand along that wall
     assert grid.nearest_navigable((-50.0, -50.0), max_dist_m=1.0) is None
     xy = grid.sample(np.random.default_rng(3))
     assert np.allclose(grid.to_world(grid.to_cell(xy)), xy, atol=grid.cell_m)

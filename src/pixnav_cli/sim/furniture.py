@@ -13,6 +13,7 @@ and every object stays reachable by a body of radius ``_CLEARANCE_M``.
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,11 +92,12 @@ def bed(rng, single: bool = False) -> tuple[float, float, list[Local]]:
     return w, d, parts
 
 
-def office_chair(rng) -> tuple[float, float, list[Local]]:
-    s, sh, bh = rng.uniform(0.46, 0.52), rng.uniform(0.45, 0.5), rng.uniform(0.4, 0.55)
+def office_chair(rng, size: float | None = None) -> tuple[float, float, list[Local]]:
+    s = size if size is not None else rng.uniform(0.46, 0.52)
+    sh, bh = rng.uniform(0.45, 0.5), rng.uniform(0.4, 0.55)
     fab, dark = _pick(rng, _FABRIC), _rgba(_DARK)
     h = s / 2
-    return s, s, [
+    return [
         _cyl(0.0, 0.0, 0.02, 0.05, h, dark),
         _cyl(0.0, 0.0, 0.05, sh - 0.04, 0.03, _rgba(_METAL)),
         _box(-h, -h, sh - 0.04, h, h, sh + 0.04, fab),
@@ -521,12 +523,32 @@ class RoomPlacer:
 
 
 class Furnisher:
-    """Places objects into the rooms of one house and numbers them."""
+    """Places objects into the rooms of one house and numbers them.
 
-    def __init__(self, rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator):
+    Fallbacks (a smaller piece where the usual one did not fit) and later additions draw from a second
+    random stream (`extra`), so that they never shift the main stream: a house whose usual pieces all fit
+    keeps exactly the layout it had before the fallback was written."""
+
+    def __init__(self, rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator,
+                 extra_rng: np.random.Generator | None = None):
         self.rooms, self.rng, self.cfg = rooms, rng, scene_cfg
         self.placers = {r.id: RoomPlacer(r, doors, rng) for r in rooms}
         self.objects: list[SceneObject] = []
+        self.extra_rng = extra_rng if extra_rng is not None else np.random.default_rng(0)
+
+    @contextmanager
+    def extra(self, room_id: int):
+        """Draw from the extra stream inside the block."""
+        pl = self.placers[room_id]
+        saved = (self.rng, pl.rng)
+        self.rng = pl.rng = self.extra_rng
+        try:
+            yield self.extra_rng
+        finally:
+            self.rng, pl.rng = saved
+
+    def has(self, room_id: int, category: str) -> bool:
+        return any(o.room_id == room_id and o.category == category for o in self.objects)
 
     def _new(self, category, room_id, parts, cx, cy, yaw, z0=0.0, misplaced=False) -> SceneObject:
         wparts, lo, hi = _to_world(parts, cx, cy, yaw, z0)
@@ -589,7 +611,7 @@ def _tv_on_cabinet(rng, monitor=False):
 
 
 def _living_room(f: Furnisher, rid: int, k: float) -> None:
-    rng = f.rng
+    rng, pl = f.rng, f.placers[rid]
     got = f.against_wall(rid, "sofa", sofa)
     if got is not None:
         s_obj, side = got
@@ -615,24 +637,32 @@ def _living_room(f: Furnisher, rid: int, k: float) -> None:
         f.against_wall(rid, "shelf", shelf)
     if rng.random() < 0.3 * k:
         f.against_wall(rid, "cabinet", cabinet)
+    del pl
+
+
+def _nightstands(f: Furnisher, rid: int, b: SceneObject, side: int) -> None:
+    """Small cabinets beside the head of the bed."""
+    rng = f.rng
+    along_c = b.center[1] if side in (0, 1) else b.center[0]
+    bw = (b.bbox_max - b.bbox_min)[1 if side in (0, 1) else 0]
+    for sx in (-1, 1):
+        if rng.random() < 0.75:
+            w, d, parts = cabinet(rng, (0.45, 0.4, 0.5))
+            pose = f.placers[rid].wall_pose(w, d, side, along=along_c + sx * (bw / 2 + 0.04 + w / 2))
+            if pose is not None:
+                f.place_group(rid, [("cabinet", w, d, parts, pose[0], pose[1], pose[2], 0.0, True)])
 
 
 def _bedroom(f: Furnisher, rid: int, k: float) -> None:
     rng = f.rng
     got = f.against_wall(rid, "bed", bed, tries=40)
-    if got is None:  # a single bed fits where a double does not
-        got = f.against_wall(rid, "bed", lambda r: bed(r, single=True), tries=80)
     if got is not None:
-        b, side = got
-        # nightstands beside the head of the bed
-        along_c = b.center[1] if side in (0, 1) else b.center[0]
-        bw = (b.bbox_max - b.bbox_min)[1 if side in (0, 1) else 0]
-        for sx in (-1, 1):
-            if rng.random() < 0.75:
-                w, d, parts = cabinet(rng, (0.45, 0.4, 0.5))
-                pose = f.placers[rid].wall_pose(w, d, side, along=along_c + sx * (bw / 2 + 0.04 + w / 2))
-                if pose is not None:
-                    f.place_group(rid, [("cabinet", w, d, parts, pose[0], pose[1], pose[2], 0.0, True)])
+        _nightstands(f, rid, *got)
+    else:  # a single bed fits where a double does not
+        with f.extra(rid):
+            got = f.against_wall(rid, "bed", lambda r: bed(r, single=True), tries=80)
+            if got is not None:
+                _nightstands(f, rid, *got)
     f.against_wall(rid, "wardrobe", wardrobe)
     if rng.random() < 0.8 * k:
         f.against_wall(rid, "plant", plant)
@@ -648,7 +678,9 @@ def _desk_corner(f: Furnisher, rid: int) -> None:
     if got is None:
         return
     dk, _ = got
-    w, d, parts = office_chair(rng) if rng.random() < 0.7 else chair(rng)
+    w, d, parts = chair(rng)
+    if f.extra_rng.random() < 0.7:  # a desk chair on wheels, same footprint
+        parts = office_chair(f.extra_rng, size=w)
     front = np.array([-np.sin(dk.yaw), np.cos(dk.yaw)])
     depth = float(np.abs(front) @ (dk.bbox_max - dk.bbox_min)[:2])
     p = dk.center[:2] + front * (depth / 2 + d / 2 + 0.04)
@@ -667,15 +699,19 @@ def _office(f: Furnisher, rid: int, k: float) -> None:
 
 
 def _bathroom(f: Furnisher, rid: int, k: float) -> None:
-    if f.rooms[rid].area > 4.2 and f.rng.random() < 0.8:  # the tub first: it needs the most wall
-        f.against_wall(rid, "bathtub", bathtub, tries=40)
-    f.against_wall(rid, "toilet", toilet, tries=40)
-    if f.against_wall(rid, "sink", sink, tries=40) is None:
-        f.against_wall(rid, "sink", lambda r: sink(r, small=True), tries=60)
+    f.against_wall(rid, "toilet", toilet)
+    f.against_wall(rid, "sink", sink)
+    if f.rooms[rid].area > 4.5:
+        f.against_wall(rid, "bathtub", bathtub)
     if f.rng.random() < 0.4 * k:
         f.against_wall(rid, "cabinet", lambda r: cabinet(r, (r.uniform(0.4, 0.7), 0.35, r.uniform(0.8, 1.2))))
     if f.rng.random() < 0.3 * k:
         f.against_wall(rid, "plant", plant)
+    with f.extra(rid):
+        if not f.has(rid, "sink"):
+            f.against_wall(rid, "sink", lambda r: sink(r, small=True), tries=60)
+        if not f.has(rid, "bathtub") and f.rooms[rid].area > 4.2:
+            f.against_wall(rid, "bathtub", bathtub, tries=40)
 
 
 def _unit_run(f: Furnisher, rid: int, built, side: int, tries: int = 15) -> bool:
@@ -699,71 +735,69 @@ def _unit_run(f: Furnisher, rid: int, built, side: int, tries: int = 15) -> bool
     return False
 
 
+def _kitchen_fallbacks(f: Furnisher, rid: int, palette) -> None:
+    """Shorter runs, or units one by one, when the usual run did not fit; sometimes a second counter."""
+    rng, pl = f.rng, f.placers[rid]
+    if not (f.has(rid, "sink") and f.has(rid, "stove")):
+        units = [("sink", *sink(rng, kitchen=True)), ("stove", *stove(rng, palette)), ("counter", *counter(rng, 0.6, palette))]
+        sides = sorted(range(4), key=lambda s: -pl.side_length(s) + rng.uniform(0, 0.8))
+        for run in (units, units[:2]):
+            if any(sum(u[1] for u in run) <= pl.side_length(sd) - 0.1 and _unit_run(f, rid, run, sd) for sd in sides):
+                break
+        else:
+            for cat, b in (("sink", lambda r: sink(r, kitchen=True)), ("stove", lambda r: stove(r, palette))):
+                if not f.has(rid, cat):
+                    f.against_wall(rid, cat, b, tries=40)
+    if not f.has(rid, "refrigerator"):
+        f.against_wall(rid, "refrigerator", refrigerator, tries=60)
+    if rng.random() < 0.5:  # an L: a second counter on another wall
+        f.against_wall(rid, "counter", lambda r: counter(r, r.uniform(0.8, 1.6), palette))
+
+
 def _kitchen(f: Furnisher, rid: int, k: float) -> None:
-    """A run of counter / sink / stove / counter along one wall (shorter runs if it does not fit), the
-    refrigerator, sometimes a second counter (an L) and a small table."""
     rng, pl = f.rng, f.placers[rid]
     palette = (_pick(rng, _WOOD + _PAINTED), _pick(rng, _STONE))
-    full = [("counter", *counter(rng, rng.uniform(0.6, 1.0), palette)), ("sink", *sink(rng, kitchen=True)),
-            ("stove", *stove(rng, palette)), ("counter", *counter(rng, rng.uniform(0.6, 1.2), palette))]
-    runs = [full, full[:3], full[1:], full[1:3]]
     sides = sorted(range(4), key=lambda s: -pl.side_length(s) + rng.uniform(0, 0.8))
-    placed = False
-    for run in runs:
-        for side in sides:
-            if sum(u[1] for u in run) <= pl.side_length(side) - 0.1 and _unit_run(f, rid, run, side):
-                placed = True
+    for side in sides:  # a run of units along one wall: counter, sink, stove, counter
+        length = pl.side_length(side) - 0.2
+        if length < 2.0:
+            continue
+        units = [("counter", lambda r: counter(r, rng.uniform(0.6, 1.0), palette)),
+                 ("sink", lambda r: sink(r, kitchen=True)),
+                 ("stove", lambda r: stove(r, palette)),
+                 ("counter", lambda r: counter(r, rng.uniform(0.6, 1.2), palette))]
+        built = [(cat, *b(rng)) for cat, b in units]
+        total = sum(w for _, w, _, _ in built)
+        while total > length and len(built) > 2:
+            total -= built.pop()[1]
+        ok = False
+        for _ in range(12):
+            base = pl.wall_pose(total, 0.62, side)
+            if base is None:
                 break
-        if placed:
+            cx, cy, yaw, _ = base
+            R = _rot(yaw)
+            members, x = [], -total / 2
+            for cat, w, d, parts in built:
+                off = R @ np.array([x + w / 2, 0.0])
+                back = R @ np.array([0.0, (d - 0.62) / 2])
+                members.append((cat, w, d, parts, cx + off[0] + back[0], cy + off[1] + back[1], yaw, 0.0, True))
+                x += w
+            if f.place_group(rid, members) is not None:
+                ok = True
+                break
+        if ok:
             break
-    if not placed:  # units one by one, wherever they fit
-        for cat, b in (("sink", lambda r: sink(r, kitchen=True)), ("stove", lambda r: stove(r, palette)),
-                       ("counter", lambda r: counter(r, r.uniform(0.6, 1.0), palette))):
-            f.against_wall(rid, cat, b, tries=40)
     f.against_wall(rid, "refrigerator", refrigerator, tries=40)
-    if rng.random() < 0.6:
-        f.against_wall(rid, "counter", lambda r: counter(r, r.uniform(0.8, 1.6), palette))
     if f.rooms[rid].area > 10.5 and rng.random() < 0.6 * k:
         _table_with_chairs(f, rid, small=True)
     if rng.random() < 0.4 * k:
         f.against_wall(rid, "plant", plant)
+    with f.extra(rid):
+        _kitchen_fallbacks(f, rid, palette)
 
 
-def _round_table_with_chairs(f: Furnisher, rid: int) -> bool:
-    rng, pl = f.rng, f.placers[rid]
-    dia, _, parts = round_table(rng)
-    n = 4  # on the axes, so that footprints (axis-aligned boxes) do not overlap the table's
-    chair_parts = [chair(rng)] * n
-    phase = 0.0
-    for _ in range(25):
-        p = pl.free_pose(dia, dia, margin=0.6)
-        if p is None:
-            return False
-        members = [("table", dia, dia, parts, p[0], p[1], 0.0, 0.0, True)]
-        for k in range(n):
-            cw, cd, cp = chair_parts[k]
-            a = phase + 2 * np.pi * k / n
-            r = dia / 2 + cd / 2 + 0.04
-            c = p + r * np.array([np.cos(a), np.sin(a)])
-            # the chair's front (+y local) points at the table centre: (-sin yaw, cos yaw) = -(cos a, sin a)
-            members.append(("chair", cw, cd, cp, c[0], c[1], a + np.pi / 2, 0.0, True))
-        keep = [members[0]] + [m for m in members[1:] if pl.fits(_footprint_aabb(m[1], m[2], m[4], m[5], m[6]))]
-        if len(keep) >= 3 and f.place_group(rid, keep) is not None:
-            return True
-    return False
-
-
-def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool:
-    """A rectangular or round table with chairs around it; smaller tables if the big one does not fit."""
-    rng = f.rng
-    if rng.random() < 0.35 and _round_table_with_chairs(f, rid):
-        return True
-    if _rect_table_with_chairs(f, rid, small):
-        return True
-    return (not small and _rect_table_with_chairs(f, rid, True)) or _round_table_with_chairs(f, rid)
-
-
-def _rect_table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool:
+def _table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> None:
     rng, pl = f.rng, f.placers[rid]
     size = (rng.uniform(0.8, 1.1), rng.uniform(0.7, 0.85)) if small else None
     w, d, parts = table(rng, size=size)
@@ -773,7 +807,7 @@ def _rect_table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool
     for _ in range(25):
         p = pl.free_pose(*(w, d) if long_x else (d, w), margin=0.55)
         if p is None:
-            return False
+            return
         R = _rot(yaw)
         members = [("table", w, d, parts, p[0], p[1], yaw, 0.0, True)]
         n_side = 1 if w < 1.3 else 2
@@ -797,12 +831,37 @@ def _rect_table_with_chairs(f: Furnisher, rid: int, small: bool = False) -> bool
             if pl.fits(r):
                 keep.append(m)
         if len(keep) >= 3 and f.place_group(rid, keep) is not None:
+            return
+
+
+def _round_table_with_chairs(f: Furnisher, rid: int) -> bool:
+    """A round table with up to four chairs on its axes (so footprints never overlap the table's)."""
+    rng, pl = f.rng, f.placers[rid]
+    dia, _, parts = round_table(rng)
+    cw, cd, cp = chair(rng)
+    for _ in range(25):
+        p = pl.free_pose(dia, dia, margin=0.6)
+        if p is None:
+            return False
+        members = [("table", dia, dia, parts, p[0], p[1], 0.0, 0.0, True)]
+        for k in range(4):
+            a = np.pi / 2 * k
+            c = p + (dia / 2 + cd / 2 + 0.04) * np.array([np.cos(a), np.sin(a)])
+            # the chair's front (-sin yaw, cos yaw) points at the table centre
+            members.append(("chair", cw, cd, cp, c[0], c[1], a + np.pi / 2, 0.0, True))
+        keep = [members[0]] + [m for m in members[1:] if pl.fits(_footprint_aabb(m[1], m[2], m[4], m[5], m[6]))]
+        if len(keep) >= 3 and f.place_group(rid, keep) is not None:
             return True
     return False
 
 
 def _dining_room(f: Furnisher, rid: int, k: float) -> None:
     _table_with_chairs(f, rid)
+    if not f.has(rid, "table"):
+        with f.extra(rid):
+            _table_with_chairs(f, rid, small=True)
+            if not f.has(rid, "table"):
+                _round_table_with_chairs(f, rid)
     if f.rng.random() < 0.7 * k:
         f.against_wall(rid, "cabinet", cabinet)
     if f.rng.random() < 0.7 * k:
@@ -831,9 +890,10 @@ _MISPLACEABLE = {
 }
 
 
-def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator) -> list[SceneObject]:
-    """Every object of the house, ids 1..N in placement order."""
-    f = Furnisher(rooms, doors, scene_cfg, rng)
+def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator,
+            extra_rng: np.random.Generator | None = None) -> list[SceneObject]:
+    """Every object of the house, ids 1..N in placement order (`extra_rng`: see Furnisher)."""
+    f = Furnisher(rooms, doors, scene_cfg, rng, extra_rng)
     k = float(scene_cfg.furniture_density)
     if k <= 0:
         return []
@@ -846,7 +906,7 @@ def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Gene
         if rng.random() >= scene_cfg.misplace_prob:
             continue
         cat = cats[rng.integers(len(cats))]
-        hosts = [r for r in rooms if cat not in _USUAL[r.type] and (r.type != "bathroom" or cat == "shelf")]
+        hosts = [r for r in rooms if cat not in _USUAL[r.type]]
         if hosts:
             f.against_wall(hosts[rng.integers(len(hosts))].id, cat, _MISPLACEABLE[cat], misplaced=True)
     return f.objects

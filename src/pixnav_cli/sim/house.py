@@ -446,8 +446,6 @@ def _connect(rooms: list[Room], door_w: float, rng: np.random.Generator) -> list
                     w -= 2.0
                 if "bathroom" in types:
                     w += 3.0
-                if "bedroom" in types:  # bedrooms are rarely walked through
-                    w += 0.6
                 if frozenset(types) in _OPEN_PLAN:
                     w -= 0.5
                 edges[(a.id, b.id)] = (w, e)
@@ -464,7 +462,7 @@ def _connect(rooms: list[Room], door_w: float, rng: np.random.Generator) -> list
         inside |= set(k)
     for k, (_, _) in edges.items():
         a, b = rooms[k[0]], rooms[k[1]]
-        if k in chosen or "bathroom" in (a.type, b.type) or "bedroom" in (a.type, b.type):
+        if k in chosen or "bathroom" in (a.type, b.type):
             continue
         p = 0.6 if frozenset((a.type, b.type)) in _OPEN_PLAN else 0.15
         if rng.random() < p:
@@ -523,7 +521,7 @@ def _walls(rooms: list[Room], doors: list[Door], height: float, door_h: float) -
 
 def _floorplan(scene_cfg, rng: np.random.Generator) -> tuple[list[Room], list[Door]]:
     n = int(rng.integers(scene_cfg.min_rooms, scene_cfg.max_rooms + 1))
-    corridor = (n >= 6 and rng.random() < 0.75) or (n == 5 and rng.random() < 0.4)
+    corridor = n >= 6 or (n == 5 and rng.random() < 0.4)
     types = _room_types(n - 1 if corridor else n, rng)
     for _ in range(200):
         rects = _plan_corridor(types, rng) if corridor else _plan_treemap(types, rng)
@@ -613,7 +611,7 @@ def generate_house(split: str, index: int, scene_cfg) -> House:
     wall_mats = {r.id: _wall_material(mat_rng, r.type) for r in rooms}
     ceiling = Material("paint", _jitter(mat_rng, (0.96, 0.96, 0.94), 0.02), (0.93, 0.93, 0.91), 2.0, int(mat_rng.integers(2**31)))
     lighting = _lighting(mat_rng)
-    objects = furnish(rooms, doors, scene_cfg, np.random.default_rng([seed, 2]))
+    objects = furnish(rooms, doors, scene_cfg, np.random.default_rng([seed, 2]), np.random.default_rng([seed, 4]))
     house = House(seed, split, int(index), rooms, doors, walls, objects, floors, wall_mats, ceiling, lighting, height,
                   door_height_m=door_h)
     house.decor = decorate(rooms, doors, objects, house.bounds, height, np.random.default_rng([seed, 3]))
