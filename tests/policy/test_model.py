@@ -74,3 +74,13 @@ def test_inconsistent_sizes_are_refused_naming_the_keys():
         with_overrides(PixnavConfig(), **{"model.preset": "tiny", "model.n_head": 5})
     with pytest.raises(ConfigError, match="model.d_goal"):
         with_overrides(PixnavConfig(), **{"model.preset": "tiny", "model.d_goal": 96})
+
+
+def test_goal_coords_make_the_goal_feature_depend_on_where_the_goal_is():
+    torch.manual_seed(0)
+    m = build("tiny", goal_coords=True).eval()
+    assert m.goal_encoder.conv1.in_channels == 6
+    flat = torch.full((2, 120, 160, 3), 128, dtype=torch.uint8)  # a blank frame: only the mask says where
+    with torch.no_grad():
+        f = m.encode_goal(flat, torch.tensor([[20.0, 60.0], [140.0, 60.0]]))
+    assert (f[0] - f[1]).abs().max() > 1e-3

@@ -25,7 +25,9 @@ def inputs(t, seed=0, h=120, w=160):
     return rgb[:, 0], torch.tensor([[37.0, 81.0]]), rgb
 
 
-@pytest.mark.parametrize("overrides", [{}, {"model.use_fusion": False, "model.use_distance": False}])
+@pytest.mark.parametrize(
+    "overrides", [{}, {"model.use_fusion": False, "model.use_distance": False}, {"model.goal_coords": True}]
+)
 def test_cached_steps_equal_the_full_sequence_forward(tiny_cfg, overrides):
     cfg = with_overrides(tiny_cfg, **overrides)
     model = make(cfg)

@@ -50,6 +50,11 @@ class ModelConfig(Section):
     use_tracking: bool = Field(True, description="Train and run the tracking head (off: the --no-tracking ablation)")
     use_distance: bool = Field(True, description="Train and run the temporal-distance head (off: --no-distance)")
     use_fusion: bool = Field(True, description="Concatenate the goal feature to every observation token (off: --no-fusion)")
+    goal_coords: bool = Field(
+        False,
+        description="Not in the paper: add x/y coordinate planes (CoordConv) to the goal encoder's input so the goal's "
+        "position survives its global pooling; helps small models trained on little data",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")

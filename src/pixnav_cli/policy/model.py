@@ -42,6 +42,7 @@ class PixNavConfig:
     use_tracking: bool = True
     use_distance: bool = True
     use_fusion: bool = True
+    goal_coords: bool = False
 
     @classmethod
     def from_section(cls, section) -> PixNavConfig:
@@ -54,6 +55,7 @@ class PixNavConfig:
             use_tracking=section.use_tracking,
             use_distance=section.use_distance,
             use_fusion=section.use_fusion,
+            goal_coords=section.goal_coords,
         )
 
     def to_dict(self) -> dict:
@@ -268,7 +270,7 @@ class PixNavPolicy(nn.Module):
     def __init__(self, cfg: PixNavConfig):
         super().__init__()
         self.cfg = cfg
-        self.goal_encoder = ResNet18(4, cfg.resnet_width, cfg.d_goal)
+        self.goal_encoder = ResNet18(6 if cfg.goal_coords else 4, cfg.resnet_width, cfg.d_goal)
         self.obs_encoder = ResNet18(3, cfg.resnet_width, cfg.d_obs)
         self.fusion = GoalFusion(cfg)
         self.blocks = nn.ModuleList([Block(cfg) for _ in range(cfg.n_layer)])
@@ -312,7 +314,12 @@ class PixNavPolicy(nn.Module):
     def encode_goal(self, goal_rgb, goal_pixel):  # (B, H, W, 3) u8, (B, 2) px -> (B, d_goal)
         _, H, W, _ = goal_rgb.shape
         mask = self._resize(goal_mask(goal_pixel, H, W, self.cfg.goal_delta_px)).to(self.mean.dtype)
-        return self.goal_encoder(torch.cat([self._pixels(goal_rgb), mask], dim=1))
+        planes = [self._pixels(goal_rgb), mask]
+        if self.cfg.goal_coords:  # CoordConv: x, y in [-1, 1], so the goal's position survives global pooling
+            n, _, h, w = mask.shape
+            ys, xs = torch.meshgrid(torch.linspace(-1, 1, h), torch.linspace(-1, 1, w), indexing="ij")
+            planes.append(torch.stack([xs, ys]).to(mask)[None].expand(n, 2, h, w))
+        return self.goal_encoder(torch.cat(planes, dim=1))
 
     def encode_frames(self, rgb):  # (N, H, W, 3) u8 -> (N, d_obs)
         return self.obs_encoder(self._pixels(rgb))
