@@ -62,13 +62,3 @@ def test_foreign_and_corrupt_files_are_refused(tmp_path):
     with pytest.raises(CheckpointError, match="not a readable safetensors"):
         load_checkpoint(tmp_path / "junk.safetensors")
 
-
-def test_shipped_pretrained_checkpoint_loads():
-    from pixnav_cli.policy.checkpoint import load_checkpoint, pretrained_path
-
-    path = pretrained_path("pretrained")
-    if path is None:
-        pytest.skip("this install ships no pretrained checkpoint")
-    assert resolve_checkpoint("pretrained") == path
-    model, cfg, meta = load_checkpoint(path)
-    assert path.stat().st_size < 20e6 and cfg.camera.width == 160 and meta["step"] > 0

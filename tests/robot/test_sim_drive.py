@@ -9,20 +9,19 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.robot.base import make_robot
 
-SETS = ["scene.split=val", "scene.seed=0", "scene.max_rooms=4", "robot.backend={type: sim, start_seed: 1}"]
+BASE_SETS = ["scene.split=val", "scene.seed=0", "scene.max_rooms=4"]
+SETS = [*BASE_SETS, "robot.backend={type: sim, start_seed: 1}"]
 
 
-def sim_cfg():
+def sim_cfg(start_seed: int = 1):
     return with_overrides(PixnavConfig(), **{"scene.split": "val", "scene.seed": 0, "scene.max_rooms": 4,
-                                              "robot.backend": {"type": "sim", "start_seed": 1}})
+                                              "robot.backend": {"type": "sim", "start_seed": start_seed}})
 
 
-@pytest.fixture(scope="module")
-def goal_pixel():
-    """A floor pixel 1.5-3 m ahead with a straight free path to it (the expert's easy case)."""
+def _straight_floor_goal(start_seed: int):
     from pixnav_cli.sim.camera import unproject
 
-    cfg = sim_cfg()
+    cfg = sim_cfg(start_seed)
     with make_robot(cfg) as robot:
         robot.observe()
         world, depth = robot.world, robot.last_obs.depth
@@ -36,7 +35,20 @@ def goal_pixel():
                 geo = world.navgrid.geodesic(here, point[:2])
                 if 1.5 < geo < 3.0 and world.navgrid.segment_free(here, point[:2]):
                     return (x, y, geo)
-    pytest.skip("no straight-line floor goal in view from this start")
+    return None
+
+
+@pytest.fixture(scope="module")
+def goal_pixel():
+    """A floor pixel 1.5-3 m ahead with a straight free path to it (the expert's easy case), from the first
+    start seed that has one; sets the module's SETS to that start seed."""
+    global SETS
+    for start_seed in range(1, 40):
+        found = _straight_floor_goal(start_seed)
+        if found is not None:
+            SETS = [*BASE_SETS, f"robot.backend={{type: sim, start_seed: {start_seed}}}"]
+            return found
+    raise AssertionError("no start seed in 1..39 sees a straight-line floor goal: the house generator changed a lot")
 
 
 def test_sim_robot_basics():
@@ -99,7 +111,8 @@ def test_ctrl_c_stops_the_sim_robot_via_the_cli(tmp_path, goal_pixel):
 
     x, y, _ = goal_pixel
     root = Path(__file__).resolve().parents[2]
-    sets = [*SETS[:3], "robot.backend={type: sim, start_seed: 1, realtime: true, step_s: 0.5}"]
+    seed = SETS[-1].split("start_seed:")[1].strip(" }")
+    sets = [*BASE_SETS, f"robot.backend={{type: sim, start_seed: {seed}, realtime: true, step_s: 0.5}}"]
     cmd = [sys.executable, "-m", "pixnav_cli", *[a for s in sets for a in ("--set", s)], "drive", "--policy", "expert",
            "--pixel", f"{x},{y}", "--json", "--record", str(tmp_path / "rec")]
     err_path = tmp_path / "stderr.txt"
