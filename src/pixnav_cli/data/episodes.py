@@ -13,7 +13,7 @@ import numpy as np
 
 from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.expert import ExpertFailure, ExpertSettings, ShortestPathExpert, field_at
+from pixnav_cli.data.expert import ExpertFailure, ExpertSettings, ShortestPathExpert, field_at_many
 from pixnav_cli.data.store import EpisodeRecord
 from pixnav_cli.sim.camera import AgentPose, project, unproject
 
@@ -101,21 +101,26 @@ def sample_goal(rng: np.random.Generator, obs, cfg: PixnavConfig, pose: AgentPos
     lo, hi = geodesic_range
     wanted = rng.uniform(lo, hi)
     objects_only = rng.random() < OBJECT_PIXEL_SHARE
-    pix, pts = _goal_candidates(rng, obs, cfg, pose, 8 * tries, objects_only)
+    pix, pts = _goal_candidates(rng, obs, cfg, pose, 4 * tries, objects_only)
     start = np.array([pose.x, pose.y])
     from_start = grid.distance_field(start)  # one Dijkstra for all candidates (geodesics are symmetric)
-    best = None
+    targets, keep = [], []
     for k in range(len(pix)):
         target = grid.nearest_navigable(pts[k, :2], max_dist_m=MAX_GOAL_SNAP_M)
-        if target is None:
-            continue
-        g = field_at(grid, from_start, target)
-        if not (math.isfinite(g) and lo <= g <= hi):
-            continue
-        if best is None or abs(g - wanted) < abs(best[3] - wanted):
-            best = ((float(pix[k, 0]), float(pix[k, 1])), pts[k], np.asarray(target, dtype=np.float64), float(g))
-            if abs(g - wanted) < 0.25:
-                break
+        if target is not None:
+            targets.append(target)
+            keep.append(k)
+    if not keep:
+        return None
+    targets = np.asarray(targets, dtype=np.float64)
+    g = field_at_many(grid, from_start, targets)
+    ok = np.isfinite(g) & (g >= lo) & (g <= hi)
+    if not ok.any():
+        return None
+    order = np.flatnonzero(ok)
+    j = int(order[np.argmin(np.abs(g[order] - wanted))])
+    k = keep[j]
+    best = ((float(pix[k, 0]), float(pix[k, 1])), pts[k], targets[j], float(g[j]))
     if best is not None:
         g = grid.geodesic(start, best[2])  # the exact value eval and the metrics use
         if not (math.isfinite(g) and lo <= g <= hi):

@@ -47,14 +47,22 @@ def segment_blocked(grid, start_xy: np.ndarray, end_xy: np.ndarray) -> bool:
     return not grid.segment_free(start_xy, end_xy)
 
 
-def field_at(grid, field: np.ndarray, xy) -> float:
-    """Geodesic distance at a continuous point: its cell's value plus the offset to the cell centre."""
-    ij = grid.to_cell(xy)
+def field_at_many(grid, field: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Geodesic distances at continuous points (N, 2): each cell's value plus the offset to its centre."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    ij = np.floor((xy - grid.origin) / grid.cell_m).astype(np.int64)[:, ::-1]  # (N, 2) row, col
     h, w = field.shape
-    if not (0 <= ij[0] < h and 0 <= ij[1] < w):
-        return math.inf
-    value = float(field[ij[0], ij[1]])
-    return value + float(np.linalg.norm(np.asarray(xy, float) - grid.to_world(ij))) if math.isfinite(value) else math.inf
+    inside = (ij[:, 0] >= 0) & (ij[:, 0] < h) & (ij[:, 1] >= 0) & (ij[:, 1] < w)
+    out = np.full(len(xy), np.inf)
+    r, c = ij[inside, 0], ij[inside, 1]
+    centres = grid.origin + (np.stack([c, r], axis=1) + 0.5) * grid.cell_m
+    out[inside] = field[r, c] + np.linalg.norm(xy[inside] - centres, axis=1)  # inf stays inf
+    return out
+
+
+def field_at(grid, field: np.ndarray, xy) -> float:
+    """Geodesic distance at one continuous point (see field_at_many)."""
+    return float(field_at_many(grid, field, xy)[0])
 
 
 class ShortestPathExpert:
@@ -94,39 +102,35 @@ class ShortestPathExpert:
         fwd = self.cfg.actions.forward_m
         n = max(1, round(2 * math.pi / turn))
         here = np.array([pose.x, pose.y])
-        best_cost, best_k = math.inf, None
-        for k in range(-(n // 2) + 1, n // 2 + 1):  # k > 0 turns left (yaw +)
-            yaw = pose.yaw + k * turn
-            dest = here + fwd * np.array([math.cos(yaw), math.sin(yaw)])
-            if segment_blocked(self.grid, here, dest):
-                continue
-            after = self.geodesic(dest)
-            if not math.isfinite(after):
-                continue
-            # steps to go: the turns now, this move, then the distance left and the turns still needed
-            # there to face downhill (without that term, walking on while facing away looks cheap)
-            cost = abs(k) + 1 + after / fwd + self._turns_needed(dest, yaw, turn) + 1e-3 * abs(k)
-            if cost < best_cost:
-                best_cost, best_k = cost, k
-        if best_k is None:
+        ks = np.arange(-(n // 2) + 1, n // 2 + 1)  # k > 0 turns left (yaw +)
+        yaws = pose.yaw + ks * turn
+        dests = here + fwd * np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # (K, 2)
+        after = field_at_many(self.grid, self.field, dests)
+        free = np.array([not segment_blocked(self.grid, here, d) for d in dests]) & np.isfinite(after)
+        if not free.any():
             raise ExpertFailure("cornered")
+        # steps to go: the turns now, this move, then the distance left and the turns still needed there
+        # to face downhill (without that last term, walking on while facing away looks cheap)
+        cost = np.abs(ks) + 1 + after / fwd + self._turns_needed(dests, yaws, turn) + 1e-3 * np.abs(ks)
+        best_k = int(ks[np.argmin(np.where(free, cost, np.inf))])
         if best_k == 0:
             return Action.MOVE_AHEAD
         return Action.TURN_LEFT if best_k > 0 else Action.TURN_RIGHT
 
     _DIRS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 24, endpoint=False)), np.sin(np.linspace(0, 2 * np.pi, 24, endpoint=False))], 1)
+    _ANGLES = np.linspace(0, 2 * np.pi, 24, endpoint=False)
 
-    def _turns_needed(self, xy: np.ndarray, yaw: float, turn: float) -> float:
-        """Whole turns from `yaw` to the steepest-descent direction of the distance field at `xy`."""
-        if self.geodesic(xy) <= self.s.stop_distance_m:
-            return 0.0
-        probe = xy + 0.25 * self._DIRS
-        vals = np.array([field_at(self.grid, self.field, q) for q in probe])
-        if not np.isfinite(vals).any():
-            return 0.0
-        best = float(np.arctan2(*self._DIRS[int(np.nanargmin(np.where(np.isfinite(vals), vals, np.nan)))][::-1]))
-        diff = abs((best - yaw + math.pi) % (2 * math.pi) - math.pi)
-        return float(round(diff / turn))
+    def _turns_needed(self, xy: np.ndarray, yaw: np.ndarray, turn: float) -> np.ndarray:
+        """(K,) whole turns from each `yaw` to the steepest-descent direction of the distance field at `xy` (K, 2)."""
+        k = len(xy)
+        probe = (xy[:, None, :] + 0.25 * self._DIRS[None]).reshape(-1, 2)
+        vals = field_at_many(self.grid, self.field, probe).reshape(k, -1)  # (K, 24)
+        best = self._ANGLES[np.argmin(vals, axis=1)]
+        diff = np.abs((best - yaw + math.pi) % (2 * math.pi) - math.pi)
+        turns = np.round(diff / turn)
+        here = field_at_many(self.grid, self.field, xy)
+        turns[~np.isfinite(vals).any(axis=1) | (here <= self.s.stop_distance_m)] = 0.0
+        return turns
 
     def _goal_in_image(self, pose: AgentPose) -> tuple[float, float, float]:
         uv, z = project(self.goal_point[None], pose, self.cfg.camera)
