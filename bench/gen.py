@@ -49,6 +49,22 @@ def raw_render_fps(cfg, blocks: int, frames: int = 150) -> float:
     return total_n / total_t
 
 
+def _raw_worker(args) -> float:
+    cfg_json, blocks = args
+    from pixnav_cli.config import PixnavConfig
+
+    return raw_render_fps(PixnavConfig.model_validate_json(cfg_json), blocks)
+
+
+def raw_render_fps_concurrent(cfg, blocks: int, processes: int) -> float:
+    """Total raw render frames/s of `processes` renderers running at once (the real multi-core limit:
+    on small VMs cores share caches and memory bandwidth, so this is less than processes x one core)."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(processes) as pool:
+        return sum(pool.map(_raw_worker, [(cfg.model_dump_json(), blocks)] * processes))
+
+
 def gen_fps(cfg, workers: int, tmp: Path) -> tuple[float, dict, Path]:
     out = tmp / f"w{workers}.zarr"
     c = cfg.model_copy(deep=True)
@@ -69,21 +85,24 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-"))
     try:
         raw = raw_render_fps(cfg, min(blocks, 3))
-        fps1, s1, out1 = gen_fps(cfg, 1, tmp)
         cores = os.cpu_count() or 1
+        raw2 = raw_render_fps_concurrent(cfg, min(blocks, 3), 2) if cores >= 2 else float("nan")
+        fps1, s1, out1 = gen_fps(cfg, 1, tmp)
         fps2, s2, _ = gen_fps(cfg, 2, tmp) if cores >= 2 else (float("nan"), {}, None)
         store = TrajectoryStore.open(out1)
         bpf = store.disk_bytes() / max(store.num_frames, 1)
         mean_len = store.num_frames / max(store.num_episodes, 1)
         useful = s1["frames"] / max(s1["renders"], 1)
-        print(f"raw render (same houses, rgb+depth, 160x120): {raw:8.1f} frames/s per core")
+        print(f"raw render (same houses, rgb+depth, 160x120): {raw:8.1f} frames/s on one core")
+        if cores >= 2:
+            print(f"raw render, 2 processes at once           : {raw2:8.1f} frames/s in total ({raw2 / raw:.2f} x one core)")
         print(f"gen, 1 worker : {fps1:8.1f} frames/s  = {fps1 / raw:.2f} x raw render limit "
               f"({s1['episodes']} episodes, {s1['frames']} frames, {s1['seconds']:.1f} s)")
         print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
         print(f"  discards: {s1['discards']}")
         if s2:
             print(f"gen, 2 workers: {fps2:8.1f} frames/s  = {fps2 / fps1:.2f} x speedup over 1 worker "
-                  f"({fps2 / (2 * raw):.2f} x the 2-core render limit)")
+                  f"= {fps2 / raw2:.2f} x the measured 2-process render limit")
         best = fps2 if s2 else fps1
         proj = 100_000 * mean_len / best
         print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
