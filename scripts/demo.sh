@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a small default: look at a house, generate a small dataset, train a tiny policy,
 # evaluate it next to the expert and heuristic baselines, and plan offline in a simulated house.
-# Takes ~10-15 minutes on a 2-core laptop. Outputs land in $DEMO_OUT (default demo-out/).
+# Takes ~3-5 minutes on a 2-core laptop (after setup). Outputs land in $DEMO_OUT (default demo-out/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PIX=.venv/bin/pixnav
