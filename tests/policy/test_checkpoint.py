@@ -47,7 +47,7 @@ def test_resolve_checkpoint_understands_dirs_stems_and_names_the_fix(tiny_cfg, t
     assert resolve_checkpoint(tmp_path / "last") == tmp_path / "last.safetensors"
     with pytest.raises(CheckpointError, match="pixnav train"):
         resolve_checkpoint(tmp_path / "nope.safetensors")
-    with pytest.raises(CheckpointError, match="shipped names: pretrained"):
+    with pytest.raises(CheckpointError, match="known names: pretrained"):
         resolve_checkpoint("no-such-model")
     (tmp_path / "empty").mkdir()
     with pytest.raises(CheckpointError, match="no best.safetensors or last.safetensors"):

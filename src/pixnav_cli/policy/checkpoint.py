@@ -57,9 +57,14 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
     if path.is_dir():
         raise CheckpointError(f"{path} holds no best.safetensors or last.safetensors: train one with `pixnav train --out {path}`")
     if not path.suffix and len(path.parts) == 1:  # a bare name, e.g. "pretrained"
+        if str(path) in PRETRAINED:
+            raise CheckpointError(
+                f"this install ships no '{path}' weights (none trained here beat the heuristic baseline: see "
+                "docs/results.md): train one with `pixnav train --out DIR` and pass DIR"
+            )
         raise CheckpointError(
-            f"no checkpoint named '{path}' (shipped names: {', '.join(PRETRAINED)}; a source checkout without "
-            "src/pixnav_cli/assets/ lacks them): train one with `pixnav train --out DIR` and pass DIR"
+            f"no checkpoint named '{path}' (known names: {', '.join(PRETRAINED)}): train one with "
+            "`pixnav train --out DIR` and pass DIR"
         )
     raise CheckpointError(
         f"no checkpoint at {path}: pass a .safetensors file or a run directory written by `pixnav train --out DIR`"
