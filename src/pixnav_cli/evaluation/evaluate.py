@@ -8,7 +8,6 @@ count and any scheduling. The parent sorts rows back into report order (level-ma
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
@@ -20,6 +19,7 @@ from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, episode_slots, sample_slot, slot_house
 from pixnav_cli.evaluation.metrics import summarize
+from pixnav_cli.evaluation.parallel import run_groups
 from pixnav_cli.evaluation.policies import make_policy
 from pixnav_cli.evaluation.protocol import Protocol
 from pixnav_cli.evaluation.rollout import EpisodeTrace, run_episode
@@ -85,11 +85,6 @@ def _run_group(args: tuple) -> list[dict]:
     return [run_slot(state, s, video_dir if s in videos else None) for s in slots]
 
 
-def _worker_init() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
-
-
 #: most episodes per task sent to a worker (smaller: smoother progress; larger: fewer house rebuilds)
 CHUNK_EPISODES = 5
 
@@ -107,16 +102,8 @@ def _groups(cfg: PixnavConfig, slots: list[EpisodeSlot]) -> list[list[EpisodeSlo
 def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path | None, videos: set,
              on_rows: Callable[[list[dict]], None]) -> None:
     cfg_json = cfg.model_dump_json()
-    tasks = [(cfg_json, policy_name, g, video_dir, videos) for g in _groups(cfg, episode_slots(cfg))]
-    if workers <= 1:
-        for t in tasks:
-            for s in t[2]:  # row by row, so the progress bar moves per episode
-                on_rows([run_slot(_state(cfg_json, policy_name), s, video_dir if s in videos else None)])
-        return
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
-        for rows in pool.imap_unordered(_run_group, tasks):
-            on_rows(rows)
+    run_groups(_run_group, lambda g: (cfg_json, policy_name, g, video_dir, videos),
+               _groups(cfg, episode_slots(cfg)), workers, on_rows)
 
 
 # -- parent side -------------------------------------------------------------------------------------

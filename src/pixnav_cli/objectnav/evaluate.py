@@ -9,7 +9,6 @@ report scores the same rollouts under both protocols: `summary` is the configure
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
@@ -23,6 +22,7 @@ from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.objectnav import PROTOCOL_SUCCESS_M
 from pixnav_cli.evaluation.metrics import bootstrap_interval, spl, summarize
+from pixnav_cli.evaluation.parallel import run_groups
 from pixnav_cli.objectnav.episodes import HouseCache, sample_slot, slot_house
 from pixnav_cli.objectnav.protocol import ObjectNavProtocol
 
@@ -81,25 +81,12 @@ def _run_group(args: tuple) -> list[dict]:
     return [run_slot(state, k, video_dir if k in videos else None) for k in slots]
 
 
-def _worker_init() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
-
-
 def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path | None, videos: set,
              on_rows: Callable[[list[dict]], None]) -> None:
     cfg_json = cfg.model_dump_json()
     slots = sorted(range(cfg.objectnav.episodes), key=lambda k: (slot_house(cfg, k, 0), k))
     groups = [list(g) for _, g in groupby(slots, key=lambda k: slot_house(cfg, k, 0))]
-    if workers <= 1:
-        for g in groups:
-            for k in g:
-                on_rows([run_slot(_state(cfg_json, policy_name), k, video_dir if k in videos else None)])
-        return
-    tasks = [(cfg_json, policy_name, g, video_dir, videos) for g in groups]
-    with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
-        for rows in pool.imap_unordered(_run_group, tasks):
-            on_rows(rows)
+    run_groups(_run_group, lambda g: (cfg_json, policy_name, g, video_dir, videos), groups, workers, on_rows)
 
 
 # -- parent side -------------------------------------------------------------------------------------
