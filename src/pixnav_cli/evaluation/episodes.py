@@ -51,10 +51,13 @@ def slot_seed(cfg: PixnavConfig, slot: EpisodeSlot, attempt: int = 0) -> int:
 
 
 class WorldCache:
-    """Holds the World of the last house used (house builds are the expensive part of a slot)."""
+    """Holds the World of the last house used (house builds are the expensive part of a slot).
 
-    def __init__(self, cfg: PixnavConfig) -> None:
+    Houses come from `split` (default: the eval split)."""
+
+    def __init__(self, cfg: PixnavConfig, split: str | None = None) -> None:
         self.cfg = cfg
+        self.split = split or cfg.eval.split
         self.house_index: int | None = None
         self.world = None
 
@@ -64,7 +67,7 @@ class WorldCache:
             from pixnav_cli.sim.world import World
 
             self.close()
-            house = generate_house(self.cfg.eval.split, house_index, self.cfg.scene)
+            house = generate_house(self.split, house_index, self.cfg.scene)
             self.world = World(house, self.cfg)
             self.house_index = house_index
         return self.world

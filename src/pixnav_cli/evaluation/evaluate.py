@@ -182,21 +182,21 @@ def write_report(report: dict, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(_finite(report), indent=1, allow_nan=False, default=_json_default))
+    tmp.write_text(json.dumps(finite_json(report), indent=1, allow_nan=False, default=_json_default))
     tmp.replace(path)
     return path
 
 
-def _finite(obj):
+def finite_json(obj):
     """NaN and infinities become null (strict JSON)."""
     import math
 
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
+        return [finite_json(v) for v in obj]
     return obj
 
 

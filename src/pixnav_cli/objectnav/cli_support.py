@@ -4,11 +4,11 @@ a progress bar, and the rich result tables (results on stdout, chatter on stderr
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from pixnav_cli.errors import ConfigError
+from pixnav_cli.evaluation.evaluate import finite_json
 
 TASKS = ("pixelnav", "objectnav", "planner")
 
@@ -53,7 +53,7 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
     if videos is not None:
         console.print(f"videos: {videos}")
     if as_json:
-        out.print_json(json.dumps(_finite({"agent": {k: result["agent"][k] for k in ("planner", "perception")},
+        out.print_json(json.dumps(finite_json({"agent": {k: result["agent"][k] for k in ("planner", "perception")},
                                            "policy": result["agent"]["policy"]["name"], "protocol": result["protocol"]["name"],
                                            "summary": result["summary"], "per_category": result["per_category"],
                                            "protocols": {p: b["overall"] for p, b in result["protocols"].items()}})))
@@ -74,21 +74,11 @@ def run_planner(cfg, report: Path | None, as_json: bool, console, out) -> dict:
     if report is not None:
         console.print(f"report: {write_report(result, report)}")
     if as_json:
-        out.print_json(json.dumps(_finite({"protocol": result["protocol"], "view_type_accuracy": result["view_type_accuracy"],
+        out.print_json(json.dumps(finite_json({"protocol": result["protocol"], "view_type_accuracy": result["view_type_accuracy"],
                                            "summary": result["summary"]})))
     else:
         out.print(planner_table(result))
     return result
-
-
-def _finite(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def _pct(x, ci=None) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import derive_seed
+from pixnav_cli.evaluation.episodes import WorldCache
 from pixnav_cli.sim.camera import AgentPose
 
 #: a stable id mixed into every ObjectNav seed (keeps them apart from pixel-goal eval seeds)
@@ -171,25 +172,8 @@ def sample_slot(cfg: PixnavConfig, k: int, worlds):
     return world, None, None, cfg.objectnav.sample_attempts
 
 
-class HouseCache:
-    """Holds the World of the last house used, for the objectnav split."""
+class HouseCache(WorldCache):
+    """The evaluation's WorldCache over the objectnav split."""
 
     def __init__(self, cfg: PixnavConfig) -> None:
-        self.cfg = cfg
-        self.house_index: int | None = None
-        self.world = None
-
-    def get(self, house_index: int):
-        if house_index != self.house_index:
-            from pixnav_cli.sim.house import generate_house
-            from pixnav_cli.sim.world import World
-
-            self.close()
-            self.world = World(generate_house(self.cfg.objectnav.split, house_index, self.cfg.scene), self.cfg)
-            self.house_index = house_index
-        return self.world
-
-    def close(self) -> None:
-        if self.world is not None:
-            self.world.close()
-        self.world, self.house_index = None, None
+        super().__init__(cfg, split=cfg.objectnav.split)
