@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint clean
+.PHONY: setup demo test lint clean pretrained
 
 $(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null 2>&1 || { echo "need Python 3.11 ($(PY)) on PATH"; exit 2; }
@@ -24,6 +24,10 @@ test: setup lint
 
 demo: setup
 	bash scripts/demo.sh
+
+# the shipped `pretrained` skill from nothing (about 3 hours on 2 cores; resumable: rerun to continue)
+pretrained: setup
+	bash scripts/pretrained.sh
 
 clean:
 	rm -rf $(VENV) demo-out

@@ -14,3 +14,6 @@ class Action(IntEnum):
 
 NUM_ACTIONS = len(Action)
 ACTION_NAMES = ["Stop", "MoveAhead", "TurnLeft", "TurnRight", "LookUp", "LookDown"]
+
+#: the "previous action" a policy sees on its first step, when there was none (models with model.prev_action)
+START_ACTION = NUM_ACTIONS

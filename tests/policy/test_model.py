@@ -82,5 +82,27 @@ def test_goal_coords_make_the_goal_feature_depend_on_where_the_goal_is():
     assert m.goal_encoder.conv1.in_channels == 6
     flat = torch.full((2, 120, 160, 3), 128, dtype=torch.uint8)  # a blank frame: only the mask says where
     with torch.no_grad():
-        f = m.encode_goal(flat, torch.tensor([[20.0, 60.0], [140.0, 60.0]]))
+        f = m.encode_goal(m.goal_planes(flat, torch.tensor([[20.0, 60.0], [140.0, 60.0]])))
     assert (f[0] - f[1]).abs().max() > 1e-3
+
+
+def test_gaussian_heatmap_peaks_at_the_goal_pixel_at_the_model_input_size():
+    from pixnav_cli.policy.model import goal_heatmap
+
+    heat = goal_heatmap(torch.tensor([[80.0, 30.0], [0.0, 119.0]]), (120, 160), (48, 64), sigma_px=4.0)
+    assert heat.shape == (2, 1, 48, 64)
+    peak = [divmod(int(h.argmax()), 64) for h in heat[:, 0]]  # (row, col)
+    # (x + 0.5) * 64 / 160 - 0.5: x=80 -> 31.7, y=30 -> 11.75; the corner stays in the corner
+    assert peak == [(12, 32), (47, 0)]
+    assert float(heat.max()) <= 1.0
+
+
+@pytest.mark.parametrize("overrides", [{"early_fusion": True}, {"early_fusion": True, "keypoints": 8, "goal_mask": "gaussian"}])
+def test_early_fusion_makes_each_observation_depend_on_the_goal_pixel(overrides):
+    torch.manual_seed(0)
+    m = build("tiny", **overrides).eval()
+    assert m.obs_encoder.conv1.in_channels == 7
+    frame = torch.randint(0, 255, (1, 120, 160, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        a, b = (m.encode_frames(frame, m.goal_planes(frame, torch.tensor([xy]))) for xy in ([20.0, 60.0], [140.0, 60.0]))
+    assert (a - b).abs().max() > 1e-3

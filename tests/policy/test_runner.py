@@ -6,7 +6,7 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import with_overrides
 from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import save_checkpoint
-from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy, previous_actions
 from pixnav_cli.policy.runner import PolicyRunner
 
 
@@ -15,7 +15,8 @@ def make(cfg, seed=0):
     model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
     # make BatchNorm statistics non-trivial so eval-mode encoders are exercised for real
     with torch.no_grad():
-        model.train()(*inputs(min(4, cfg.model.max_steps), seed=seed + 1))
+        t = min(4, cfg.model.max_steps)
+        model.train()(*inputs(t, seed=seed + 1), prev_action=torch.ones(1, t, dtype=torch.long))
     return model.eval()
 
 
@@ -26,17 +27,20 @@ def inputs(t, seed=0, h=120, w=160):
 
 
 @pytest.mark.parametrize(
-    "overrides", [{}, {"model.use_fusion": False, "model.use_distance": False}, {"model.goal_coords": True}]
+    "overrides",
+    [{}, {"model.use_fusion": False, "model.use_distance": False}, {"model.goal_coords": True},
+     {"model.early_fusion": True, "model.keypoints": 8, "model.goal_mask": "gaussian", "model.prev_action": True}],
 )
 def test_cached_steps_equal_the_full_sequence_forward(tiny_cfg, overrides):
     cfg = with_overrides(tiny_cfg, **overrides)
     model = make(cfg)
     goal_rgb, gp, rgb = inputs(64)
-    with torch.no_grad():
-        full = model(goal_rgb, gp, rgb)
     runner = PolicyRunner(model, cfg)
     runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
     outs = [runner.step(frame) for frame in rgb[0].numpy()]
+    prev = previous_actions(torch.tensor([[o.action for o in outs]]))  # what the runner fed itself
+    with torch.no_grad():
+        full = model(goal_rgb, gp, rgb, prev_action=prev)
     probs = torch.softmax(full["action_logits"][0], -1).numpy()
     np.testing.assert_allclose(np.stack([o.probs for o in outs]), probs, atol=1e-5)
     budget_free = [o.action for o in outs[:-1]]  # the last step is the forced Stop of the budget

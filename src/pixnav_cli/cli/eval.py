@@ -11,13 +11,13 @@ from pixnav_cli.cli.common import console, out, resolve_config
 
 app = typer.Typer()
 
-POLICY_HELP = "expert, random, heuristic, or a checkpoint (.safetensors, run dir, or a name such as pretrained)"
+POLICY_HELP = "pretrained (the shipped skill), expert, random, heuristic, or a checkpoint (.safetensors or run dir)"
 
 
 @app.callback(invoke_without_command=True)
 def eval_cmd(
     ctx: typer.Context,
-    policy: str | None = typer.Option(None, "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
+    policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
     task: str = typer.Option("pixelnav", "--task", help="pixelnav (pixel goals), objectnav (the hierarchical agent) or planner (room localization/clustering)"),
     planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior or random (objectnav.planner); planner: geometric and/or llm, repeatable"),
     perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
@@ -46,8 +46,6 @@ def eval_cmd(
         else:
             on.run_planner(cfg, report, as_json, console, out)
         return
-    if not policy:
-        raise typer.BadParameter("--policy is required for --task pixelnav", param_hint="--policy")
     from pixnav_cli.evaluation.evaluate import evaluate, write_report
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,

@@ -15,7 +15,7 @@ app = typer.Typer()
 @app.callback(invoke_without_command=True)
 def sweep_cmd(
     ctx: typer.Context,
-    policy: str = typer.Option(..., "--policy", "-p", help=POLICY_HELP),
+    policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP),
     height: list[float] = typer.Option([], "--height", help="Camera height to try, metres, repeatable (default grid: 0.48 1.28)"),
     hfov: list[float] = typer.Option([], "--hfov", help="Horizontal FOV to try, degrees, repeatable (default grid: 60 100)"),
     split: str | None = typer.Option(None, "--split", help="House split: val or test (eval.split)"),

@@ -24,5 +24,9 @@ def info_table(info: dict) -> Table:
     if info.get("truncated"):
         t.add_row("truncated", str(info["truncated"]))
     cam = info["camera"]
-    t.add_row("camera", f"{cam['width']}x{cam['height']}, hfov {cam['hfov_deg']} deg, height {cam['height_m']} m")
+    rng = info.get("camera_ranges", {})
+    hs, fs = rng.get("camera_height_m") or [cam["height_m"]] * 2, rng.get("camera_hfov_deg") or [cam["hfov_deg"]] * 2
+    hfov = f"{fs[0]:.1f}" if fs[0] == fs[1] else f"{fs[0]:.1f}-{fs[1]:.1f}"
+    height = f"{hs[0]:.2f}" if hs[0] == hs[1] else f"{hs[0]:.2f}-{hs[1]:.2f}"
+    t.add_row("camera", f"{cam['width']}x{cam['height']}, hfov {hfov} deg, height {height} m")
     return t

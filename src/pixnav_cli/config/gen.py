@@ -27,6 +27,25 @@ class GenConfig(Section):
         256, ge=1, description="Commit buffered episodes to disk once they hold this many frames (smaller: less lost on a kill)"
     )
     chunk_frames: int = Field(64, ge=1, le=4096, description="Frames per data/rgb chunk")
+    relabel_with: str | None = Field(
+        None,
+        description="DAgger: a checkpoint (path or shipped name) that drives each episode while the expert labels every "
+        "state it visits (docs/policy.md); null = the expert drives (behaviour cloning data)",
+    )
+    relabel_beta: float = Field(
+        0.0, ge=0.0, le=1.0,
+        description="DAgger mixing: chance that a step executes the expert's action instead of the learner's (gen.relabel_with)",
+    )
+    camera_height_range_m: tuple[float, float] | None = Field(
+        None,
+        description="Camera randomisation: draw each episode's camera height uniformly in [lo, hi] metres "
+        "(for example [0.4, 1.3]); null keeps camera.height_m for every episode",
+    )
+    camera_hfov_range_deg: tuple[float, float] | None = Field(
+        None,
+        description="Camera randomisation: draw each episode's horizontal FOV uniformly in [lo, hi] degrees "
+        "(for example [60, 100]); null keeps camera.hfov_deg",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> "GenConfig":
@@ -34,4 +53,8 @@ class GenConfig(Section):
             raise ValueError("gen.stop_margin_m must be smaller than gen.success_distance_m")
         if self.min_geodesic_m >= self.max_geodesic_m:
             raise ValueError("gen.min_geodesic_m must be smaller than gen.max_geodesic_m")
+        for name, (lo_ok, hi_ok) in (("camera_height_range_m", (0.05, 2.5)), ("camera_hfov_range_deg", (20.0, 150.0))):
+            rng = getattr(self, name)
+            if rng is not None and not (lo_ok <= rng[0] <= rng[1] <= hi_ok):
+                raise ValueError(f"gen.{name} must be [lo, hi] with {lo_ok} <= lo <= hi <= {hi_ok} (set it with --set gen.{name}=[lo,hi])")
         return self

@@ -55,6 +55,27 @@ class ModelConfig(Section):
         description="Not in the paper: add x/y coordinate planes (CoordConv) to the goal encoder's input so the goal's "
         "position survives its global pooling; helps small models trained on little data",
     )
+    goal_mask: Literal["box", "gaussian"] = Field(
+        "box",
+        description="How the goal pixel enters: 'box' (the paper: 1 within +-goal_delta_px, drawn at the camera "
+        "resolution) or 'gaussian' (not in the paper: a heatmap of goal_sigma_px drawn at the model's input size)",
+    )
+    goal_sigma_px: float = Field(4.0, gt=0.0, le=64.0, description="Gaussian goal heatmap sigma, camera pixels (goal_mask=gaussian)")
+    early_fusion: bool = Field(
+        False,
+        description="Not in the paper: the observation encoder sees each frame stacked with the goal frame and goal mask "
+        "(7 channels), so it can compare them pixel by pixel instead of through one pooled goal vector",
+    )
+    keypoints: int = Field(
+        0, ge=0, le=256,
+        description="Not in the paper: add this many spatial-softmax keypoints (expected x, y of learned maps on the "
+        "stride-8 features) to the observation feature; 0 = global average pooling only, as in the paper",
+    )
+    prev_action: bool = Field(
+        False,
+        description="Not in the paper: add an embedding of the previous action to each decoder token, so the model "
+        "can integrate its own motion (dead reckoning) while the goal is out of view",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")
@@ -96,3 +117,22 @@ class TrainConfig(Section):
     checkpoint_interval: int = Field(1000, ge=1, description="Write last.* every this many steps (and at the end)")
     log_interval: int = Field(10, ge=1, description="Append a line to metrics.jsonl every this many steps")
     val_episodes: int = Field(256, ge=1, description="Episodes of --val used per validation")
+    episodes: int | None = Field(
+        None, ge=1, description="Train on only the first this many episodes of the first --data store (data-scale "
+        "ablations); null = all"
+    )
+    init_from: str | None = Field(
+        None,
+        description="Start from this checkpoint's weights (same model config; a fresh optimizer and schedule), for "
+        "example to fine-tune after a DAgger round; null = random init",
+    )
+    cache_frames: bool = Field(
+        False,
+        description="Decode every frame once, resize it to the model's input size and keep it in RAM (input_width x "
+        "input_height x 3 bytes a frame) so training never waits for the store; same pixels as reading from disk",
+    )
+    augment: float = Field(
+        0.0, ge=0.0, le=0.8,
+        description="Not in the paper: photometric jitter per episode (brightness and contrast +-augment, colour gain "
+        "+-0.3*augment), the same for the goal frame and every observation; 0 turns it off",
+    )

@@ -85,6 +85,12 @@ class ShortestPathExpert:
         return field_at(self.grid, self.field, xy)
 
     # -- the decision --------------------------------------------------------------------------------
+    def label(self, pose: AgentPose) -> Action:
+        """The expert's action at `pose` as if its episode started there (no memory of earlier states):
+        what DAgger asks at a state the learner visited."""
+        self._seen, self._best, self._since_best, self._final_turns = set(), math.inf, 0, 0
+        return self.act(pose)
+
     def act(self, pose: AgentPose) -> Action:
         self._check_progress(pose)
         g = self.geodesic((pose.x, pose.y))

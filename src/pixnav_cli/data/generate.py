@@ -23,6 +23,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
+from pixnav_cli.data.relabel import rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
 from pixnav_cli.errors import StoreError
 
@@ -47,6 +48,16 @@ def _diff_keys(a: dict, b: dict, prefix: str = "") -> list[str]:
         elif va != vb:
             keys.append(f"{prefix}{k} ({va!r} in the store, {vb!r} now)")
     return keys
+
+
+def relabel_attrs(cfg: PixnavConfig) -> dict | None:
+    """What a DAgger store records about its learner (None for expert data); raises CheckpointError early."""
+    if not cfg.gen.relabel_with:
+        return None
+    from pixnav_cli.policy.checkpoint import checkpoint_hash, resolve_checkpoint
+
+    path = resolve_checkpoint(cfg.gen.relabel_with)
+    return {"checkpoint": str(cfg.gen.relabel_with), "sha256": checkpoint_hash(path), "beta": cfg.gen.relabel_beta}
 
 
 def house_index_for_block(cfg: PixnavConfig, block: int) -> int:
@@ -102,6 +113,20 @@ def _world_for(cfg: PixnavConfig, house_index: int):
     return _WORLD_CACHE["world"]
 
 
+def _learner(checkpoint: str):
+    """One PolicyRunner per worker process for DAgger relabelling (one torch thread: workers are processes)."""
+    import torch
+
+    from pixnav_cli.policy.checkpoint import resolve_checkpoint
+    from pixnav_cli.policy.runner import PolicyRunner
+
+    if _WORLD_CACHE.get("learner_key") != checkpoint:
+        torch.set_num_threads(1)
+        _WORLD_CACHE["learner"] = PolicyRunner.load(resolve_checkpoint(checkpoint))
+        _WORLD_CACHE["learner_key"] = checkpoint
+    return _WORLD_CACHE["learner"]
+
+
 class _CountingWorld:
     """Counts renders so the bench can compare useful frames with all frames rendered."""
 
@@ -117,11 +142,30 @@ class _CountingWorld:
         return getattr(self._w, name)
 
 
+def episode_camera(cfg: PixnavConfig, index: int):
+    """Attempt `index`'s camera: `cfg.camera`, with height and FOV drawn from the `gen.*_range` settings.
+
+    The draw has its own random stream (derived from (seed, index, 2)), so turning randomisation on or off
+    leaves every other random choice of the attempt as it was."""
+    g = cfg.gen
+    if g.camera_height_range_m is None and g.camera_hfov_range_deg is None:
+        return cfg.camera
+    rng = np.random.default_rng(derive_seed(g.seed, index, 2))
+    height, hfov = rng.uniform(*(g.camera_height_range_m or (cfg.camera.height_m,) * 2)), rng.uniform(
+        *(g.camera_hfov_range_deg or (cfg.camera.hfov_deg,) * 2))
+    return cfg.camera.model_copy(update={"height_m": round(float(height), 3), "hfov_deg": round(float(hfov), 2)})
+
+
 def run_attempt(cfg: PixnavConfig, index: int) -> AttemptResult:
     """Attempt `index`: sample an episode in its block's house and roll out the expert."""
     block = index // cfg.gen.episodes_per_house
     house_index = house_index_for_block(cfg, block)
-    world = _CountingWorld(_world_for(cfg, house_index))
+    camera = episode_camera(cfg, index)
+    base = _world_for(cfg, house_index)
+    if base.cfg.camera != camera:
+        base.set_camera(camera)
+    cfg = cfg if camera == cfg.camera else cfg.model_copy(update={"camera": camera})
+    world = _CountingWorld(base)
     episode_seed = derive_seed(cfg.gen.seed, index)
     rng = np.random.default_rng(episode_seed)
     sampled = sample_episode(
@@ -137,9 +181,15 @@ def run_attempt(cfg: PixnavConfig, index: int) -> AttemptResult:
         return AttemptResult(index, None, "no_goal", world.renders)
     spec, first = sampled
     try:
-        rec = rollout_expert(world, spec, cfg, first_obs=first, episode_index=index)
+        if cfg.gen.relabel_with:
+            rng_mix = np.random.default_rng(derive_seed(cfg.gen.seed, index, 3))
+            rec = rollout_learner(world, spec, cfg, _learner(cfg.gen.relabel_with), rng_mix, cfg.gen.relabel_beta,
+                                  first_obs=first, episode_index=index)
+        else:
+            rec = rollout_expert(world, spec, cfg, first_obs=first, episode_index=index)
     except Discard as d:
         return AttemptResult(index, None, d.reason, world.renders)
+    rec.camera_height_m, rec.camera_hfov_deg = camera.height_m, camera.hfov_deg
     return AttemptResult(index, rec, None, world.renders)
 
 
@@ -202,6 +252,7 @@ def generate(
     """Generate `cfg.gen.episodes` expert episodes into the store at `out` (see module docstring)."""
     out = Path(out)
     target = cfg.gen.episodes
+    relabel = relabel_attrs(cfg)  # checks the checkpoint before any work starts
     if resume and out.exists() and not force:
         store = TrajectoryStore.open(out, mode="r+")
         stored = generation_fingerprint(store.config)
@@ -209,6 +260,9 @@ def generate(
         if stored != now:
             diffs = "; ".join(_diff_keys(stored, now)[:4])
             raise StoreError(f"{out} was made with a different config ({diffs}): rerun with the same config, or --force to start over")
+        if store.attrs.get("relabel") != relabel:
+            raise StoreError(f"{out} was relabelled with another checkpoint ({store.attrs.get('relabel')}): resume it with that "
+                             "one, or pass --force to start over")
         writer = TrajectoryWriter.resume(out, flush_frames=cfg.gen.flush_frames)
         stats = GenStats.from_dict(writer.store.attrs.get("stats", {}))
         done = writer.store.num_episodes
@@ -223,7 +277,7 @@ def generate(
         if out.exists() and not force and any(out.iterdir() if out.is_dir() else [out]):
             raise StoreError(f"{out} already exists: pass --resume to continue it or --force to overwrite it")
         writer = TrajectoryWriter.create(out, cfg, split=cfg.scene.split, overwrite=True,
-                                         extra_attrs={"fingerprint": generation_fingerprint(cfg)},
+                                         extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
                                          flush_frames=cfg.gen.flush_frames)
         stats, first, done = GenStats(), 0, 0
     if done >= target:

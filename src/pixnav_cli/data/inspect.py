@@ -37,7 +37,17 @@ def store_info(store: TrajectoryStore) -> dict:
         "truncated": int(store.meta("truncated").sum()) if store.num_episodes else 0,
         "stats": store.attrs.get("stats", {}),
         "camera": store.config.camera.model_dump(),
+        "camera_ranges": _camera_ranges(store),
     }
+
+
+def _camera_ranges(store: TrajectoryStore) -> dict:
+    """Min and max of the per-episode camera height and FOV (equal when the camera was fixed)."""
+    out = {}
+    for k in ("camera_height_m", "camera_hfov_deg"):
+        v = store.meta(k) if store.num_episodes else np.zeros(0)
+        out[k] = [float(v.min()), float(v.max())] if len(v) else []
+    return out
 
 
 @dataclass
@@ -72,10 +82,12 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
     lo, hi = cfg.gen.min_geodesic_m, cfg.gen.max_geodesic_m
     min_pitch, max_pitch = np.radians(cfg.actions.min_pitch_deg), np.radians(cfg.actions.max_pitch_deg)
     arrays = {k: np.asarray(store.root[f"data/{k}"][:n]) for k in DATA_FIELDS if k != "rgb"}
-    metas = {k: store.meta(k) for k in ("goal_pixel", "goal_point", "geodesic_m", "truncated", "episode_index")}
+    metas = {k: store.meta(k) for k in ("goal_pixel", "goal_point", "geodesic_m", "truncated", "episode_index",
+                                        "camera_height_m", "camera_hfov_deg")}
     if e and np.any(np.diff(metas["episode_index"]) <= 0):
         rep.add("meta/episode_index is not strictly increasing (duplicated or reordered episodes)")
     count = e if max_episodes is None else min(e, max_episodes)
+    relabelled = bool(store.attrs.get("relabel"))  # DAgger data: distance is the expert's steps to go, not a countdown
     for i in range(count):
         sl = store.episode_slice(i)
         act, dist = arrays["action"][sl], arrays["distance"][sl]
@@ -87,7 +99,10 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
             rep.add(f"episode {i}: last action is {ACTION_NAMES[act[-1]]}, not Stop")
         if np.any(act[:-1] == Action.STOP):
             rep.add(f"episode {i}: Stop before the last step")
-        if not np.array_equal(np.diff(dist), -np.ones(t - 1)) or (not truncated and dist[-1] != 0) or dist[-1] < 0:
+        if relabelled:
+            if np.any(dist < 0) or (not truncated and dist[-1] != 0) or np.any((dist == 0) != (act == Action.STOP)):
+                rep.add(f"episode {i}: distance is not the expert's steps to Stop (0 exactly where the label is Stop)")
+        elif not np.array_equal(np.diff(dist), -np.ones(t - 1)) or (not truncated and dist[-1] != 0) or dist[-1] < 0:
             rep.add(f"episode {i}: distance does not count down by one to 0")
         geo = metas["geodesic_m"][i]
         if np.isfinite(geo) and not (lo - 1e-4 <= geo <= hi + 1e-4):  # nan: a real run, no ground truth
@@ -97,8 +112,10 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
             rep.add(f"episode {i}: pitch outside the configured limits")
         track, vis = arrays["track"][sl], arrays["track_visible"][sl]
         goal = metas["goal_point"][i].astype(np.float64)
+        camera = cfg.camera.model_copy(update={"height_m": float(metas["camera_height_m"][i]),
+                                                "hfov_deg": float(metas["camera_hfov_deg"][i])})
         for k in range(t):
-            uv, _ = project(goal[None], AgentPose(*map(float, poses[k])), cfg.camera)
+            uv, _ = project(goal[None], AgentPose(*map(float, poses[k])), camera)
             if np.abs(uv[0] - track[k]).max() > max(track_tol_px, 1e-3 * np.abs(uv[0]).max()):
                 rep.add(f"episode {i} step {k}: track {track[k].tolist()} != projection of goal_point {uv[0].round(3).tolist()}")
                 break

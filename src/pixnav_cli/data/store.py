@@ -9,6 +9,8 @@ Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no 
     meta/episode_seed (E,) i64
     meta/episode_index (E,) i64  (position of the episode in the generator's deterministic sequence)
     meta/truncated (E,) bool  (cut at gen.max_steps, so its last action is not Stop)
+    meta/camera_height_m (E,) f32  meta/camera_hfov_deg (E,) f32  (the episode's camera: it varies per episode
+    when `gen.camera_height_range_m` / `gen.camera_hfov_range_deg` are set; version 2 and later)
 
 Crash safety: an append writes every `data/*` array, then every `meta/*` array, and `meta/episode_ends`
 last. `episode_ends` is the commit record: rows past `episode_ends[-1]` (or meta rows past
@@ -30,7 +32,9 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.errors import StoreError
 
 FORMAT_NAME = "pixnav-trajectories"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: meta arrays added in version 2; a version-1 store had one camera for all episodes (its config's)
+CAMERA_META = ("camera_height_m", "camera_hfov_deg")
 
 #: per-frame arrays: name -> (dtype, trailing shape given (H, W))
 DATA_FIELDS: dict[str, tuple[str, Any]] = {
@@ -53,6 +57,8 @@ META_FIELDS: dict[str, tuple[str, tuple]] = {
     "episode_seed": ("int64", ()),
     "episode_index": ("int64", ()),
     "truncated": ("bool", ()),
+    "camera_height_m": ("float32", ()),
+    "camera_hfov_deg": ("float32", ()),
 }
 
 
@@ -76,6 +82,8 @@ class EpisodeRecord:
     episode_index: int
     house_index: int = -1  # index of the house inside the store's split (-1: not a generated house)
     truncated: bool = False  # cut at gen.max_steps: the last action is not Stop
+    camera_height_m: float | None = None  # None: the store config's camera
+    camera_hfov_deg: float | None = None
 
     @property
     def length(self) -> int:
@@ -140,9 +148,18 @@ class TrajectoryStore:
         store._check_arrays()
         return store
 
+    @property
+    def version(self) -> int:
+        return int(self.root.attrs.get("version", FORMAT_VERSION))
+
+    @property
+    def meta_fields(self) -> list[str]:
+        """The per-episode arrays this store holds (version 1 had no camera arrays)."""
+        return [k for k in META_FIELDS if self.version >= 2 or k not in CAMERA_META]
+
     def _check_arrays(self) -> None:
         missing = [f"data/{k}" for k in DATA_FIELDS if f"data/{k}" not in self._names()]
-        missing += [f"meta/{k}" for k in [*META_FIELDS, "episode_ends"] if f"meta/{k}" not in self._names()]
+        missing += [f"meta/{k}" for k in [*self.meta_fields, "episode_ends"] if f"meta/{k}" not in self._names()]
         if missing:
             raise StoreError(f"{self.path} is corrupt: missing arrays {', '.join(missing)}; regenerate it with `pixnav gen --force`")
         ends = self.episode_ends
@@ -150,7 +167,7 @@ class TrajectoryStore:
             raise StoreError(f"{self.path} is corrupt: meta/episode_ends is not strictly increasing; regenerate it")
         n = int(ends[-1]) if len(ends) else 0
         short = [k for k in DATA_FIELDS if self.root[f"data/{k}"].shape[0] < n]
-        short += [k for k in META_FIELDS if self.root[f"meta/{k}"].shape[0] < len(ends)]
+        short += [k for k in self.meta_fields if self.root[f"meta/{k}"].shape[0] < len(ends)]
         if short:
             raise StoreError(f"{self.path} is corrupt: arrays {', '.join(short)} are shorter than meta/episode_ends says; regenerate it")
 
@@ -197,7 +214,7 @@ class TrajectoryStore:
         """True if an interrupted append left rows past the last committed episode."""
         n, e = self.num_frames, self.num_episodes
         return any(self.root[f"data/{k}"].shape[0] != n for k in DATA_FIELDS) or any(
-            self.root[f"meta/{k}"].shape[0] != e for k in META_FIELDS
+            self.root[f"meta/{k}"].shape[0] != e for k in self.meta_fields
         )
 
     def episode_slice(self, i: int) -> slice:
@@ -207,7 +224,11 @@ class TrajectoryStore:
         return slice(int(ends[i - 1]) if i > 0 else 0, int(ends[i]))
 
     def meta(self, name: str) -> np.ndarray:
-        """A per-episode array, committed rows only."""
+        """A per-episode array, committed rows only (a version-1 store's camera comes from its config)."""
+        if name in CAMERA_META and name not in self.meta_fields:
+            cam = self.config.camera
+            value = cam.height_m if name == "camera_height_m" else cam.hfov_deg
+            return np.full(self.num_episodes, value, dtype=np.float32)
         return np.asarray(self.root[f"meta/{name}"][: self.num_episodes])
 
     def read_episode(self, i: int, fields_: tuple[str, ...] | None = None) -> EpisodeRecord:
@@ -215,7 +236,8 @@ class TrajectoryStore:
         data = {k: np.asarray(self.root[f"data/{k}"][sl]) for k in (fields_ or DATA_FIELDS)}
         for k in DATA_FIELDS:
             data.setdefault(k, None)
-        meta = {k: np.asarray(self.root[f"meta/{k}"][i]) for k in META_FIELDS}
+        meta = {k: np.asarray(self.root[f"meta/{k}"][i]) for k in self.meta_fields}
+        cam = {k: float(meta[k]) for k in CAMERA_META if k in meta}
         return EpisodeRecord(
             **data,
             goal_pixel=meta["goal_pixel"],
@@ -227,6 +249,7 @@ class TrajectoryStore:
             episode_seed=int(meta["episode_seed"]),
             episode_index=int(meta["episode_index"]),
             truncated=bool(meta["truncated"]),
+            **cam,
         )
 
     def disk_bytes(self) -> int:
@@ -242,7 +265,7 @@ class TrajectoryStore:
             if arr.shape[0] != n:
                 removed = max(removed, arr.shape[0] - n)
                 arr.resize((n, *arr.shape[1:]))
-        for k in META_FIELDS:
+        for k in self.meta_fields:
             arr = self.root[f"meta/{k}"]
             if arr.shape[0] != e:
                 arr.resize((e, *arr.shape[1:]))
@@ -262,6 +285,7 @@ class TrajectoryWriter:
         self._buffer: list[EpisodeRecord] = []
         cfg = store.config
         self._hw = (cfg.camera.height, cfg.camera.width)
+        self._camera = {"camera_height_m": cfg.camera.height_m, "camera_hfov_deg": cfg.camera.hfov_deg}
 
     @classmethod
     def create(
@@ -319,6 +343,9 @@ class TrajectoryWriter:
     @classmethod
     def resume(cls, path: str | Path, flush_frames: int = 256) -> TrajectoryWriter:
         store = TrajectoryStore.open(path, mode="r+")
+        if store.version < FORMAT_VERSION:
+            raise StoreError(f"{path} has store version {store.version}, which this pixnav reads but does not extend: "
+                             "generate a new store (pass --force to overwrite it)")
         store.repair()
         return cls(store, flush_frames=flush_frames)
 
@@ -336,7 +363,9 @@ class TrajectoryWriter:
         for name, (dtype, _shape) in DATA_FIELDS.items():
             root[f"data/{name}"].append(np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in recs]), axis=0)
         for name, (dtype, tail) in META_FIELDS.items():
-            vals = np.stack([np.asarray(getattr(r, name), dtype=dtype).reshape(tail) for r in recs])
+            raw = [getattr(r, name) for r in recs]
+            raw = [self._camera[name] if v is None and name in self._camera else v for v in raw]
+            vals = np.stack([np.asarray(v, dtype=dtype).reshape(tail) for v in raw])
             root[f"meta/{name}"].append(vals, axis=0)
         start = self.store.num_frames
         ends = start + np.cumsum([r.length for r in recs]).astype(np.int64)

@@ -40,7 +40,7 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
     from pixnav_cli.objectnav.evaluate import evaluate_objectnav
 
     if not policy:
-        raise ConfigError("--task objectnav needs the low-level --policy: expert, heuristic or a checkpoint")
+        raise ConfigError("--task objectnav needs the low-level --policy: pretrained, expert, heuristic or a checkpoint")
     with bar(console) as progress:
         task = progress.add_task(f"objectnav {cfg.objectnav.planner}+{policy}", total=cfg.objectnav.episodes, extra="")
 

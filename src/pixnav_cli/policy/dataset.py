@@ -4,6 +4,11 @@ Per-step labels (action, track, visibility, distance) of the whole store are sma
 memory; frames are read per episode as one contiguous `data/rgb` slice (one or two 64-frame chunks).
 The batch order is a pure function of (seed, step), so `pixnav train --resume` sees exactly the batches
 an uninterrupted run would have seen.
+
+With `cache_size=(h, w)` every frame is decoded once, resized to the model's input size with the model's own
+resize (`resize_frames`), and kept in RAM (h*w*3 bytes a frame; the goal frames stay at camera resolution,
+because the goal mask is drawn there). Training then never waits for zstd decoding; the model sees exactly
+the pixels it would see from full-size frames.
 """
 
 from __future__ import annotations
@@ -13,15 +18,19 @@ from pathlib import Path
 
 import numpy as np
 
+from pixnav_cli.actions import START_ACTION
+from pixnav_cli.data.relabel import executed_actions
 from pixnav_cli.data.store import TrajectoryStore
 
 
 class EpisodeDataset:
     """`ds[i]` -> dict of numpy arrays for episode i, cut to its first `max_steps` steps:
-    rgb (T,H,W,3) u8, action (T,) i64, track (T,2) f32 normalised to [0,1], track_visible (T,) bool,
-    distance (T,) f32 steps, goal_pixel (2,) f32 pixels. The goal image is rgb[0]."""
+    goal_rgb (H,W,3) u8 (the first frame, camera resolution), rgb (T,H,W,3) u8 ((T,h,w,3) when cached),
+    action (T,) i64, track (T,2) f32 normalised to [0,1], track_visible (T,) bool, distance (T,) f32 steps,
+    goal_pixel (2,) f32 pixels."""
 
-    def __init__(self, path: str | Path, max_steps: int, episodes: int | None = None):
+    def __init__(self, path: str | Path, max_steps: int, episodes: int | None = None,
+                 cache_size: tuple[int, int] | None = None, progress=None):
         self.path = Path(path)
         self.max_steps = max_steps
         store = TrajectoryStore.open(self.path)  # raises StoreError naming the fix
@@ -36,8 +45,35 @@ class EpisodeDataset:
         self.visible = np.asarray(r["data/track_visible"][:n], dtype=bool)
         self.distance = np.asarray(r["data/distance"][:n], dtype=np.float32)
         self.goal_pixel = np.asarray(r["meta/goal_pixel"][: self.num_episodes], dtype=np.float32)
+        # DAgger stores label states the learner visited: the executed actions are not the labels
+        self.relabelled = bool(store.attrs.get("relabel"))
+        if self.relabelled:
+            self.pose = np.asarray(r["data/pose"][:n], dtype=np.float32)
+            self.collided = np.asarray(r["data/collided"][:n], dtype=bool)
         self.width, self.height = self.config.camera.width, self.config.camera.height
         self._rgb = None  # opened lazily in each worker process
+        self._cache = None if cache_size is None else self._load_cache(store, cache_size, progress)
+
+    def _load_cache(self, store, size: tuple[int, int], progress, block: int = 2048) -> dict:
+        """All frames resized to `size` (N, h, w, 3) u8 and the goal frames (E, H, W, 3) u8, in RAM."""
+        import torch
+
+        from pixnav_cli.policy.model import resize_frames
+
+        n = int(self.ends[-1]) if self.num_episodes else 0
+        frames = np.empty((n, *size, 3), np.uint8)
+        goals = np.empty((self.num_episodes, self.height, self.width, 3), np.uint8)
+        rgb = store.root["data/rgb"]
+        firsts = self.starts
+        for s in range(0, n, block):
+            e = min(n, s + block)
+            raw = np.asarray(rgb[s:e])
+            frames[s:e] = resize_frames(torch.from_numpy(raw), size).numpy()
+            sel = np.flatnonzero((firsts >= s) & (firsts < e))
+            goals[sel] = raw[firsts[sel] - s]
+            if progress is not None:
+                progress(e, n)
+        return {"frames": frames, "goals": goals}
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -52,19 +88,57 @@ class EpisodeDataset:
         return np.minimum(self.ends - self.starts, self.max_steps)
 
     def __getitem__(self, i: int) -> dict:
-        if self._rgb is None:
-            self._rgb = TrajectoryStore.open(self.path).root["data/rgb"]
         s = int(self.starts[i])
         e = min(int(self.ends[i]), s + self.max_steps)
         scale = np.array([self.width - 1, self.height - 1], dtype=np.float32)
+        if self._cache is not None:
+            rgb, goal = self._cache["frames"][s:e], self._cache["goals"][i]
+        else:
+            if self._rgb is None:
+                self._rgb = TrajectoryStore.open(self.path).root["data/rgb"]
+            rgb = np.asarray(self._rgb[s:e])
+            goal = rgb[0]
         return {
-            "rgb": np.asarray(self._rgb[s:e]),
+            "prev_action": self._previous(s, e),
+            "goal_rgb": goal,
+            "rgb": rgb,
             "action": self.action[s:e],
             "track": self.track[s:e] / scale,
             "track_visible": self.visible[s:e],
             "distance": self.distance[s:e],
             "goal_pixel": self.goal_pixel[i],
         }
+
+
+    def _previous(self, s: int, e: int) -> np.ndarray:
+        """(T,) the action executed before each step (START_ACTION first, and where it left no trace)."""
+        if self.relabelled:
+            done = executed_actions(self.pose[s:e], self.collided[s:e])
+        else:
+            done = self.action[s:e].copy()
+        prev = np.concatenate([[START_ACTION], done[:-1]]).astype(np.int64)
+        prev[prev < 0] = START_ACTION
+        return prev
+
+
+class ConcatEpisodes:
+    """Several stores as one dataset (for example expert data plus DAgger rounds): episode i of the
+    concatenation is episode i - offset of the store it falls in."""
+
+    def __init__(self, parts: list[EpisodeDataset]):
+        self.parts = parts
+        self.offsets = np.cumsum([0] + [len(p) for p in parts])
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return np.concatenate([p.lengths for p in self.parts])
+
+    def __getitem__(self, i: int) -> dict:
+        k = int(np.searchsorted(self.offsets, i, side="right") - 1)
+        return self.parts[k][i - int(self.offsets[k])]
 
 
 def collate_episodes(items: list[dict]) -> dict:
@@ -79,13 +153,15 @@ def collate_episodes(items: list[dict]) -> dict:
     visible = np.zeros((B, T), bool)
     distance = np.zeros((B, T), np.float32)
     valid = np.zeros((B, T), bool)
+    prev = np.full((B, T), START_ACTION, np.int64)
     for b, it in enumerate(items):
         t = len(it["action"])
         rgb[b, :t], action[b, :t], track[b, :t] = it["rgb"], it["action"], it["track"]
         visible[b, :t], distance[b, :t], valid[b, :t] = it["track_visible"], it["distance"], True
-    batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid)
+        prev[b, :t] = it["prev_action"]
+    batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev)
     batch = {k: torch.from_numpy(v) for k, v in batch.items()}
-    batch["goal_rgb"] = batch["rgb"][:, 0].clone()
+    batch["goal_rgb"] = torch.from_numpy(np.stack([it["goal_rgb"] for it in items]))
     batch["goal_pixel"] = torch.from_numpy(np.stack([it["goal_pixel"] for it in items]))
     return batch
 

@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pixnav_cli.actions import NUM_ACTIONS, Action
+from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.policy import RunnerOptions
 from pixnav_cli.errors import InputError
+from pixnav_cli.actions import START_ACTION
 
 
 @dataclass
@@ -71,10 +72,12 @@ class PolicyRunner:
         self._hw = tuple(frame.shape[1:3])
         with torch.inference_mode():
             gp = torch.tensor([goal_pixel], dtype=torch.float32, device=self.device)
-            self._goal = self.model.encode_goal(frame, gp)  # (1, d_goal)
+            self._planes = self.model.goal_planes(frame, gp)  # (1, goal_channels, h, w)
+            self._goal = self.model.encode_goal(self._planes)  # (1, d_goal)
             self._memory = self.model.fusion.memory(self._goal)  # (1, 1, d_model)
         self._caches = [{} for _ in self.model.blocks]
         self._last: RunnerOutput | None = None
+        self._prev = START_ACTION  # the previous action, for models with model.prev_action
         self.t = 0
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False) -> RunnerOutput:
@@ -99,15 +102,22 @@ class PolicyRunner:
         if self.t >= min(self.options.step_budget, self.max_steps):
             action = int(Action.STOP)
         self._last = RunnerOutput(action, out["track"], out["distance"], probs)
+        self._prev = action
         return self._last
+
+    def executed(self, action: int) -> None:
+        """Tell the runner which action was actually executed after the last `step`, when it was not the
+        runner's own choice (DAgger's mixed rollouts, a safety override); models with model.prev_action see it."""
+        self._prev = int(action)
 
     def _forward(self, frame) -> dict:
         import torch
 
         m = self.model
         with torch.inference_mode():
-            obs = m.encode_frames(frame)[:, None]  # (1, 1, d_obs)
-            h = m.decode(m.fusion(obs, self._goal, t0=self.t), self._memory, self._caches)  # (1, 1, C)
+            obs = m.encode_frames(frame, self._planes)[:, None]  # (1, 1, d_obs)
+            prev = torch.tensor([[self._prev]], device=self.device)  # (1, 1)
+            h = m.decode(m.fusion(obs, self._goal, t0=self.t, prev=prev), self._memory, self._caches)  # (1, 1, C)
             heads = m.heads(h)
         H, W = self._hw
         track = (float("nan"), float("nan"))

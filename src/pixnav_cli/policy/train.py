@@ -19,6 +19,7 @@ from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
+from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
@@ -69,6 +70,9 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
         px = err.detach() * err.new_tensor([width - 1, height - 1])
         m["track_mse"] = track_mse.detach()
         m["track_px"] = px.norm(dim=-1).mean() if err.numel() else px.sum()
+        # rung 1 of the learnability ladder: at t=0 the frame is the goal frame, the answer is the goal pixel
+        err0 = out["track"][:, 0].detach().float() - batch["track"][:, 0]
+        m["track_px_t0"] = (err0 * err0.new_tensor([width - 1, height - 1])).norm(dim=-1).mean()
     if "distance" in out:
         d_err = out["distance"][valid].float() - batch["distance"][valid]
         d_mse = (d_err**2).mean()
@@ -140,6 +144,11 @@ def save_training_state(stem: Path, opt, sched, step: int, best: float, train_me
     path.with_name(path.name + ".tmp").replace(path)
 
 
+def forward_batch(model, batch: dict) -> dict:
+    """The model's outputs on a collated batch (teacher forcing: the previous actions are the executed ones)."""
+    return model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"], batch["prev_action"])
+
+
 def train_step(model, batch: dict, opt, sched, tcfg, width: int, height: int, autocast=None) -> dict:
     """One optimizer step on a collated batch (already on the model's device) -> float metrics."""
     import contextlib
@@ -147,7 +156,7 @@ def train_step(model, batch: dict, opt, sched, tcfg, width: int, height: int, au
     import torch
 
     with (autocast or contextlib.nullcontext)():
-        out = model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"])
+        out = forward_batch(model, batch)
     loss, m = policy_loss(out, batch, tcfg, width, height)
     opt.zero_grad(set_to_none=True)
     loss.backward()
@@ -170,7 +179,7 @@ def evaluate(model, loader, tcfg, width: int, height: int, device, autocast) -> 
         for batch in loader:
             batch = to_device(batch, device)
             with autocast():
-                out = model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"])
+                out = forward_batch(model, batch)
             _, m = policy_loss(out, batch, tcfg, width, height)
             n = m.pop("frames")
             frames += n
@@ -240,7 +249,7 @@ def _autocast_factory(device: str, amp: bool):
 
 def train_policy(
     cfg: PixnavConfig,
-    data: str | Path,
+    data: str | Path | list,
     out_dir: str | Path,
     val: str | Path | None = None,
     resume: bool = False,
@@ -254,11 +263,12 @@ def train_policy(
     """
     import torch
 
-    from pixnav_cli.policy.dataset import EpisodeDataset, SequentialBatches, StepBatchSampler
+    from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset, SequentialBatches, StepBatchSampler
     from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
 
     tcfg, out_dir = cfg.train, Path(out_dir)
-    for path in [data] + ([val] if val else []):
+    datas = [Path(p) for p in (data if isinstance(data, list | tuple) else [data])]
+    for path in datas + ([val] if val else []):
         check_store(Path(path), cfg)
     device = pick_device(tcfg.device)
     dist = _init_distributed(device)
@@ -277,6 +287,8 @@ def train_policy(
         if dist.main:
             _truncate_log(out_dir / "metrics.jsonl", start)
     else:
+        if tcfg.init_from:
+            _load_init(model, tcfg.init_from, cfg)
         torch.manual_seed(tcfg.seed + dist.rank)
         if not force and (out_dir / "metrics.jsonl").exists():  # every rank refuses, so none waits forever
             raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
@@ -289,14 +301,18 @@ def train_policy(
 
         train_model = DistributedDataParallel(model, device_ids=[dist.local_rank] if device == "cuda" else None)
 
-    ds = EpisodeDataset(data, cfg.model.max_steps)
+    size = tuple(PixNavConfig.from_section(cfg.model).to_dict()[k] for k in ("input_height", "input_width"))
+    cache = size if tcfg.cache_frames else None
+    parts = [EpisodeDataset(p, cfg.model.max_steps, episodes=tcfg.episodes if i == 0 else None, cache_size=cache)
+             for i, p in enumerate(datas)]
+    ds = parts[0] if len(parts) == 1 else ConcatEpisodes(parts)
     if len(ds) == 0:
-        raise StoreError(f"{data} holds no episodes: generate some with `pixnav gen --out {data}`")
+        raise StoreError(f"{datas[0]} holds no episodes: generate some with `pixnav gen --out {datas[0]}`")
     sampler = StepBatchSampler(len(ds), tcfg.batch_size, tcfg.seed, start, tcfg.steps, dist.rank, dist.world)
     loader = _loader(ds, sampler, tcfg, device, tcfg.seed)
     val_loader = None
     if val and dist.main:
-        vds = EpisodeDataset(val, cfg.model.max_steps, episodes=tcfg.val_episodes)
+        vds = EpisodeDataset(val, cfg.model.max_steps, episodes=tcfg.val_episodes, cache_size=cache)
         val_loader = _loader(vds, SequentialBatches(len(vds), tcfg.batch_size), tcfg, device, 0)
 
     if dist.main:
@@ -311,7 +327,7 @@ def train_policy(
     model.train()
     t_wait = time.perf_counter()
     for batch in loader:
-        batch = to_device(batch, dev)
+        batch = to_device(augment_batch(batch, tcfg.seed, step, tcfg.augment), dev)
         wait += time.perf_counter() - t_wait
         m = train_step(train_model, batch, opt, sched, tcfg, W, H, autocast)
         step += 1
@@ -346,6 +362,20 @@ def train_policy(
     best_path = out_dir / "best.safetensors"
     return TrainSummary(step, meta["params"], out_dir / "last.safetensors", best_path if best_path.exists() else None,
                         last_metrics, val_metrics)
+
+
+def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
+    """Copy a checkpoint's weights into `model` (train.init_from); its model config must be this run's."""
+    from safetensors.torch import load_file
+
+    from pixnav_cli.policy.checkpoint import resolve_checkpoint
+
+    path = resolve_checkpoint(name_or_path)
+    stored, _ = read_header(path)
+    if stored.model != cfg.model:
+        raise CheckpointError(f"cannot start from {path}: its model config differs from this run's; "
+                              "use the same model settings (--config of that run) or drop train.init_from")
+    model.load_state_dict(load_file(str(path), device=str(next(model.parameters()).device)))
 
 
 def _restore(stem: Path, model, opt, sched, cfg: PixnavConfig):
