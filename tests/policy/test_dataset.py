@@ -49,3 +49,34 @@ def test_batch_order_is_a_function_of_seed_and_step():
 def test_missing_store_names_the_fix(tmp_path):
     with pytest.raises(StoreError, match="pixnav gen"):
         EpisodeDataset(tmp_path / "none.zarr", 64)
+
+
+def test_the_frame_cache_holds_exactly_what_the_model_would_see(stores, tiny_cfg):
+    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+
+    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model)).eval()
+    size = (model.cfg.input_height, model.cfg.input_width)
+    plain, cached = EpisodeDataset(stores[0], 64), EpisodeDataset(stores[0], 64, cache_size=size)
+    for i in (0, 5, 15):
+        a, b = plain[i], cached[i]
+        assert b["rgb"].shape[1:3] == size and b["goal_rgb"].shape == a["goal_rgb"].shape == (120, 160, 3)
+        np.testing.assert_array_equal(b["goal_rgb"], a["goal_rgb"])
+        with torch.no_grad():  # the model's own resize of the full frames == the cached frames
+            np.testing.assert_array_equal(model._pixels(torch.from_numpy(a["rgb"])).numpy(),
+                                          model._pixels(torch.from_numpy(b["rgb"])).numpy())
+        for k in ("action", "track", "distance", "prev_action"):
+            np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_previous_actions_and_several_stores(stores):
+    from pixnav_cli.actions import START_ACTION
+    from pixnav_cli.policy.dataset import ConcatEpisodes
+
+    a, b = EpisodeDataset(stores[0], 64), EpisodeDataset(stores[1], 64)
+    item = a[3]
+    assert item["prev_action"][0] == START_ACTION
+    np.testing.assert_array_equal(item["prev_action"][1:], item["action"][:-1])
+    both = ConcatEpisodes([a, b])
+    assert len(both) == len(a) + len(b) == 22 and len(both.lengths) == 22
+    np.testing.assert_array_equal(both[len(a) + 2]["rgb"], b[2]["rgb"])
+    np.testing.assert_array_equal(both[1]["action"], a[1]["action"])
