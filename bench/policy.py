@@ -3,8 +3,10 @@ throughput per preset, and DataLoader throughput vs what training consumes.
 
     .venv/bin/python bench/policy.py [--threads 1] [--data STORE] [--quick]
 
-Without --data it writes a temporary store of random-noise frames (the worst case for compression, so
-loader numbers are a lower bound). Numbers are printed, never asserted.
+Without --data it writes a temporary store of random-noise frames (the worst case for compression) whose
+64-frame episodes fill whole chunks. Real expert episodes are about 13 frames, so reading one decodes a
+whole 64-frame chunk (or two): pass --data on a generated store to see the real loader, and the frame
+cache (`train.cache_frames`) that removes it. Numbers are printed, never asserted.
 
 Model timings are CPU time of this process (`time.process_time`): with one torch thread that is the work
 done, and it stays meaningful on a shared, overloaded machine where wall time is not. Wall time is printed
@@ -138,10 +140,28 @@ def bench_train(preset: str, store: Path, batch: int, steps: int) -> float:
     return eps
 
 
-def bench_loader(store: Path, batch: int, workers: int, steps: int) -> float:
+def chunk_waste(store: Path, episodes: int = 200) -> float:
+    """Frames decoded per frame used when an episode is read from the store: a read decodes every
+    `data/rgb` chunk the episode touches (64 frames), while expert episodes are about 13 frames long."""
+    from pixnav_cli.data.store import TrajectoryStore
+
+    s = TrajectoryStore.open(store)
+    chunk = s.root["data/rgb"].chunks[0]
+    decoded = used = 0
+    for i in range(min(episodes, s.num_episodes)):
+        sl = s.episode_slice(i)
+        decoded += (((sl.stop - 1) // chunk) - (sl.start // chunk) + 1) * chunk
+        used += sl.stop - sl.start
+    return decoded / max(1, used)
+
+
+def bench_loader(store: Path, batch: int, workers: int, steps: int, cache: bool = False) -> float:
     from torch.utils.data import DataLoader
 
-    ds = EpisodeDataset(store, 64)
+    t0 = time.perf_counter()
+    ds = EpisodeDataset(store, 64, cache_size=(48, 64) if cache else None)  # tiny's input size
+    if cache:
+        print(f"   frame cache: {ds.lengths.sum()} frames loaded in {time.perf_counter() - t0:.1f} s")
     sampler = StepBatchSampler(len(ds), batch, 0, 0, steps)
     loader = DataLoader(ds, batch_sampler=sampler, collate_fn=collate_episodes, num_workers=workers,
                         prefetch_factor=4 if workers else None)
@@ -150,7 +170,7 @@ def bench_loader(store: Path, batch: int, workers: int, steps: int) -> float:
     t0 = time.perf_counter()
     n = sum(len(b["valid"]) for b in it)
     eps = n / (time.perf_counter() - t0)
-    print(f"loader workers={workers}: {eps:7.1f} episodes/s")
+    print(f"loader workers={workers}{' cached' if cache else ''}: {eps:7.1f} episodes/s")
     return eps
 
 
@@ -175,8 +195,9 @@ def main() -> None:
         if not args.quick:
             bench_train("paper", store, 2, 2)
         print("## loader throughput vs tiny training consumption (batch 8)")
-        for workers in (0, 1):
-            eps = bench_loader(store, 8, workers, 12)
+        print(f"   chunk waste: {chunk_waste(store):.1f} frames decoded per frame used")
+        for workers, cache in ((0, False), (1, False), (0, True)):
+            eps = bench_loader(store, 8, workers, 12, cache)
             print(f"   loader / tiny training = {eps / tiny_eps:.2f}")
 
 
