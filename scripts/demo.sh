@@ -21,8 +21,8 @@ $PIX data show "$OUT/train.zarr" --episode 0 --out "$OUT/episode0.png"
 step "3/6 train a tiny PixNav policy"
 $PIX train --data "$OUT/train.zarr" --val "$OUT/val.zarr" --preset tiny --steps 300 --out "$OUT/run" --force
 
-step "4/6 evaluate: tiny policy vs expert and heuristic (strict protocol, 20 episodes per level)"
-for policy in "$OUT/run/last.safetensors" expert heuristic; do
+step "4/6 evaluate: the shipped pretrained skill and the demo's tiny policy vs expert and heuristic (strict, 20 episodes per level)"
+for policy in pretrained "$OUT/run/last.safetensors" expert heuristic; do
   name=$(basename "$policy" .safetensors)
   $PIX eval --policy "$policy" --episodes 20 --level 1-3 --level 3-5 --report "$OUT/eval_$name.json"
 done
@@ -32,3 +32,4 @@ $PIX plan --sim-seed 7 --target bed --planner prior --out "$OUT/plan.png" --json
 
 step "6/6 done"
 echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png"
+echo "the 300-step tiny run is a pipeline check, not a result; the shipped skill is 'pretrained' (docs/policy.md)"

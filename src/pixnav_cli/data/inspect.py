@@ -115,7 +115,9 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
         camera = cfg.camera.model_copy(update={"height_m": float(metas["camera_height_m"][i]),
                                                 "hfov_deg": float(metas["camera_hfov_deg"][i])})
         for k in range(t):
-            uv, _ = project(goal[None], AgentPose(*map(float, poses[k])), camera)
+            uv, z = project(goal[None], AgentPose(*map(float, poses[k])), camera)
+            if z[0] <= camera.near_m:  # behind the camera: the projection is ill-conditioned and never used
+                continue
             if np.abs(uv[0] - track[k]).max() > max(track_tol_px, 1e-3 * np.abs(uv[0]).max()):
                 rep.add(f"episode {i} step {k}: track {track[k].tolist()} != projection of goal_point {uv[0].round(3).tolist()}")
                 break
