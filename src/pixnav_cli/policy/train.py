@@ -237,6 +237,44 @@ def _loader(dataset, sampler, tcfg, device: str, seed: int):
     )
 
 
+def prefetch(iterable, depth: int = 2):
+    """Yield from `iterable`, computed `depth` items ahead in a background thread.
+
+    With `train.num_workers=0` collating and augmenting the next batch then overlaps the current
+    optimizer step (torch and numpy release the GIL for the heavy parts) instead of adding to it.
+    Exceptions are re-raised in the caller; the thread stops when the caller stops iterating."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    done, stop = object(), threading.Event()
+
+    def work():
+        try:
+            for item in iterable:
+                while not stop.is_set():
+                    try:
+                        q.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put(done)
+        except BaseException as exc:  # handed to the consumer
+            q.put(exc)
+
+    thread = threading.Thread(target=work, daemon=True, name="pixnav-prefetch")
+    thread.start()
+    try:
+        while (item := q.get()) is not done:
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+
+
 def _autocast_factory(device: str, amp: bool):
     import contextlib
 
@@ -326,8 +364,9 @@ def train_policy(
     step = start
     model.train()
     t_wait = time.perf_counter()
-    for batch in loader:
-        batch = to_device(augment_batch(batch, tcfg.seed, step, tcfg.augment), dev)
+    batches = (augment_batch(b, tcfg.seed, s, tcfg.augment) for s, b in enumerate(loader, start))
+    for batch in prefetch(batches) if tcfg.num_workers == 0 else batches:
+        batch = to_device(batch, dev)
         wait += time.perf_counter() - t_wait
         m = train_step(train_model, batch, opt, sched, tcfg, W, H, autocast)
         step += 1
