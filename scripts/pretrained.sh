@@ -9,11 +9,11 @@ cd "$(dirname "$0")/.."
 PIX=${PIX:-.venv/bin/pixnav}
 OUT=${PRETRAINED_OUT:-pretrained-out}
 CFG=configs/pretrained.yaml
-EPISODES=${EPISODES:-16000}       # expert episodes
+EPISODES=${EPISODES:-12000}       # expert episodes
 BC_STEPS=${BC_STEPS:-4000}        # behaviour-cloning steps
-DAGGER=${DAGGER:-3000}            # DAgger episodes driven by the BC model
+DAGGER=${DAGGER:-2000}            # DAgger episodes driven by the BC model
 BETA=${BETA:-0.3}                 # chance a DAgger step executes the expert's action
-FT_STEPS=${FT_STEPS:-2000}        # fine-tuning steps on expert + DAgger data
+FT_STEPS=${FT_STEPS:-1200}        # fine-tuning steps on expert + DAgger data
 WORKERS=${WORKERS:-2}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-2}
 mkdir -p "$OUT"

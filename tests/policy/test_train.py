@@ -127,3 +127,18 @@ def test_help_does_not_import_torch_or_zarr():
            "print(sorted(m for m in ('torch', 'zarr', 'safetensors') if m in sys.modules))"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "[]"
+
+
+def test_prefetch_keeps_order_and_hands_on_errors():
+    from pixnav_cli.policy.train import prefetch
+
+    assert list(prefetch(iter(range(7)))) == list(range(7))
+
+    def broken():
+        yield 1
+        raise ValueError("bad batch")
+
+    it = prefetch(broken())
+    assert next(it) == 1
+    with pytest.raises(ValueError, match="bad batch"):
+        next(it)

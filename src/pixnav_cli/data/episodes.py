@@ -225,14 +225,21 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
         # distance still counts the steps the expert would need: finish the rollout without rendering
         world.step(Action(action[-1]))
         distance = distance + _remaining_steps(world, expert)
+    return episode_record(spec, episode_index, truncated, rgb=rgb, action=action, track=track, track_visible=visible,
+                          distance=distance, pose=pose, collided=collided)
+
+
+def episode_record(spec: EpisodeSpec, episode_index: int, truncated: bool, **steps) -> EpisodeRecord:
+    """An EpisodeRecord from per-step lists (rgb, action, track, track_visible, distance, pose, collided)
+    and the spec's per-episode metadata: the one place both the expert and DAgger rollouts build it."""
     return EpisodeRecord(
-        rgb=np.stack(rgb),
-        action=np.asarray(action, dtype=np.int8),
-        track=np.stack(track).astype(np.float32),
-        track_visible=np.asarray(visible, dtype=bool),
-        distance=distance,
-        pose=np.asarray(pose, dtype=np.float32),
-        collided=np.asarray(collided, dtype=bool),
+        rgb=np.stack(steps["rgb"]),
+        action=np.asarray(steps["action"], dtype=np.int8),
+        track=np.stack(steps["track"]).astype(np.float32),
+        track_visible=np.asarray(steps["track_visible"], dtype=bool),
+        distance=np.asarray(steps["distance"], dtype=np.int32),
+        pose=np.asarray(steps["pose"], dtype=np.float32),
+        collided=np.asarray(steps["collided"], dtype=bool),
         goal_pixel=np.asarray(spec.goal_pixel, dtype=np.float32),
         goal_point=np.asarray(spec.goal_point, dtype=np.float32),
         goal_target=np.asarray(spec.goal_target, dtype=np.float32),

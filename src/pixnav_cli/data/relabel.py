@@ -23,7 +23,7 @@ import numpy as np
 
 from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.episodes import Discard, EpisodeSpec, expert_settings, goal_visibility
+from pixnav_cli.data.episodes import Discard, EpisodeSpec, episode_record, expert_settings, goal_visibility
 from pixnav_cli.data.expert import ExpertFailure, ShortestPathExpert
 from pixnav_cli.data.store import EpisodeRecord
 
@@ -89,24 +89,7 @@ def rollout_learner(world, spec: EpisodeSpec, cfg: PixnavConfig, runner, rng: np
             break
         collided = bool(world.step(executed).collided)
         obs = world.render(semantic=False)
-    return EpisodeRecord(
-        rgb=np.stack(rows["rgb"]),
-        action=np.asarray(rows["action"], dtype=np.int8),
-        track=np.stack(rows["track"]).astype(np.float32),
-        track_visible=np.asarray(rows["track_visible"], dtype=bool),
-        distance=np.asarray(rows["distance"], dtype=np.int32),
-        pose=np.asarray(rows["pose"], dtype=np.float32),
-        collided=np.asarray(rows["collided"], dtype=bool),
-        goal_pixel=np.asarray(spec.goal_pixel, dtype=np.float32),
-        goal_point=np.asarray(spec.goal_point, dtype=np.float32),
-        goal_target=np.asarray(spec.goal_target, dtype=np.float32),
-        geodesic_m=spec.geodesic_m,
-        scene_seed=spec.scene_seed,
-        episode_seed=spec.episode_seed,
-        episode_index=episode_index,
-        house_index=spec.house_index,
-        truncated=truncated,
-    )
+    return episode_record(spec, episode_index, truncated, **rows)
 
 
 def executed_actions(pose: np.ndarray, collided: np.ndarray) -> np.ndarray:

@@ -20,7 +20,6 @@ from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.policy import RunnerOptions
 from pixnav_cli.errors import InputError
-from pixnav_cli.actions import START_ACTION
 
 
 @dataclass
