@@ -131,6 +131,11 @@ class TrainConfig(Section):
         description="Decode every frame once, resize it to the model's input size and keep it in RAM (input_width x "
         "input_height x 3 bytes a frame) so training never waits for the store; same pixels as reading from disk",
     )
+    prefetch: Literal["auto", "on", "off"] = Field(
+        "auto",
+        description="Collate and augment the next batch in a background thread while the model steps (num_workers=0 "
+        "only). auto: on when torch uses fewer threads than there are cores (a free core for the thread)",
+    )
     augment: float = Field(
         0.0, ge=0.0, le=0.8,
         description="Not in the paper: photometric jitter per episode (brightness and contrast +-augment, colour gain "

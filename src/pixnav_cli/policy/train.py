@@ -237,6 +237,17 @@ def _loader(dataset, sampler, tcfg, device: str, seed: int):
     )
 
 
+def use_prefetch(tcfg) -> bool:
+    """train.prefetch: a background thread only helps when a core is free for it. Measured on the 2-core
+    machine with 2 torch threads, the thread cut tiny training from 620 to 455 frames/s (four busy threads on
+    two cores); with one torch thread it took `data_wait_frac` from 0.20 to 0.002-0.02."""
+    import torch
+
+    if tcfg.num_workers or tcfg.prefetch == "off":
+        return False
+    return tcfg.prefetch == "on" or torch.get_num_threads() < (os.cpu_count() or 1)
+
+
 def prefetch(iterable, depth: int = 2):
     """Yield from `iterable`, computed `depth` items ahead in a background thread.
 
@@ -365,7 +376,7 @@ def train_policy(
     model.train()
     t_wait = time.perf_counter()
     batches = (augment_batch(b, tcfg.seed, s, tcfg.augment) for s, b in enumerate(loader, start))
-    for batch in prefetch(batches) if tcfg.num_workers == 0 else batches:
+    for batch in prefetch(batches) if use_prefetch(tcfg) else batches:
         batch = to_device(batch, dev)
         wait += time.perf_counter() - t_wait
         m = train_step(train_model, batch, opt, sched, tcfg, W, H, autocast)
