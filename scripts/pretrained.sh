@@ -13,7 +13,7 @@ EPISODES=${EPISODES:-12000}       # expert episodes
 BC_STEPS=${BC_STEPS:-3000}        # behaviour-cloning steps
 DAGGER=${DAGGER:-2000}            # DAgger episodes driven by the BC model
 BETA=${BETA:-0.3}                 # chance a DAgger step executes the expert's action
-FT_STEPS=${FT_STEPS:-1200}        # fine-tuning steps on expert + DAgger data
+FT_STEPS=${FT_STEPS:-800}         # fine-tuning steps on expert + DAgger data
 WORKERS=${WORKERS:-2}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-2}
 mkdir -p "$OUT"
@@ -47,7 +47,11 @@ step "4/5 fine-tune on expert + DAgger data: $FT_STEPS steps"
 SETS=(--set "train.init_from=$OUT/bc/best.safetensors" --set train.warmup_steps=50 --set train.lr=0.001)
 train "$OUT/ft1" "$FT_STEPS" --data "$OUT/train.zarr" --data "$OUT/dagger1.zarr" --val "$OUT/val.zarr"
 
-step "5/5 evaluate on val (strict, 100 episodes per level) next to the heuristic"
-$PIX eval --policy "$OUT/ft1/best.safetensors" --episodes 100 --workers "$WORKERS" --report "$OUT/eval-pretrained.json"
-$PIX eval --policy heuristic --episodes 100 --workers "$WORKERS" --report "$OUT/eval-heuristic.json"
+step "5/5 evaluate on val (strict, 100 episodes per level): the model, the BC model before DAgger, the heuristic"
+evaluate() {  # evaluate POLICY REPORT: skipped when the report exists
+  [ -f "$2" ] || $PIX eval --policy "$1" --episodes 100 --workers "$WORKERS" --report "$2"
+}
+evaluate "$OUT/ft1/best.safetensors" "$OUT/eval-pretrained.json"
+evaluate "$OUT/bc/best.safetensors" "$OUT/eval-bc.json"
+evaluate heuristic "$OUT/eval-heuristic.json"
 echo "the model: $OUT/ft1/best.safetensors (ship it as src/pixnav_cli/assets/pretrained.safetensors)"

@@ -59,8 +59,9 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
     if not path.suffix and len(path.parts) == 1:  # a bare name, e.g. "pretrained"
         if str(path) in PRETRAINED:
             raise CheckpointError(
-                f"this install ships no '{path}' weights (none trained here beat the heuristic baseline: see "
-                "docs/results.md): train one with `pixnav train --out DIR` and pass DIR"
+                f"this install ships no '{path}' weights (none trained here beats the heuristic baseline at both "
+                "levels: docs/policy.md, model card): pass --policy heuristic, or build the CPU candidate with "
+                "`make pretrained` and pass --policy pretrained-out/ft1"
             )
         raise CheckpointError(
             f"no checkpoint named '{path}' (known names: {', '.join(PRETRAINED)}): train one with "
