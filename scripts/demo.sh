@@ -22,7 +22,9 @@ step "3/6 train a tiny PixNav policy"
 $PIX train --data "$OUT/train.zarr" --val "$OUT/val.zarr" --preset tiny --steps 300 --out "$OUT/run" --force
 
 step "4/6 evaluate: the shipped pretrained skill and the demo's tiny policy vs expert and heuristic (strict, 20 episodes per level)"
-for policy in pretrained "$OUT/run/last.safetensors" expert heuristic; do
+shipped=$(.venv/bin/python -c "from pixnav_cli.policy.checkpoint import pretrained_path as p; print('pretrained' if p('pretrained') else '')")
+[ -n "$shipped" ] || echo "(no pretrained weights ship in this version: docs/policy.md, model card)"
+for policy in $shipped "$OUT/run/last.safetensors" expert heuristic; do
   name=$(basename "$policy" .safetensors)
   $PIX eval --policy "$policy" --episodes 20 --level 1-3 --level 3-5 --report "$OUT/eval_$name.json"
 done
