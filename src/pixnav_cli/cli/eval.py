@@ -47,6 +47,9 @@ def eval_cmd(
             on.run_planner(cfg, report, as_json, console, out)
         return
     from pixnav_cli.evaluation.evaluate import evaluate, write_report
+    from pixnav_cli.evaluation.policies import check_policy_name
+
+    check_policy_name(policy)
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers,

@@ -33,10 +33,12 @@ def sweep_cmd(
     """Evaluate one policy under the baseline camera and each height/FOV variation; the model is not retrained."""
     from pixnav_cli.evaluation.evaluate import write_report
     from pixnav_cli.evaluation.plot import plot_sweep
+    from pixnav_cli.evaluation.policies import check_policy_name
     from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers)
+    check_policy_name(policy)
     cameras = camera_grid(cfg, height, hfov)
     console.print("cameras: " + ", ".join(c.label + (" (baseline)" if c.baseline else "") for c in cameras))
     with eval_progress(f"sweep {policy}", len(cameras) * cfg.eval.episodes * len(cfg.eval.levels)) as update:

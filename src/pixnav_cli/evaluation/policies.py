@@ -81,6 +81,15 @@ def baseline_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def check_policy_name(name: str) -> None:
+    """Raise the one-line CheckpointError now if `name` is neither a baseline nor a resolvable checkpoint,
+    so a command refuses before it builds houses or starts workers."""
+    from pixnav_cli.policy.checkpoint import resolve_checkpoint
+
+    if name not in _REGISTRY:
+        resolve_checkpoint(name)
+
+
 def make_policy(name: str, cfg: PixnavConfig, protocol: EvalProtocol) -> EvalPolicy:
     """A baseline by name, else a checkpoint resolved by `policy.checkpoint.resolve_checkpoint`."""
     if name in _REGISTRY:
