@@ -151,8 +151,8 @@ def episode_camera(cfg: PixnavConfig, index: int):
     if g.camera_height_range_m is None and g.camera_hfov_range_deg is None:
         return cfg.camera
     rng = np.random.default_rng(derive_seed(g.seed, index, 2))
-    height, hfov = rng.uniform(*(g.camera_height_range_m or (cfg.camera.height_m,) * 2)), rng.uniform(
-        *(g.camera_hfov_range_deg or (cfg.camera.hfov_deg,) * 2))
+    height = rng.uniform(*(g.camera_height_range_m or (cfg.camera.height_m,) * 2))
+    hfov = rng.uniform(*(g.camera_hfov_range_deg or (cfg.camera.hfov_deg,) * 2))
     return cfg.camera.model_copy(update={"height_m": round(float(height), 3), "hfov_deg": round(float(hfov), 2)})
 
 

@@ -31,13 +31,14 @@ from pixnav_cli.data.store import EpisodeRecord
 MAX_TOGO_STEPS = 256
 
 
-def steps_to_stop(world, expert: ShortestPathExpert, pose) -> int | None:
-    """Steps (the Stop included, so 0 when the label is Stop) the expert needs from `pose`; poses only.
-    Leaves the world at `pose`. None if the expert cannot finish from there."""
-    steps = 0
+def steps_to_stop(world, expert: ShortestPathExpert, pose, first: Action) -> int | None:
+    """Steps (the Stop included, so 0 when the label is Stop) the expert needs from `pose`, whose label
+    `first` the caller already has; poses only. Leaves the world at `pose`. None if the expert cannot finish."""
+    steps, a = 0, first
     try:
         while steps < MAX_TOGO_STEPS:
-            a = expert.label(world.pose) if steps == 0 else expert.act(world.pose)
+            if steps:
+                a = expert.act(world.pose)
             if a == Action.STOP:
                 return steps
             world.step(a)
@@ -66,7 +67,7 @@ def rollout_learner(world, spec: EpisodeSpec, cfg: PixnavConfig, runner, rng: np
                 raise Discard(exc.reason) from None
             truncated = True
             break
-        togo = 0 if label == Action.STOP else steps_to_stop(world, expert, p)
+        togo = steps_to_stop(world, expert, p, label)
         if togo is None:  # the expert has an action here but cannot finish: stop recording
             if not rows["action"]:
                 raise Discard("stuck")

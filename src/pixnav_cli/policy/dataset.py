@@ -30,7 +30,7 @@ class EpisodeDataset:
     goal_pixel (2,) f32 pixels."""
 
     def __init__(self, path: str | Path, max_steps: int, episodes: int | None = None,
-                 cache_size: tuple[int, int] | None = None, progress=None):
+                 cache_size: tuple[int, int] | None = None):
         self.path = Path(path)
         self.max_steps = max_steps
         store = TrajectoryStore.open(self.path)  # raises StoreError naming the fix
@@ -52,9 +52,9 @@ class EpisodeDataset:
             self.collided = np.asarray(r["data/collided"][:n], dtype=bool)
         self.width, self.height = self.config.camera.width, self.config.camera.height
         self._rgb = None  # opened lazily in each worker process
-        self._cache = None if cache_size is None else self._load_cache(store, cache_size, progress)
+        self._cache = None if cache_size is None else self._load_cache(store, cache_size)
 
-    def _load_cache(self, store, size: tuple[int, int], progress, block: int = 2048) -> dict:
+    def _load_cache(self, store, size: tuple[int, int], block: int = 2048) -> dict:
         """All frames resized to `size` (N, h, w, 3) u8 and the goal frames (E, H, W, 3) u8, in RAM."""
         import torch
 
@@ -71,8 +71,6 @@ class EpisodeDataset:
             frames[s:e] = resize_frames(torch.from_numpy(raw), size).numpy()
             sel = np.flatnonzero((firsts >= s) & (firsts < e))
             goals[sel] = raw[firsts[sel] - s]
-            if progress is not None:
-                progress(e, n)
         return {"frames": frames, "goals": goals}
 
     def __getstate__(self):
