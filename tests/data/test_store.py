@@ -63,6 +63,36 @@ def test_leftovers_of_an_interrupted_append_are_invisible_and_repaired(tmp_path)
     assert store.num_frames == 6 and root["data/rgb"].shape[0] == 6
 
 
+def test_a_commit_killed_between_resize_and_chunk_write_is_not_committed(tmp_path):
+    """zarr's append writes the new shape, then the chunk: a kill between them leaves a zero tail."""
+    cfg = PixnavConfig()
+    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:
+        w.append(make_record(4, 0))
+        w.flush()
+        w.append(make_record(3, 1))
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
+    root["meta/episode_ends"].resize((4,))  # the new shape reached disk, its chunk did not
+    assert list(root["meta/episode_ends"][:]) == [4, 7, 0, 0]
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert store.num_episodes == 2 and store.num_frames == 7 and store.has_leftovers()
+    w = TrajectoryWriter.resume(tmp_path / "s.zarr")
+    w.append(make_record(2, 2))
+    w.close()
+    assert list(TrajectoryStore.open(tmp_path / "s.zarr").episode_ends) == [4, 7, 9]
+
+
+def test_damaged_episode_ends_refused(tmp_path):
+    cfg = PixnavConfig()
+    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:
+        w.append(make_record(4, 0))
+        w.flush()
+        w.append(make_record(3, 1))
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
+    root["meta/episode_ends"][:] = [4, 3]
+    with pytest.raises(StoreError, match="not strictly increasing at episode 1"):
+        TrajectoryStore.open(tmp_path / "s.zarr")
+
+
 def test_refuses_missing_foreign_and_existing(tmp_path):
     with pytest.raises(StoreError, match="pixnav gen"):
         TrajectoryStore.open(tmp_path / "nope.zarr")

@@ -15,7 +15,10 @@ Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no 
 Crash safety: an append writes every `data/*` array, then every `meta/*` array, and `meta/episode_ends`
 last. `episode_ends` is the commit record: rows past `episode_ends[-1]` (or meta rows past
 `len(episode_ends)`) are leftovers of an interrupted write; readers ignore them and `repair()` (used by
-`gen --resume`) truncates them away, so no half-written episode is ever visible.
+`gen --resume`) truncates them away, so no half-written episode is ever visible. zarr writes each file
+atomically, but an append is two writes (the array's new shape, then its chunk): a writer killed between
+them leaves `episode_ends` longer than its data, and the new rows read as the fill value 0. Such a zero
+tail after a strictly increasing prefix is that interrupted commit, not damage: it is not committed.
 """
 
 from __future__ import annotations
@@ -114,6 +117,16 @@ def _intrinsics(cfg: PixnavConfig) -> dict:
     return {"fx": float(f), "fy": float(f), "cx": (w - 1) / 2.0, "cy": (h - 1) / 2.0, "width": w, "height": h}
 
 
+def committed_ends(raw: np.ndarray, path: Path) -> np.ndarray:
+    """The committed prefix of a raw `meta/episode_ends`: strictly increasing, then only an interrupted
+    commit's zeros. Anything else is damage and raises StoreError."""
+    bad = np.flatnonzero(np.diff(np.concatenate([[0], raw])) <= 0)
+    n = int(bad[0]) if len(bad) else len(raw)
+    if np.any(raw[n:] != 0):
+        raise StoreError(f"{path} is corrupt: meta/episode_ends is not strictly increasing at episode {n}; regenerate it")
+    return raw[:n]
+
+
 class TrajectoryStore:
     """Read access (and crash repair) for a trajectory store. Open with :meth:`open`."""
 
@@ -163,8 +176,6 @@ class TrajectoryStore:
         if missing:
             raise StoreError(f"{self.path} is corrupt: missing arrays {', '.join(missing)}; regenerate it with `pixnav gen --force`")
         ends = self.episode_ends
-        if len(ends) and (np.any(np.diff(ends) <= 0) or ends[0] <= 0):
-            raise StoreError(f"{self.path} is corrupt: meta/episode_ends is not strictly increasing; regenerate it")
         n = int(ends[-1]) if len(ends) else 0
         short = [k for k in DATA_FIELDS if self.root[f"data/{k}"].shape[0] < n]
         short += [k for k in self.meta_fields if self.root[f"meta/{k}"].shape[0] < len(ends)]
@@ -193,8 +204,9 @@ class TrajectoryStore:
 
     @property
     def episode_ends(self) -> np.ndarray:
+        """The committed episode ends (an interrupted commit's zero tail is dropped; see the module doc)."""
         if self._ends is None:
-            self._ends = np.asarray(self.root["meta/episode_ends"][:], dtype=np.int64)
+            self._ends = committed_ends(np.asarray(self.root["meta/episode_ends"][:], dtype=np.int64), self.path)
         return self._ends
 
     @property
@@ -214,7 +226,7 @@ class TrajectoryStore:
         """True if an interrupted append left rows past the last committed episode."""
         n, e = self.num_frames, self.num_episodes
         return any(self.root[f"data/{k}"].shape[0] != n for k in DATA_FIELDS) or any(
-            self.root[f"meta/{k}"].shape[0] != e for k in self.meta_fields
+            self.root[f"meta/{k}"].shape[0] != e for k in [*self.meta_fields, "episode_ends"]
         )
 
     def episode_slice(self, i: int) -> slice:
@@ -265,7 +277,7 @@ class TrajectoryStore:
             if arr.shape[0] != n:
                 removed = max(removed, arr.shape[0] - n)
                 arr.resize((n, *arr.shape[1:]))
-        for k in self.meta_fields:
+        for k in [*self.meta_fields, "episode_ends"]:
             arr = self.root[f"meta/{k}"]
             if arr.shape[0] != e:
                 arr.resize((e, *arr.shape[1:]))
