@@ -41,3 +41,9 @@ class RobotError(PixnavError):
 def missing_extra(package: str, extra: str) -> PixnavError:
     """Error for an optional dependency that is not installed."""
     return PixnavError(f"{package} is not installed: pip install 'pixnav-cli[{extra}]'")
+
+
+def check_resume_force(resume: bool, force: bool) -> None:
+    """`--resume` continues what is there and `--force` deletes it: both at once is a mistake, not a choice."""
+    if resume and force:
+        raise InputError("--resume and --force contradict each other: --resume continues what is there, --force starts over; keep one")

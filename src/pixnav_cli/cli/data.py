@@ -35,6 +35,8 @@ def verify(
     rep = verify_store(TrajectoryStore.open(store), max_episodes=max_episodes)
     for v in rep.violations:
         out.print(f"[red]violation:[/] {v}", highlight=False)
+    for note in rep.notes:
+        console.print(f"note: {note}", highlight=False)
     if not rep.ok:
         console.print(f"[red]{len(rep.violations)} violation(s)[/] in {rep.checked_episodes} episodes checked")
         raise typer.Exit(1)

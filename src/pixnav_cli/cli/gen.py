@@ -37,6 +37,9 @@ def gen(
                          gen__relabel_with=relabel_with, gen__relabel_beta=beta)
     with gen_progress(console, cfg.gen.episodes) as update:
         stats = generate(cfg, out_path, resume=resume, force=force, progress=update)
+    if stats.resumed_from >= cfg.gen.episodes:
+        console.print(f"{out_path} already holds {stats.resumed_from} episodes, so --episodes {cfg.gen.episodes} asks for no more: "
+                      "nothing generated (raise --episodes to extend it)")
     info = store_info(TrajectoryStore.open(out_path))
     info["this_run"] = stats.to_dict()
     if as_json:

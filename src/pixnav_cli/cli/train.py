@@ -8,8 +8,8 @@ from pathlib import Path
 
 import typer
 
-from pixnav_cli.cli.common import console, out, resolve_config
-from pixnav_cli.errors import InputError
+from pixnav_cli.cli.common import console, global_options, out, resolve_config
+from pixnav_cli.errors import InputError, check_resume_force
 
 app = typer.Typer()
 
@@ -42,15 +42,22 @@ def train(
     """Train the PixNav policy; writes OUT/last.safetensors, OUT/best.safetensors and OUT/metrics.jsonl."""
     from pixnav_cli.policy.train import resume_config, train_policy
 
+    check_resume_force(resume, force)
     flags = dict(train__steps=steps, train__batch_size=batch_size, train__lr=lr, train__device=device,
                  train__num_workers=workers, train__seed=seed)
     if resume:  # the run's own config; only the length and where it runs may change
+        opts = global_options(ctx)
+        fixed = {"--preset": preset, "--batch-size": batch_size, "--lr": lr, "--seed": seed, "--no-tracking": no_tracking or None,
+                 "--no-distance": no_distance or None, "--no-fusion": no_fusion or None,
+                 "--config": opts.config_file, "--set": opts.sets or None}
+        given = [k for k, v in fixed.items() if v is not None]
+        if given:
+            raise InputError(f"--resume continues the run in {out_dir} with its own config, so {', '.join(given)} cannot change it: "
+                             "drop them, or start a new run in another --out (train.init_from=... starts from its weights)")
         cfg = resume_config(out_dir, **{"train.steps": steps, "train.device": device, "train.num_workers": workers})
     else:
         cfg = resolve_config(ctx, model__preset=preset, model__use_tracking=_flag(no_tracking),
                              model__use_distance=_flag(no_distance), model__use_fusion=_flag(no_fusion), **flags)
-    if resume and force:
-        raise InputError("--resume and --force contradict each other: keep one")
     if os.environ.get("RANK", "0") != "0":  # under torchrun only rank 0 shows progress and results
         train_policy(cfg, data, out_dir, val=val, resume=resume, force=force)
         return

@@ -1,14 +1,30 @@
 """Config sections for the camera, the action space, the agent body, the houses, and rendering."""
 
-from typing import Literal
+from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
 class Section(BaseModel):
-    """Base for every config section: unknown keys are errors, assignments are validated."""
+    """Base for every config section: unknown keys are errors, assignments are validated, numbers are
+    finite (an inf or nan would not survive the JSON a worker receives), and a boolean is not a number
+    (pydantic would read `true` as 1)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_as_number(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        for name, value in data.items():
+            if isinstance(value, bool) and name in cls.model_fields:
+                annotation = cls.model_fields[name].annotation
+                kinds = set(get_args(annotation)) or {annotation}
+                if kinds & {int, float} and bool not in kinds:
+                    data[name] = str(value).lower()  # fails number validation, with the field's own name
+        return data
 
 
 class CameraConfig(Section):

@@ -11,7 +11,6 @@ exactly the dataset an uninterrupted run would have made.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from collections import Counter
@@ -25,7 +24,8 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
 from pixnav_cli.data.relabel import rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
-from pixnav_cli.errors import StoreError
+from pixnav_cli.errors import StoreError, check_resume_force
+from pixnav_cli.workers import WorkerPool
 
 #: config sections and keys that change what the generator makes (a resume must match them)
 _IGNORED_GEN_KEYS = {"episodes", "workers", "flush_frames"}
@@ -79,6 +79,7 @@ class GenStats:
     frames: int = 0
     discards: Counter = field(default_factory=Counter)
     renders: int = 0
+    resumed_from: int = 0  # episodes the store held when this run started (0 for a new store)
 
     def to_dict(self) -> dict:
         return {
@@ -199,10 +200,6 @@ def _run_block(args: tuple[str, int, int]) -> list[AttemptResult]:
     return [run_attempt(cfg, i) for i in range(start, stop)]
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-
 # -- parent side -------------------------------------------------------------------------------------
 def _blocks(cfg: PixnavConfig, first_attempt: int) -> Iterator[tuple[int, int]]:
     per = cfg.gen.episodes_per_house
@@ -221,14 +218,11 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int) -> Ite
         for start, stop in blocks:
             yield from _run_block((cfg_json, start, stop))
         return
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, initializer=_worker_init) as pool:
-        window = []
-        for _ in range(2 * workers):
-            window.append(pool.apply_async(_run_block, ((cfg_json, *next(blocks)),)))
+    with WorkerPool(workers) as pool:
+        window = [pool.submit(_run_block, (cfg_json, *next(blocks))) for _ in range(2 * workers)]
         while True:
-            results = window.pop(0).get()
-            window.append(pool.apply_async(_run_block, ((cfg_json, *next(blocks)),)))
+            results = pool.result(window.pop(0))
+            window.append(pool.submit(_run_block, (cfg_json, *next(blocks))))
             yield from results
 
 
@@ -252,8 +246,9 @@ def generate(
     """Generate `cfg.gen.episodes` expert episodes into the store at `out` (see module docstring)."""
     out = Path(out)
     target = cfg.gen.episodes
+    check_resume_force(resume, force)
     relabel = relabel_attrs(cfg)  # checks the checkpoint before any work starts
-    if resume and out.exists() and not force:
+    if resume and out.exists():
         store = TrajectoryStore.open(out, mode="r+")
         stored = generation_fingerprint(store.config)
         now = generation_fingerprint(cfg)
@@ -273,10 +268,9 @@ def generate(
         lost = (first - done) - sum(stats.discards.values())  # reasons not recorded before a crash
         if lost > 0:
             stats.discards["unrecorded"] += lost
+        stats.resumed_from = done
     else:
-        if out.exists() and not force and any(out.iterdir() if out.is_dir() else [out]):
-            raise StoreError(f"{out} already exists: pass --resume to continue it or --force to overwrite it")
-        writer = TrajectoryWriter.create(out, cfg, split=cfg.scene.split, overwrite=True,
+        writer = TrajectoryWriter.create(out, cfg, split=cfg.scene.split, overwrite=force,
                                          extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
                                          flush_frames=cfg.gen.flush_frames)
         stats, first, done = GenStats(), 0, 0

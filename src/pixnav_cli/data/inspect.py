@@ -13,7 +13,7 @@ from pixnav_cli.data.store import DATA_FIELDS, TrajectoryStore
 def store_info(store: TrajectoryStore) -> dict:
     """Counts, length histogram, action distribution, disk size, generation stats."""
     lengths = store.lengths
-    actions = np.asarray(store.root["data/action"][: store.num_frames])
+    actions = store.read("data/action", slice(0, store.num_frames))
     counts = np.bincount(actions.astype(np.int64), minlength=len(ACTION_NAMES)) if len(actions) else np.zeros(6, int)
     edges = [1, 9, 17, 33, 49, 65, 129, 10**9]
     hist = np.histogram(lengths, bins=edges)[0] if len(lengths) else np.zeros(len(edges) - 1, int)
@@ -54,6 +54,7 @@ def _camera_ranges(store: TrajectoryStore) -> dict:
 class VerifyReport:
     checked_episodes: int = 0
     violations: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # limits of the check, not violations
 
     @property
     def ok(self) -> bool:
@@ -70,6 +71,16 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
 
     cfg = store.config
     rep = VerifyReport()
+    damaged = store.scan_chunks(max_episodes)  # every chunk of every array, frames included, decoded once
+    for name, key, why in damaged:
+        rep.add(f"chunk {name}/{key} is damaged: {why}")
+    if damaged:  # the invariants below would read the damaged chunks
+        rep.notes.append("invariants not checked: the chunks above are damaged; regenerate the store "
+                         "(`pixnav gen --force`) or restore it from a copy")
+        return rep
+    if not store.integrity.get("checksums"):
+        rep.notes.append("this store has no per-chunk checksums (made before pixnav added them): damage is found only "
+                         "where a chunk fails to decode or is missing")
     n, e = store.num_frames, store.num_episodes
     if store.has_leftovers():
         rep.add("arrays hold rows past the last committed episode (an interrupted write): `pixnav gen --resume` repairs it")
@@ -81,7 +92,7 @@ def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_
             rep.add(f"data/{name} has dtype {store.root[f'data/{name}'].dtype}, expected {dtype}")
     lo, hi = cfg.gen.min_geodesic_m, cfg.gen.max_geodesic_m
     min_pitch, max_pitch = np.radians(cfg.actions.min_pitch_deg), np.radians(cfg.actions.max_pitch_deg)
-    arrays = {k: np.asarray(store.root[f"data/{k}"][:n]) for k in DATA_FIELDS if k != "rgb"}
+    arrays = {k: store.read(f"data/{k}", slice(0, n)) for k in DATA_FIELDS if k != "rgb"}  # rgb: decoded above
     metas = {k: store.meta(k) for k in ("goal_pixel", "goal_point", "geodesic_m", "truncated", "episode_index",
                                         "camera_height_m", "camera_hfov_deg")}
     if e and np.any(np.diff(metas["episode_index"]) <= 0):

@@ -24,6 +24,7 @@ tail after a strictly increasing prefix is that interrupted commit, not damage: 
 from __future__ import annotations
 
 import datetime as _dt
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ import numpy as np
 
 from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
+from pixnav_cli.data.lock import LOCK_NAME, WriterLock
 from pixnav_cli.errors import StoreError
 
 FORMAT_NAME = "pixnav-trajectories"
@@ -49,6 +51,8 @@ DATA_FIELDS: dict[str, tuple[str, Any]] = {
     "pose": ("float32", lambda h, w: (4,)),
     "collided": ("bool", lambda h, w: ()),
 }
+#: arrays that can never hold an all-zero chunk (so zarr always wrote it): a missing chunk is damage in any store
+ALWAYS_WRITTEN = {"data/rgb", "meta/episode_ends"}
 #: per-episode arrays (episode_ends is handled separately: it is the commit record)
 META_FIELDS: dict[str, tuple[str, tuple]] = {
     "goal_pixel": ("float32", (2,)),
@@ -103,18 +107,78 @@ class EpisodeRecord:
             raise StoreError("cannot store an empty episode")
 
 
-def _compressor(codec: str):
+def _compressors(codec: str) -> list:
+    """The codec chain of an array: the compressor, then a crc32c checksum of every chunk (so damage is
+    caught when the chunk is read, before the decompressor sees it)."""
     import zarr
 
-    if codec == "none":
-        return None
-    return zarr.codecs.BloscCodec(cname=codec, clevel=3 if codec == "zstd" else 5, shuffle="noshuffle")
+    chain = [] if codec == "none" else [zarr.codecs.BloscCodec(cname=codec, clevel=3 if codec == "zstd" else 5, shuffle="noshuffle")]
+    return [*chain, zarr.codecs.Crc32cCodec()]
 
 
 def _intrinsics(cfg: PixnavConfig) -> dict:
     w, h = cfg.camera.width, cfg.camera.height
     f = (w / 2.0) / np.tan(np.radians(cfg.camera.hfov_deg) / 2.0)
     return {"fx": float(f), "fy": float(f), "cx": (w - 1) / 2.0, "cy": (h - 1) / 2.0, "width": w, "height": h}
+
+
+def chunk_keys(arr: Any, start: int, stop: int) -> list[str]:
+    """Keys (relative to the array) of the chunks holding rows start..stop-1 (arrays chunk only rows)."""
+    step = arr.chunks[0]
+    tail = (0,) * (len(arr.shape) - 1)
+    return [arr.metadata.encode_chunk_key((c, *tail)) for c in range(start // step, (stop - 1) // step + 1)]
+
+
+def _has_checksum(arr: Any) -> bool:
+    return any(type(c).__name__ == "Crc32cCodec" for c in arr.compressors)
+
+
+def _exists(arr: Any, key: str) -> bool:
+    from zarr.core.sync import sync
+
+    return bool(sync(arr.store.exists(f"{arr.path}/{key}")))
+
+
+def _get_raw(arr: Any, key: str) -> bytes | None:
+    from zarr.core.buffer import default_buffer_prototype
+    from zarr.core.sync import sync
+
+    buf = sync(arr.store.get(f"{arr.path}/{key}", prototype=default_buffer_prototype()))
+    return None if buf is None else buf.to_bytes()
+
+
+def _blosc_header_problem(arr: Any, raw: bytes) -> str | None:
+    """For a chunk without a checksum: does its blosc header agree with its size? (None when it does.)"""
+    if not any(type(c).__name__ == "BloscCodec" for c in arr.compressors):
+        return None
+    if len(raw) < 16:
+        return f"{len(raw)} bytes, shorter than a blosc header"
+    cbytes = int.from_bytes(raw[12:16], "little")
+    if cbytes != len(raw):
+        return f"{len(raw)} bytes on disk, its header says {cbytes}: truncated or overwritten"
+    return None
+
+
+def _decode_problem(arr: Any, key: str) -> str | None:
+    """Why the chunk `key` of `arr` fails to decode (None if it decodes)."""
+    step = arr.chunks[0]
+    start = int(key.split("/")[1]) * step
+    try:
+        arr[start:min(start + step, arr.shape[0])]
+    except Exception as exc:  # noqa: BLE001 - any decode failure is damage
+        return _decode_reason(exc)
+    return None
+
+
+def _decode_reason(exc: Exception) -> str:
+    if "checksum" in str(exc):
+        return "its crc32c checksum does not match: the file was changed or cut short"
+    return f"it does not decode ({exc.__class__.__name__}: {str(exc)[:60]})"
+
+
+def _metadata_damaged(path: Path, file: str, exc: Exception) -> StoreError:
+    return StoreError(f"{path}: {file} is damaged ({exc.__class__.__name__}), so the store cannot be read: "
+                      "restore it from a copy or regenerate the store (`pixnav gen --force`)")
 
 
 def committed_ends(raw: np.ndarray, path: Path) -> np.ndarray:
@@ -134,6 +198,7 @@ class TrajectoryStore:
         self.path = Path(path)
         self.root = root
         self._ends: np.ndarray | None = None
+        self._present: set[str] = set()  # chunk keys already seen on disk
 
     # -- opening -------------------------------------------------------------------------------------
     @classmethod
@@ -147,6 +212,8 @@ class TrajectoryStore:
         try:
             root = zarr.open_group(str(path), mode=mode)
         except Exception as exc:  # zarr raises several unrelated types here
+            if (path / "zarr.json").is_file():
+                raise _metadata_damaged(path, "zarr.json", exc) from None
             raise StoreError(f"{path} is not a zarr store ({exc.__class__.__name__}): point to a pixnav dataset directory") from None
         fmt = root.attrs.get("format")
         if fmt != FORMAT_NAME:
@@ -171,6 +238,11 @@ class TrajectoryStore:
         return [k for k in META_FIELDS if self.version >= 2 or k not in CAMERA_META]
 
     def _check_arrays(self) -> None:
+        for name in ["data", "meta", *(f"data/{k}" for k in DATA_FIELDS), *(f"meta/{k}" for k in META_FIELDS), "meta/episode_ends"]:
+            try:
+                self.root.get(name)
+            except Exception as exc:  # noqa: BLE001 - a damaged zarr.json raises JSON or unicode errors
+                raise _metadata_damaged(self.path, f"{name}/zarr.json", exc) from None
         missing = [f"data/{k}" for k in DATA_FIELDS if f"data/{k}" not in self._names()]
         missing += [f"meta/{k}" for k in [*self.meta_fields, "episode_ends"] if f"meta/{k}" not in self._names()]
         if missing:
@@ -206,7 +278,14 @@ class TrajectoryStore:
     def episode_ends(self) -> np.ndarray:
         """The committed episode ends (an interrupted commit's zero tail is dropped; see the module doc)."""
         if self._ends is None:
-            self._ends = committed_ends(np.asarray(self.root["meta/episode_ends"][:], dtype=np.int64), self.path)
+            arr = self.root["meta/episode_ends"]
+            # a commit killed before its new chunk reached disk leaves trailing chunks absent: not committed
+            keys = chunk_keys(arr, 0, arr.shape[0]) if arr.shape[0] else []
+            written = len(keys)
+            while written and not _exists(arr, keys[written - 1]):
+                written -= 1
+            rows = min(arr.shape[0], written * arr.chunks[0])
+            self._ends = committed_ends(self.read("meta/episode_ends", slice(0, rows)).astype(np.int64), self.path)
         return self._ends
 
     @property
@@ -241,14 +320,80 @@ class TrajectoryStore:
             cam = self.config.camera
             value = cam.height_m if name == "camera_height_m" else cam.hfov_deg
             return np.full(self.num_episodes, value, dtype=np.float32)
-        return np.asarray(self.root[f"meta/{name}"][: self.num_episodes])
+        return self.read(f"meta/{name}", slice(0, self.num_episodes))
+
+    # -- reading with integrity checks ---------------------------------------------------------------
+    @property
+    def integrity(self) -> dict:
+        """What this store can prove about damage: `checksums` (crc32c per chunk) and `all_chunks_written`
+        (so a missing chunk file is damage, not an all-zero chunk zarr chose not to write)."""
+        return dict(self.root.attrs.get("integrity", {}))
+
+    def read(self, name: str, rows: slice) -> np.ndarray:
+        """Rows `rows` of array `name` ("data/rgb", "meta/goal_pixel"); a missing or damaged chunk raises
+        StoreError naming the chunk, never a crash or silent zeros."""
+        arr = self.root[name]
+        start, stop, _ = rows.indices(arr.shape[0])
+        if stop <= start:
+            return np.asarray(arr[start:stop])
+        keys = chunk_keys(arr, start, stop)
+        self.check_chunks(name, arr, keys)
+        try:
+            return np.asarray(arr[start:stop])
+        except Exception as exc:  # checksum mismatch, a decompressor's error: the chunk is damaged
+            bad = next((k for k in keys if _decode_problem(arr, k)), keys[0])
+            raise self.damaged(name, bad, _decode_reason(exc)) from None
+
+    def check_chunks(self, name: str, arr: Any, keys: list[str]) -> None:
+        """Raise StoreError for the first chunk in `keys` that is missing or, without checksums, fails the
+        blosc header check (a truncated blosc chunk can crash the decompressor)."""
+        for key in keys:
+            full = f"{arr.path}/{key}"
+            if full in self._present:
+                continue
+            problem = self._presence_problem(name, arr, key)
+            if problem:
+                raise self.damaged(name, key, problem)
+            self._present.add(full)
+
+    def _presence_problem(self, name: str, arr: Any, key: str) -> str | None:
+        """Why chunk `key` cannot be read, short of decoding it (None: it can be). A chunk file may be absent
+        only in a store that did not write every chunk (zarr skips all-fill chunks by default), and never
+        for frames or episode ends."""
+        strict = bool(self.integrity.get("all_chunks_written")) or name in ALWAYS_WRITTEN
+        if _has_checksum(arr):
+            return "the chunk file is missing" if strict and not _exists(arr, key) else None
+        raw = _get_raw(arr, key)
+        if raw is None:
+            return "the chunk file is missing" if strict else None
+        return _blosc_header_problem(arr, raw)
+
+    def scan_chunks(self, episodes: int | None = None) -> list[tuple[str, str, str]]:
+        """Every missing or damaged chunk holding the first `episodes` committed episodes (all by default):
+        (array, chunk key, why). Reads and decodes each chunk once."""
+        e = self.num_episodes if episodes is None else min(episodes, self.num_episodes)
+        n = int(self.episode_ends[e - 1]) if e else 0
+        names = [*(f"data/{k}" for k in DATA_FIELDS), *(f"meta/{k}" for k in self.meta_fields), "meta/episode_ends"]
+        found = []
+        for name in names:
+            arr = self.root[name]
+            rows = n if name.startswith("data/") else e
+            for key in chunk_keys(arr, 0, rows) if rows else []:
+                why = self._presence_problem(name, arr, key) or _decode_problem(arr, key)
+                if why:
+                    found.append((name, key, why))
+        return found
+
+    def damaged(self, name: str, key: str, why: str) -> StoreError:
+        return StoreError(f"{self.path}: chunk {name}/{key} is damaged ({why}); `pixnav data verify {self.path}` "
+                          "lists every damaged chunk: regenerate the store (`pixnav gen --force`) or restore it from a copy")
 
     def read_episode(self, i: int, fields_: tuple[str, ...] | None = None) -> EpisodeRecord:
         sl = self.episode_slice(i)
-        data = {k: np.asarray(self.root[f"data/{k}"][sl]) for k in (fields_ or DATA_FIELDS)}
+        data = {k: self.read(f"data/{k}", sl) for k in (fields_ or DATA_FIELDS)}
         for k in DATA_FIELDS:
             data.setdefault(k, None)
-        meta = {k: np.asarray(self.root[f"meta/{k}"][i]) for k in self.meta_fields}
+        meta = {k: self.read(f"meta/{k}", slice(i, i + 1))[0] for k in self.meta_fields}
         cam = {k: float(meta[k]) for k in CAMERA_META if k in meta}
         return EpisodeRecord(
             **data,
@@ -291,8 +436,9 @@ class TrajectoryWriter:
     that chunks are written mostly whole; call :meth:`flush` / :meth:`close` (or use ``with``).
     """
 
-    def __init__(self, store: TrajectoryStore, flush_frames: int = 256) -> None:
+    def __init__(self, store: TrajectoryStore, lock: WriterLock, flush_frames: int = 256) -> None:
         self.store = store
+        self.lock = lock
         self.flush_frames = flush_frames
         self._buffer: list[EpisodeRecord] = []
         cfg = store.config
@@ -310,20 +456,37 @@ class TrajectoryWriter:
         extra_attrs: dict | None = None,
         flush_frames: int = 256,
     ) -> TrajectoryWriter:
-        import zarr
-
         path = Path(path)
-        occupied = path.exists() and (not path.is_dir() or any(path.iterdir()))
-        if occupied:
+        check_writable(path)
+        if path.exists() and not path.is_dir():
             if not overwrite:
                 raise StoreError(f"{path} already exists: pass --resume to continue it or --force to overwrite it")
+            path.unlink()
+        path.mkdir(parents=True, exist_ok=True)
+        lock = WriterLock(path).acquire()  # before looking inside: another writer may be filling the store
+        try:
             import shutil
 
-            shutil.rmtree(path) if path.is_dir() else path.unlink()
-        root = zarr.open_group(str(path), mode="w")
+            children = [c for c in path.iterdir() if c.name != LOCK_NAME]
+            if children and not overwrite:
+                raise StoreError(f"{path} already exists: pass --resume to continue it or --force to overwrite it")
+            for child in children:
+                shutil.rmtree(child) if child.is_dir() else child.unlink()
+            writer = cls._create_arrays(path, cfg, split, extra_attrs, flush_frames, lock)
+        except BaseException:
+            lock.release()
+            raise
+        return writer
+
+    @classmethod
+    def _create_arrays(cls, path: Path, cfg: PixnavConfig, split: str, extra_attrs: dict | None, flush_frames: int,
+                       lock: WriterLock) -> TrajectoryWriter:
+        import zarr
+
+        root = zarr.open_group(str(path), mode="a")  # not "w": that would delete the lock file we hold
         h, w = cfg.camera.height, cfg.camera.width
         chunk = cfg.gen.chunk_frames
-        comp = _compressor(cfg.gen.codec)
+        comp = _compressors(cfg.gen.codec)
         for name, (dtype, shape_fn) in DATA_FIELDS.items():
             tail = shape_fn(h, w)
             root.create_array(
@@ -331,11 +494,12 @@ class TrajectoryWriter:
                 shape=(0, *tail),
                 chunks=(chunk if name == "rgb" else 4096, *tail),
                 dtype=dtype,
-                compressors=comp if name == "rgb" else _compressor("zstd"),
+                compressors=comp if name == "rgb" else _compressors("zstd"),
             )
         for name, (dtype, tail) in META_FIELDS.items():
-            root.create_array(f"meta/{name}", shape=(0, *tail), chunks=(4096, *tail), dtype=dtype)
-        root.create_array("meta/episode_ends", shape=(0,), chunks=(4096,), dtype="int64")
+            root.create_array(f"meta/{name}", shape=(0, *tail), chunks=(4096, *tail), dtype=dtype,
+                              compressors=_compressors("zstd"))
+        root.create_array("meta/episode_ends", shape=(0,), chunks=(4096,), dtype="int64", compressors=_compressors("zstd"))
         root.attrs.update(
             {
                 "format": FORMAT_NAME,
@@ -347,19 +511,27 @@ class TrajectoryWriter:
                 "intrinsics": _intrinsics(cfg),
                 "action_names": ["Stop", "MoveAhead", "TurnLeft", "TurnRight", "LookUp", "LookDown"],
                 "stats": {},
+                "integrity": {"checksums": "crc32c", "all_chunks_written": True},
                 **(extra_attrs or {}),
             }
         )
-        return cls(TrajectoryStore(path, root), flush_frames=flush_frames)
+        return cls(TrajectoryStore(path, root), lock, flush_frames=flush_frames)
 
     @classmethod
     def resume(cls, path: str | Path, flush_frames: int = 256) -> TrajectoryWriter:
-        store = TrajectoryStore.open(path, mode="r+")
+        store = TrajectoryStore.open(path)
         if store.version < FORMAT_VERSION:
             raise StoreError(f"{path} has store version {store.version}, which this pixnav reads but does not extend: "
                              "generate a new store (pass --force to overwrite it)")
-        store.repair()
-        return cls(store, flush_frames=flush_frames)
+        check_writable(store.path)
+        lock = WriterLock(store.path).acquire()
+        try:
+            store = TrajectoryStore.open(path, mode="r+")  # reopened under the lock: the last writer is done
+            store.repair()
+        except BaseException:
+            lock.release()
+            raise
+        return cls(store, lock, flush_frames=flush_frames)
 
     # -- appending ---------------------------------------------------------------------------------
     def append(self, record: EpisodeRecord) -> None:
@@ -372,16 +544,18 @@ class TrajectoryWriter:
         if not self._buffer:
             return
         root, recs = self.store.root, self._buffer
+        every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
         for name, (dtype, _shape) in DATA_FIELDS.items():
-            root[f"data/{name}"].append(np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in recs]), axis=0)
+            arr = root[f"data/{name}"].with_config(every)
+            arr.append(np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in recs]), axis=0)
         for name, (dtype, tail) in META_FIELDS.items():
             raw = [getattr(r, name) for r in recs]
             raw = [self._camera[name] if v is None and name in self._camera else v for v in raw]
             vals = np.stack([np.asarray(v, dtype=dtype).reshape(tail) for v in raw])
-            root[f"meta/{name}"].append(vals, axis=0)
+            root[f"meta/{name}"].with_config(every).append(vals, axis=0)
         start = self.store.num_frames
         ends = start + np.cumsum([r.length for r in recs]).astype(np.int64)
-        root["meta/episode_ends"].append(ends, axis=0)  # the commit record: written last
+        root["meta/episode_ends"].with_config(every).append(ends, axis=0)  # the commit record: written last
         self.store._ends = None
         self._buffer = []
 
@@ -398,7 +572,11 @@ class TrajectoryWriter:
         return len(self._buffer)
 
     def close(self) -> None:
-        self.flush()
+        """Commit what is buffered and give up the writer lock (a writer cannot be reopened)."""
+        try:
+            self.flush()
+        finally:
+            self.lock.release()
 
     def __enter__(self) -> TrajectoryWriter:
         return self
@@ -406,6 +584,35 @@ class TrajectoryWriter:
     def __exit__(self, exc_type, exc, tb) -> None:
         # On an exception we still commit the whole episodes already buffered: each is complete.
         self.close()
+
+
+def check_writable(path: Path) -> None:
+    """Refuse, before any work, a store path that cannot be written: under a regular file, in a read-only
+    directory or file system, or a store whose files are read-only. Probes by writing, so it is right
+    for every cause (permissions, a read-only mount, ACLs)."""
+    path = Path(path)
+    existing = next(p for p in [path, *path.parents] if p.exists())
+    if existing != path and not existing.is_dir():
+        raise StoreError(f"cannot write a store at {path}: {existing} is a file, not a directory; choose another --out")
+    probe_dir = existing if existing.is_dir() else existing.parent
+    if not _can_create_in(probe_dir):
+        raise StoreError(f"cannot write a store at {path}: {probe_dir} is not writable; choose another --out or fix its permissions")
+    if path.is_dir():  # the store, its groups and its arrays (chunk folders below them are not probed)
+        for meta in [path / "zarr.json", *path.glob("*/zarr.json"), *path.glob("*/*/zarr.json")]:
+            if not _can_create_in(meta.parent) or not os.access(meta, os.W_OK):
+                raise StoreError(f"cannot write the store {path}: {meta.parent} is read-only; fix its permissions")
+
+
+def _can_create_in(directory: Path) -> bool:
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".pixnav-probe-", dir=directory)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
 
 
 def record_field_names() -> list[str]:

@@ -1,4 +1,5 @@
-"""Episode groups run in one process (row by row, so progress moves per episode) or in a spawn pool.
+"""Episode groups run in one process (row by row, so progress moves per episode) or in a spawn pool
+(`pixnav_cli.workers`: one BLAS thread per worker, an error rather than a hang when a worker dies).
 
 Each group is a list of episode keys that share a house (one house build per group); results come back
 per group in any order, and callers sort rows by key, so the output does not depend on the worker count.
@@ -6,15 +7,9 @@ per group in any order, and callers sort rows by key, so the output does not dep
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
 from collections.abc import Callable, Sequence
 
-
-def worker_init() -> None:
-    """One BLAS/OpenMP thread per worker: the workers already fill the cores."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
+from pixnav_cli.workers import WorkerPool
 
 
 def run_groups(
@@ -33,6 +28,8 @@ def run_groups(
                 on_rows(run_group(make_task([key])))
         return
     tasks = [make_task(list(g)) for g in groups]
-    with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=worker_init) as pool:
-        for rows in pool.imap_unordered(run_group, tasks):
+    with WorkerPool(min(workers, len(tasks))) as pool:
+        for task in tasks:
+            pool.submit(run_group, task)
+        for rows in pool.completed():
             on_rows(rows)

@@ -39,19 +39,19 @@ class EpisodeDataset:
         self.ends = store.episode_ends[: self.num_episodes].copy()
         self.starts = np.concatenate([[0], self.ends[:-1]]).astype(np.int64)
         n = int(self.ends[-1]) if self.num_episodes else 0
-        r = store.root
-        self.action = np.asarray(r["data/action"][:n], dtype=np.int64)
-        self.track = np.asarray(r["data/track"][:n], dtype=np.float32)
-        self.visible = np.asarray(r["data/track_visible"][:n], dtype=bool)
-        self.distance = np.asarray(r["data/distance"][:n], dtype=np.float32)
-        self.goal_pixel = np.asarray(r["meta/goal_pixel"][: self.num_episodes], dtype=np.float32)
+        rows = slice(0, n)  # reads raise StoreError on a missing or damaged chunk
+        self.action = store.read("data/action", rows).astype(np.int64)
+        self.track = store.read("data/track", rows).astype(np.float32)
+        self.visible = store.read("data/track_visible", rows).astype(bool)
+        self.distance = store.read("data/distance", rows).astype(np.float32)
+        self.goal_pixel = store.read("meta/goal_pixel", slice(0, self.num_episodes)).astype(np.float32)
         # DAgger stores label states the learner visited: the executed actions are not the labels
         self.relabelled = bool(store.attrs.get("relabel"))
         if self.relabelled:
-            self.pose = np.asarray(r["data/pose"][:n], dtype=np.float32)
-            self.collided = np.asarray(r["data/collided"][:n], dtype=bool)
+            self.pose = store.read("data/pose", rows).astype(np.float32)
+            self.collided = store.read("data/collided", rows).astype(bool)
         self.width, self.height = self.config.camera.width, self.config.camera.height
-        self._rgb = None  # opened lazily in each worker process
+        self._store = None  # opened lazily in each worker process
         self._cache = None if cache_size is None else self._load_cache(store, cache_size)
 
     def _load_cache(self, store, size: tuple[int, int], block: int = 2048) -> dict:
@@ -63,11 +63,10 @@ class EpisodeDataset:
         n = int(self.ends[-1]) if self.num_episodes else 0
         frames = np.empty((n, *size, 3), np.uint8)
         goals = np.empty((self.num_episodes, self.height, self.width, 3), np.uint8)
-        rgb = store.root["data/rgb"]
         firsts = self.starts
         for s in range(0, n, block):
             e = min(n, s + block)
-            raw = np.asarray(rgb[s:e])
+            raw = store.read("data/rgb", slice(s, e))
             frames[s:e] = resize_frames(torch.from_numpy(raw), size).numpy()
             sel = np.flatnonzero((firsts >= s) & (firsts < e))
             goals[sel] = raw[firsts[sel] - s]
@@ -75,7 +74,7 @@ class EpisodeDataset:
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_rgb"] = None
+        state["_store"] = None
         return state
 
     def __len__(self) -> int:
@@ -92,9 +91,9 @@ class EpisodeDataset:
         if self._cache is not None:
             rgb, goal = self._cache["frames"][s:e], self._cache["goals"][i]
         else:
-            if self._rgb is None:
-                self._rgb = TrajectoryStore.open(self.path).root["data/rgb"]
-            rgb = np.asarray(self._rgb[s:e])
+            if self._store is None:
+                self._store = TrajectoryStore.open(self.path)
+            rgb = self._store.read("data/rgb", slice(s, e))
             goal = rgb[0]
         return {
             "prev_action": self._previous(s, e),

@@ -83,7 +83,7 @@ class DriveRecorder:
     def save(self, goal_pixel: tuple[float, float], run_info: dict, *, goal_point=None, goal_target=None,
              geodesic_m: float = math.nan, scene_seed: int = -1, house_index: int = -1) -> int | None:
         """Append the run as one episode; returns its index in the store (None if no step was taken)."""
-        from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
+        from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
 
         if not self.action:
             return None
@@ -91,6 +91,7 @@ class DriveRecorder:
             writer = TrajectoryWriter.resume(self.path)
             cam = writer.store.config.camera
             if (cam.width, cam.height) != (self.cfg.camera.width, self.cfg.camera.height):
+                writer.close()
                 raise StoreError(
                     f"{self.path} holds {cam.width}x{cam.height} frames but this run is "
                     f"{self.cfg.camera.width}x{self.cfg.camera.height}: record into a new --record directory"
@@ -126,12 +127,13 @@ class DriveRecorder:
             values["episode_index"] = index
             names = {f.name for f in fields(EpisodeRecord)}
             writer.append(EpisodeRecord(**{k: v for k, v in values.items() if k in names}))
-        store = TrajectoryStore.open(self.path, mode="r+")
-        runs = list(store.root.attrs.get("drive_runs", []))
-        runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info,
-                     "predicted_track": [[_num(u), _num(v)] for u, v in self.predicted_track],
-                     "predicted_distance": [_num(d) for d in self.distance]})
-        store.root.attrs["drive_runs"] = runs
+            writer.flush()
+            attrs = writer.store.root.attrs  # still under the writer lock
+            runs = list(attrs.get("drive_runs", []))
+            runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info,
+                         "predicted_track": [[_num(u), _num(v)] for u, v in self.predicted_track],
+                         "predicted_distance": [_num(d) for d in self.distance]})
+            attrs["drive_runs"] = runs
         self.episode_index = index
         return index
 
