@@ -63,22 +63,47 @@ def test_leftovers_of_an_interrupted_append_are_invisible_and_repaired(tmp_path)
     assert store.num_frames == 6 and root["data/rgb"].shape[0] == 6
 
 
-def test_a_commit_killed_between_resize_and_chunk_write_is_not_committed(tmp_path):
-    """zarr's append writes the new shape, then the chunk: a kill between them leaves a zero tail."""
-    cfg = PixnavConfig()
-    with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:
+def _two_committed(tmp_path):
+    with TrajectoryWriter.create(tmp_path / "s.zarr", PixnavConfig(), split="train") as w:
         w.append(make_record(4, 0))
         w.flush()
         w.append(make_record(3, 1))
-    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
-    root["meta/episode_ends"].resize((4,))  # the new shape reached disk, its chunk did not
-    assert list(root["meta/episode_ends"][:]) == [4, 7, 0, 0]
+    return zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
+
+
+def test_rows_past_the_commit_count_are_not_committed(tmp_path):
+    root = _two_committed(tmp_path)
+    root["meta/episode_ends"].append(np.array([9, 12]), axis=0)  # a commit killed before its commit record
     store = TrajectoryStore.open(tmp_path / "s.zarr")
-    assert store.num_episodes == 2 and store.num_frames == 7 and store.has_leftovers()
+    assert store.num_episodes == 2 and store.has_leftovers()
     w = TrajectoryWriter.resume(tmp_path / "s.zarr")
     w.append(make_record(2, 2))
     w.close()
     assert list(TrajectoryStore.open(tmp_path / "s.zarr").episode_ends) == [4, 7, 9]
+
+
+def test_a_missing_committed_chunk_of_episode_ends_is_damage(tmp_path):
+    root = _two_committed(tmp_path)
+    (tmp_path / "s.zarr" / "meta" / "episode_ends" / "c" / "0").unlink()
+    with pytest.raises(StoreError, match="chunk meta/episode_ends/c/0 is damaged"):
+        TrajectoryStore.open(tmp_path / "s.zarr")
+    assert root.attrs["committed_episodes"] == 2
+
+
+def test_old_stores_a_commit_killed_between_resize_and_chunk_write_is_not_committed(tmp_path):
+    """Stores without `committed_episodes`: zarr's append writes the new shape, then the chunk, so a kill
+    between them leaves a zero tail, which is an interrupted commit only if frames past it exist."""
+    root = _two_committed(tmp_path)
+    del root.attrs["committed_episodes"]
+    root["meta/episode_ends"].resize((4,))  # alone: no interrupted write explains the zeros
+    with pytest.raises(StoreError, match="ends in zeros and no interrupted write"):
+        TrajectoryStore.open(tmp_path / "s.zarr")
+    for name in ("rgb", "action"):  # a real commit writes its frames first
+        arr = root[f"data/{name}"]
+        arr.append(np.zeros((2, *arr.shape[1:]), arr.dtype), axis=0)
+    assert list(root["meta/episode_ends"][:]) == [4, 7, 0, 0]
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert store.num_episodes == 2 and store.num_frames == 7 and store.has_leftovers()
 
 
 def test_damaged_episode_ends_refused(tmp_path):
@@ -88,8 +113,8 @@ def test_damaged_episode_ends_refused(tmp_path):
         w.flush()
         w.append(make_record(3, 1))
     root = zarr.open_group(str(tmp_path / "s.zarr"), mode="r+")
-    root["meta/episode_ends"][:] = [4, 3]
-    with pytest.raises(StoreError, match="not strictly increasing at episode 1"):
+    root["meta/episode_ends"][:] = [4, 3]  # committed rows out of order
+    with pytest.raises(StoreError, match="not strictly increasing"):
         TrajectoryStore.open(tmp_path / "s.zarr")
 
 

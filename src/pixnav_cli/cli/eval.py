@@ -35,6 +35,12 @@ def eval_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
+    from pixnav_cli.paths import check_out_file, make_out_dir
+
+    if report is not None:  # checked before any episode runs
+        check_out_file(report, "--report")
+    if videos is not None:
+        make_out_dir(videos, "--videos")
     if task != "pixelnav":  # docs/objectnav.md
         from pixnav_cli.objectnav import cli_support as on
 

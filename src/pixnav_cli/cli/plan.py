@@ -162,6 +162,9 @@ def plan_cmd(
             planner__grounding=_grounding(grounding, grounding_url), planner__llm__base_url=llm_url,
             planner__llm__model=llm_model, planner__vlm__model=vlm_model, planner__cache=False if no_cache else None,
         )
+        note = pipeline.check_target(target, cfg.planner, "images" if images else "sim")
+        if note:
+            console.print(f"note: {note}", highlight=False)
         panorama = _panorama(cfg, sim_seed, xyyaw, images, angles)
         mem = load_memory(memory)
         session = pipeline.build_session(cfg.planner, panorama)

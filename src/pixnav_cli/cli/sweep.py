@@ -35,11 +35,14 @@ def sweep_cmd(
     from pixnav_cli.evaluation.plot import plot_sweep
     from pixnav_cli.evaluation.policies import check_policy_name
     from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
+    from pixnav_cli.paths import check_out_file
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers)
     check_policy_name(policy)
     cameras = camera_grid(cfg, height, hfov)
+    check_out_file(report, "--report")  # checked before the first camera is evaluated
+    check_out_file(plot, "--plot")
     console.print("cameras: " + ", ".join(c.label + (" (baseline)" if c.baseline else "") for c in cameras))
     with eval_progress(f"sweep {policy}", len(cameras) * cfg.eval.episodes * len(cfg.eval.levels)) as update:
         result = sweep_camera(cfg, policy, cameras, progress=update)

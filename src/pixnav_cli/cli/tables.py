@@ -17,7 +17,8 @@ def info_table(info: dict) -> Table:
     t.add_row("actions", "  ".join(f"{k} {100 * v / total:.1f}%" for k, v in info["actions"].items()))
     g = info["geodesic_m"]
     t.add_row("geodesic", f"mean {g['mean']:.2f} m; 1-3 m: {g['1-3m']}; 3-5 m: {g['3-5m']}")
-    t.add_row("disk", f"{info['disk_bytes'] / 1e6:.1f} MB ({info['bytes_per_frame'] / 1e3:.1f} kB/frame)")
+    per = info["bytes_per_frame"]
+    t.add_row("disk", f"{info['disk_bytes'] / 1e6:.1f} MB" + (f" ({per / 1e3:.1f} kB/frame)" if per is not None else " (no frames yet)"))
     stats = info.get("stats") or {}
     if stats.get("discards"):
         t.add_row("discarded", "  ".join(f"{k}: {v}" for k, v in sorted(stats["discards"].items())))

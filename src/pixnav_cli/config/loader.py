@@ -74,7 +74,7 @@ def parse_set(item: str) -> tuple[str, Any]:
     return key, value
 
 
-def _field_range(dotted: tuple) -> str:
+def field_range(dotted: tuple) -> str:
     """Human-readable allowed range/choices of a field, from its pydantic metadata."""
     model: Any = PixnavConfig
     info = None
@@ -98,13 +98,38 @@ def _field_range(dotted: tuple) -> str:
     return ""
 
 
+def _union_tags(dotted: tuple, field: str) -> str:
+    """The allowed values of the discriminator `field` of the section union at `dotted`."""
+    model: Any = PixnavConfig
+    info = None
+    for part in dotted:
+        if not (isinstance(model, type) and issubclass(model, BaseModel)) or part not in model.model_fields:
+            return ""
+        info = model.model_fields[part]
+        model = info.annotation
+    annotation = info.annotation if info else None
+    args = getattr(annotation, "__args__", None) or ()
+    if getattr(annotation, "__metadata__", None) is not None and args:
+        args = getattr(args[0], "__args__", None) or ()
+    tags = []
+    for member in args:
+        if isinstance(member, type) and issubclass(member, BaseModel) and field in member.model_fields:
+            tags += list(getattr(member.model_fields[field].annotation, "__args__", ()))
+    return ", ".join(map(str, tags))
+
+
 def validation_message(err: ValidationError, source: str = "") -> str:
     first = err.errors()[0]
     loc = tuple(str(p) for p in first["loc"])
     key = ".".join(loc) or "config"
     value = first.get("input")
-    allowed = _field_range(tuple(first["loc"]))
+    allowed = field_range(tuple(first["loc"]))
     msg = first["msg"]
+    if first["type"] == "union_tag_not_found":  # a section whose keys depend on its `type`
+        field = first.get("ctx", {}).get("discriminator", "type").strip("'")
+        allowed = _union_tags(tuple(first["loc"]), field)
+        return (f"{key} needs its {field} set before its other keys{source}: add --set {key}.{field}=..."
+                + (f" ({allowed})" if allowed else ""))
     if first["type"] == "extra_forbidden":
         return f"unknown config key '{key}'{source}: remove it or check its spelling (pixnav config show lists all keys)"
     parts = [f"bad config value {key}={value!r}{source}: {msg}"]
@@ -125,6 +150,8 @@ def load_config(
     source = ""
     if config_file is not None:
         path = Path(config_file)
+        if path.is_dir():
+            raise ConfigError(f"--config {path} is a folder: give a YAML file, for example --config configs/pretrained.yaml")
         if not path.is_file():
             raise ConfigError(f"config file {path} not found: check the path given to --config")
         try:

@@ -32,6 +32,11 @@ class RunnerOptions(Section):
     step_budget: int = Field(
         64, ge=1, le=4096, description="Force Stop on this step (1-based) of an episode; at most model.max_steps"
     )
+    stop_max_distance: float | None = Field(
+        None, ge=0.0, le=4096.0,
+        description="Not in the paper: mask Stop while the distance head predicts more than this many steps to go "
+                    "(null = never; needs a distance head)",
+    )
 
 
 class ModelConfig(Section):

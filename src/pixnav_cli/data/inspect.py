@@ -33,7 +33,7 @@ def store_info(store: TrajectoryStore) -> dict:
             "3-5m": int(((geo >= 3) & (geo < 5)).sum()),
         },
         "disk_bytes": disk,
-        "bytes_per_frame": disk / max(store.num_frames, 1),
+        "bytes_per_frame": disk / store.num_frames if store.num_frames else None,  # metadata only: no per-frame size
         "truncated": int(store.meta("truncated").sum()) if store.num_episodes else 0,
         "stats": store.attrs.get("stats", {}),
         "camera": store.config.camera.model_dump(),

@@ -12,13 +12,21 @@ Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no 
     meta/camera_height_m (E,) f32  meta/camera_hfov_deg (E,) f32  (the episode's camera: it varies per episode
     when `gen.camera_height_range_m` / `gen.camera_hfov_range_deg` are set; version 2 and later)
 
-Crash safety: an append writes every `data/*` array, then every `meta/*` array, and `meta/episode_ends`
-last. `episode_ends` is the commit record: rows past `episode_ends[-1]` (or meta rows past
-`len(episode_ends)`) are leftovers of an interrupted write; readers ignore them and `repair()` (used by
-`gen --resume`) truncates them away, so no half-written episode is ever visible. zarr writes each file
-atomically, but an append is two writes (the array's new shape, then its chunk): a writer killed between
-them leaves `episode_ends` longer than its data, and the new rows read as the fill value 0. Such a zero
-tail after a strictly increasing prefix is that interrupted commit, not damage: it is not committed.
+Crash safety: an append writes every `data/*` array, then every `meta/*` array, then `meta/episode_ends`,
+and last the commit record: the group attribute `committed_episodes`, one atomic file write. Rows past
+the committed episodes are leftovers of an interrupted write; readers ignore them and `repair()` (used by
+`gen --resume`) truncates them away, so no half-written episode is ever visible. A committed row that
+cannot be read (a missing or damaged chunk) is damage and is refused.
+
+Stores made before `committed_episodes` existed use `episode_ends` as the commit record. zarr writes each
+file atomically, but an append is two writes (the new shape, then the chunk), so a writer killed between
+them leaves `episode_ends` longer than its data: its new rows read as the fill value 0, or lie in a chunk
+file that does not exist. Such a tail is an interrupted commit when frames past the committed prefix
+exist (a commit writes its frames first), and damage otherwise.
+
+Integrity (stores made by this version): every chunk carries a crc32c checksum and every chunk file is
+written (zarr would skip all-zero chunks), so a changed, cut-short or missing chunk is caught on read.
+One writer at a time: `data/lock.py`.
 """
 
 from __future__ import annotations
@@ -181,14 +189,23 @@ def _metadata_damaged(path: Path, file: str, exc: Exception) -> StoreError:
                       "restore it from a copy or regenerate the store (`pixnav gen --force`)")
 
 
-def committed_ends(raw: np.ndarray, path: Path) -> np.ndarray:
-    """The committed prefix of a raw `meta/episode_ends`: strictly increasing, then only an interrupted
-    commit's zeros. Anything else is damage and raises StoreError."""
-    bad = np.flatnonzero(np.diff(np.concatenate([[0], raw])) <= 0)
-    n = int(bad[0]) if len(bad) else len(raw)
-    if np.any(raw[n:] != 0):
+def committed_ends(raw: np.ndarray, rows: int, data_rows: int, path: Path) -> np.ndarray:
+    """The committed prefix of `meta/episode_ends`, whose first `rows` of `len(raw)` rows could be read
+    (the rest lie in chunk files that do not exist). The prefix is strictly increasing; after it come only
+    an interrupted commit's rows (zeros, or rows in a chunk that never reached disk). A commit writes its
+    frames first, so an interrupted one always leaves frames past the prefix (`data_rows` is the frame
+    arrays' length): without them a missing or zeroed tail is damage, and so is anything else."""
+    bad = np.flatnonzero(np.diff(np.concatenate([[0], raw[:rows]])) <= 0)
+    n = int(bad[0]) if len(bad) else rows
+    if np.any(raw[n:rows] != 0):
         raise StoreError(f"{path} is corrupt: meta/episode_ends is not strictly increasing at episode {n}; regenerate it")
-    return raw[:n]
+    committed = raw[:n]
+    frames = int(committed[-1]) if n else 0
+    if n < len(raw) and data_rows <= frames:
+        why = "a chunk of it is missing" if rows < len(raw) else "it ends in zeros"
+        raise StoreError(f"{path} is corrupt: meta/episode_ends lists {len(raw)} episodes but {why} and no interrupted "
+                         "write explains it; restore the store from a copy or regenerate it")
+    return committed
 
 
 class TrajectoryStore:
@@ -277,7 +294,17 @@ class TrajectoryStore:
     @property
     def episode_ends(self) -> np.ndarray:
         """The committed episode ends (an interrupted commit's zero tail is dropped; see the module doc)."""
-        if self._ends is None:
+        if self._ends is None and "committed_episodes" in self.root.attrs:
+            e = int(self.root.attrs["committed_episodes"])
+            arr = self.root["meta/episode_ends"]
+            if not 0 <= e <= arr.shape[0]:
+                raise StoreError(f"{self.path} is corrupt: it records {e} committed episodes but meta/episode_ends holds "
+                                 f"{arr.shape[0]}; restore it from a copy or regenerate it")
+            ends = self.read("meta/episode_ends", slice(0, e)).astype(np.int64)  # a missing chunk here is damage
+            if e and (np.any(np.diff(ends) <= 0) or ends[0] <= 0):
+                raise StoreError(f"{self.path} is corrupt: meta/episode_ends is not strictly increasing; regenerate it")
+            self._ends = ends
+        if self._ends is None:  # stores made before the commit count: the zero-tail rule below
             arr = self.root["meta/episode_ends"]
             # a commit killed before its new chunk reached disk leaves trailing chunks absent: not committed
             keys = chunk_keys(arr, 0, arr.shape[0]) if arr.shape[0] else []
@@ -285,7 +312,9 @@ class TrajectoryStore:
             while written and not _exists(arr, keys[written - 1]):
                 written -= 1
             rows = min(arr.shape[0], written * arr.chunks[0])
-            self._ends = committed_ends(self.read("meta/episode_ends", slice(0, rows)).astype(np.int64), self.path)
+            raw = np.zeros(arr.shape[0], np.int64)
+            raw[:rows] = self.read("meta/episode_ends", slice(0, rows))
+            self._ends = committed_ends(raw, rows, self.root["data/action"].shape[0], self.path)
         return self._ends
 
     @property
@@ -512,6 +541,7 @@ class TrajectoryWriter:
                 "action_names": ["Stop", "MoveAhead", "TurnLeft", "TurnRight", "LookUp", "LookDown"],
                 "stats": {},
                 "integrity": {"checksums": "crc32c", "all_chunks_written": True},
+                "committed_episodes": 0,
                 **(extra_attrs or {}),
             }
         )
@@ -526,6 +556,7 @@ class TrajectoryWriter:
         check_writable(store.path)
         lock = WriterLock(store.path).acquire()
         try:
+            _check_store_writable(store.path)
             store = TrajectoryStore.open(path, mode="r+")  # reopened under the lock: the last writer is done
             store.repair()
         except BaseException:
@@ -555,7 +586,8 @@ class TrajectoryWriter:
             root[f"meta/{name}"].with_config(every).append(vals, axis=0)
         start = self.store.num_frames
         ends = start + np.cumsum([r.length for r in recs]).astype(np.int64)
-        root["meta/episode_ends"].with_config(every).append(ends, axis=0)  # the commit record: written last
+        root["meta/episode_ends"].with_config(every).append(ends, axis=0)
+        root.attrs["committed_episodes"] = self.store.num_episodes + len(recs)  # the commit record: one atomic write, last
         self.store._ends = None
         self._buffer = []
 
@@ -587,9 +619,9 @@ class TrajectoryWriter:
 
 
 def check_writable(path: Path) -> None:
-    """Refuse, before any work, a store path that cannot be written: under a regular file, in a read-only
-    directory or file system, or a store whose files are read-only. Probes by writing, so it is right
-    for every cause (permissions, a read-only mount, ACLs)."""
+    """Refuse, before any work, a store path that cannot be written: under a regular file, or in a
+    read-only directory or file system. Probes by writing, so it is right for every cause (permissions,
+    a read-only mount, ACLs)."""
     path = Path(path)
     existing = next(p for p in [path, *path.parents] if p.exists())
     if existing != path and not existing.is_dir():
@@ -597,10 +629,14 @@ def check_writable(path: Path) -> None:
     probe_dir = existing if existing.is_dir() else existing.parent
     if not _can_create_in(probe_dir):
         raise StoreError(f"cannot write a store at {path}: {probe_dir} is not writable; choose another --out or fix its permissions")
-    if path.is_dir():  # the store, its groups and its arrays (chunk folders below them are not probed)
-        for meta in [path / "zarr.json", *path.glob("*/zarr.json"), *path.glob("*/*/zarr.json")]:
-            if not _can_create_in(meta.parent) or not os.access(meta, os.W_OK):
-                raise StoreError(f"cannot write the store {path}: {meta.parent} is read-only; fix its permissions")
+
+
+def _check_store_writable(path: Path) -> None:
+    """The store's groups and arrays can take new files and metadata (checked under the writer lock, so
+    no other writer is replacing them; chunk folders below the arrays are not probed)."""
+    for meta in [path / "zarr.json", *path.glob("*/zarr.json"), *path.glob("*/*/zarr.json")]:
+        if not _can_create_in(meta.parent) or (meta.exists() and not os.access(meta, os.W_OK)):
+            raise StoreError(f"cannot write the store {path}: {meta.parent} is read-only; fix its permissions")
 
 
 def _can_create_in(directory: Path) -> bool:

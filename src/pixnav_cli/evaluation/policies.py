@@ -277,8 +277,11 @@ class CheckpointPolicy:
         self.name = str(name_or_path)
         self.runner = PolicyRunner.load(self.path)
         model_max = self.runner.max_steps
+        # the Stop gate is the checkpoint's (its config) unless this run's config sets one
+        gate = cfg.model.runner.stop_max_distance
+        gate = self.runner.cfg.model.runner.stop_max_distance if gate is None else gate
         options = RunnerOptions(forbid_ahead_after_collision=protocol.forbid_ahead_after_collision,
-                                step_budget=model_max)
+                                step_budget=model_max, stop_max_distance=gate)
         self.runner.options = options
         self.hash = checkpoint_hash(self.path)
 

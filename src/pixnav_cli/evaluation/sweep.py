@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.errors import InputError
 from pixnav_cli.evaluation.evaluate import EvalProgress, evaluate
 
 SWEEP_FORMAT = "pixnav-sweep"
@@ -42,11 +43,27 @@ def camera_grid(cfg: PixnavConfig, heights: list[float] | None = None, hfovs: li
     h0, f0 = cfg.camera.height_m, cfg.camera.hfov_deg
     grid = [CameraSetting(h0, f0, baseline=True)]
     seen = {(h0, f0)}
+    for flag, key, values in (("--height", "height_m", heights or []), ("--hfov", "hfov_deg", hfovs or [])):
+        for v in values:  # the whole grid is checked before the baseline is evaluated
+            _check_camera_value(cfg, flag, key, v)
     for h, f in [(float(h), f0) for h in heights or []] + [(h0, float(f)) for f in hfovs or []]:
         if (h, f) not in seen:
             seen.add((h, f))
             grid.append(CameraSetting(h, f))
     return grid
+
+
+def _check_camera_value(cfg: PixnavConfig, flag: str, key: str, value: float) -> None:
+    from pydantic import ValidationError
+
+    from pixnav_cli.config.loader import field_range
+    from pixnav_cli.config.sim import CameraConfig
+
+    try:
+        CameraConfig.model_validate({**cfg.camera.model_dump(), key: value})
+    except ValidationError as err:
+        allowed = field_range(("camera", key))
+        raise InputError(f"bad {flag} {value:g}: {err.errors()[0]['msg'].lower()}{'; ' + allowed if allowed else ''}") from None
 
 
 def relative_change(value: float | None, base: float | None) -> float | None:

@@ -45,6 +45,26 @@ def check_endpoints(cfg: PlannerConfig, source: str) -> None:
             raise LLMError(no_endpoint_message(role))
 
 
+def check_target(target: str, cfg: PlannerConfig, source: str) -> str | None:
+    """Refuse, before any work, a target the run's ground-truth stages cannot know (sim captions or
+    grounding, the prior planner: they know the simulator's categories only). For a run where only models
+    read it, an unknown target is free text: returns a note saying so (None for a known category)."""
+    from pixnav_cli.sim.semantics import CATEGORIES
+
+    name = target.strip().lower().replace(" ", "_")
+    if not name:
+        raise InputError("the target is empty: name an object, for example --target bed")
+    if name in CATEGORIES:
+        return None
+    fixed = [what for what, used in (("sim perception", resolve_perception(cfg, source) == "sim"),
+                                     ("sim grounding", resolve_grounding(cfg, source).type == "sim"),
+                                     ("the prior planner", cfg.type == "prior")) if used]
+    if fixed:
+        raise InputError(f"unknown target '{target}': {' and '.join(fixed)} know only {', '.join(CATEGORIES)}; "
+                         "pick one of those, or plan on images with a VLM for free-text targets")
+    return f"'{target}' is not a category of the simulated houses: the models read it as free text"
+
+
 def build_session(cfg: PlannerConfig, panorama: Panorama, transport: Any = None) -> LLMSession:
     """Clients for just the endpoints this run needs; fails before any work if one is not configured."""
     check_endpoints(cfg, panorama.source)

@@ -94,6 +94,9 @@ class PolicyRunner:
             raise InputError(f"action_mask must have shape ({NUM_ACTIONS},), got {allowed.shape}")
         if collided and self.options.forbid_ahead_after_collision:
             allowed[Action.MOVE_AHEAD] = False
+        gate = self.options.stop_max_distance
+        if gate is not None and out["distance"] > gate:  # not in the paper: no Stop while the goal looks far
+            allowed[Action.STOP] = False
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)

@@ -41,10 +41,13 @@ class TrainSummary:
 
 
 def check_store(path: Path, cfg: PixnavConfig) -> None:
-    """Refuse a store whose camera resolution is not the run's."""
+    """Refuse, before any step, an empty store or one whose camera resolution is not the run's."""
     from pixnav_cli.data.store import TrajectoryStore
 
-    cam = TrajectoryStore.open(path).config.camera
+    store = TrajectoryStore.open(path)
+    if store.num_episodes == 0:
+        raise StoreError(f"{path} holds no episodes: generate some with `pixnav gen --out {path}`, or pass another store")
+    cam = store.config.camera
     if (cam.width, cam.height) != (cfg.camera.width, cfg.camera.height):
         raise StoreError(
             f"{path} holds {cam.width}x{cam.height} frames but this run's camera is {cfg.camera.width}x{cfg.camera.height}: "
@@ -127,10 +130,13 @@ def resume_config(out_dir: str | Path, **overrides) -> PixnavConfig:
     return with_overrides(cfg, **overrides) if overrides else cfg
 
 
-def save_training_state(stem: Path, opt, sched, step: int, best: float, train_metrics: dict) -> None:
+def save_training_state(stem: Path, model, opt, sched, step: int, best: float, train_metrics: dict) -> None:
+    """Everything `--resume` needs, in one file written atomically: the weights too, so the weights and
+    the optimizer always come from the same step (last.safetensors, written just before, is for use)."""
     import torch
 
     state = {
+        "model": model.state_dict(),
         "optimizer": opt.state_dict(),
         "scheduler": sched.state_dict(),
         "step": step,
@@ -400,7 +406,7 @@ def train_policy(
                 best = last_metrics["loss"]
                 save_checkpoint(out_dir / "best", model, cfg, meta | {"step": step, "train": last_metrics})
             save_checkpoint(last_stem, model, cfg, meta | {"step": step, "train": last_metrics})
-            save_training_state(last_stem, opt, sched, step, best, last_metrics)
+            save_training_state(last_stem, model, opt, sched, step, best, last_metrics)
         if on_step is not None and dist.main:
             on_step(step, tcfg.steps, logged)
         if logged is not None:  # validation and checkpoint time stay out of the throughput numbers
@@ -438,14 +444,29 @@ def _restore(stem: Path, model, opt, sched, cfg: PixnavConfig):
     stored, _ = read_header(weights)
     if stored.model != cfg.model:
         raise CheckpointError(f"cannot resume {weights}: its model config differs from this run's; resume without model flags")
-    model.load_state_dict(load_file(str(weights), device=str(next(model.parameters()).device)))
-    state = torch.load(state_path, map_location="cpu", weights_only=False)
-    opt.load_state_dict(state["optimizer"])
-    sched.load_state_dict(state["scheduler"])
+    try:
+        model.load_state_dict(load_file(str(weights), device=str(next(model.parameters()).device)))
+    except Exception as exc:  # noqa: BLE001 - a header that reads but a body cut short
+        raise CheckpointError(f"cannot resume: {weights} is damaged ({exc.__class__.__name__}); start over with --force") from None
+    start_over = "restore it from a copy, or start over with --force (or train.init_from=... to keep the weights)"
+    try:
+        state = torch.load(state_path, map_location="cpu", weights_only=True)  # tensors and numbers only: no code runs
+        step, best = int(state["step"]), float(state["best"])
+    except Exception as exc:  # noqa: BLE001 - truncated, foreign or garbage files raise many types
+        raise CheckpointError(f"cannot resume: {state_path} is damaged or not a pixnav training state "
+                              f"({exc.__class__.__name__}); {start_over}") from None
+    try:
+        if "model" in state:  # the weights of the same step: a kill between the two saves cannot mix steps
+            model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+    except (ValueError, KeyError, RuntimeError) as exc:
+        raise CheckpointError(f"cannot resume: {state_path} is the training state of another model "
+                              f"({str(exc).splitlines()[0][:80]}); {start_over}") from None
     torch.set_rng_state(state["torch_rng"])
     if state["cuda_rng"] and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda_rng"])
-    return int(state["step"]), float(state["best"]), state.get("train_metrics", {})
+    return step, best, state.get("train_metrics", {})
 
 
 def _summarise(window: list[dict], dt: float, wait: float, step: int, lr: float, world: int) -> dict:

@@ -102,6 +102,33 @@ class Robot(ABC):
             self.disconnect()
 
 
+class OfflineRobot(Robot):
+    """A dry run's stand-in for a real robot that a dry run never moves: it has the robot's capabilities
+    but never connects, so `--dry-run` works with no robot, SDK or network (replaying a video)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.type = robot.type
+
+    @property
+    def capabilities(self) -> Capabilities:
+        return self.robot.capabilities
+
+    def connect(self) -> None:
+        pass
+
+    def act(self, action: Action) -> ActResult:
+        from pixnav_cli.errors import RobotError
+
+        raise RobotError("a dry run never moves the robot: drop --dry-run to drive it")
+
+    def stop(self) -> None:
+        pass  # never connected, never moved
+
+    def disconnect(self) -> None:
+        pass
+
+
 ROBOTS: dict[str, type[Robot]] = {}
 
 

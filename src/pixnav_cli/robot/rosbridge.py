@@ -67,7 +67,8 @@ class RosbridgeClient:
         except Exception as exc:
             raise RobotError(
                 f"cannot reach rosbridge at {self.url} ({exc.__class__.__name__}: {exc}): start it on the robot with "
-                "`ros2 launch rosbridge_server rosbridge_websocket_launch.xml` or set --set robot.backend.url=ws://HOST:9090"
+                "`ros2 launch rosbridge_server rosbridge_websocket_launch.xml`, or point to it with "
+                "`--robot ros2 --set robot.backend.url=ws://HOST:9090`"
             ) from None
         self._threads = [
             threading.Thread(target=self._receive_loop, name="rosbridge-rx", daemon=True),

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.errors import ConfigError, InputError
-from pixnav_cli.robot.base import make_robot
+from pixnav_cli.robot.base import OfflineRobot, make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
 from pixnav_cli.robot.policies import SimExpertPolicy, StepPolicy
@@ -67,7 +67,15 @@ def run_drive(
             on_note(note)
         policy = runner
     _check_before_connecting(cfg, policy, goal_pixel)
+    if target is not None:
+        from pixnav_cli.planner.pipeline import check_target
+
+        note = check_target(target, cfg.planner, "images")  # the robot's panorama is images, even in the sim
+        if note:
+            on_note(note)
     robot = make_robot(cfg, **(robot_kwargs or {}))
+    if dry_run and not robot.capabilities.camera:  # it never moves and gives no frames: it need not be there
+        robot = OfflineRobot(robot)
     with robot:
         camera = make_camera(cfg, robot)
         with camera:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pixnav_cli.paths import make_out_dir
 from pixnav_cli.sim.semantics import OBJECTNAV_CATEGORIES
 
 
@@ -45,8 +46,7 @@ def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per
     from pixnav_cli.sim.views import colorize_depth, colorize_semantic, contact_sheet, object_view_pose
     from pixnav_cli.sim.world import World
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_out_dir(out_dir)
     house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
     summary = SceneSummary(str(out), house.split, house.index, house.seed)
     rng = np.random.default_rng(seed)
