@@ -61,10 +61,22 @@ def resolve_config(ctx: typer.Context, **flags: Any):
     return load_config(opts.config_file, opts.sets, dotted)
 
 
+def parse_numbers(text: str, flag: str, n: int | None = None, example: str = "1.5,2.0,90") -> list[float]:
+    """'1,2.5,90' -> [1.0, 2.5, 90.0]: comma-separated finite numbers (exactly `n` when given)."""
+    import math
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise PixnavError(f"bad {flag} '{text}': write comma-separated numbers, for example {flag} {example}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise PixnavError(f"bad {flag} '{text}': numbers must be finite, for example {flag} {example}")
+    if n is not None and len(values) != n:
+        raise PixnavError(f"bad {flag} '{text}': give exactly {n} numbers, for example {flag} {example}")
+    return values
+
+
 def parse_pixel(text: str) -> tuple[float, float]:
     """Parse 'X,Y' into a pixel tuple."""
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise PixnavError(f"bad pixel '{text}': write it as X,Y, for example --pixel 80,60") from None
+    x, y = parse_numbers(text, "--pixel", 2, "80,60")
     return x, y

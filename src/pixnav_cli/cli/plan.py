@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from pixnav_cli.cli.common import console, out, resolve_config
+from pixnav_cli.cli.common import console, out, parse_numbers, resolve_config
 from pixnav_cli.errors import InputError, PixnavError
 
 # a group (so `pixnav plan IMAGE --target bed` works with a callback) must allow options after arguments
@@ -100,16 +100,10 @@ def result_line(result) -> str:
     )
 
 
-def _floats(text: str | None, what: str, n: int | None = None) -> list[float] | None:
+def _floats(text: str | None, flag: str, n: int | None = None) -> list[float] | None:
     if text is None:
         return None
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise InputError(f"bad {what} '{text}': write comma-separated numbers, e.g. {'1.5,2.0,90' if n == 3 else '0,60,120'}") from None
-    if n is not None and len(values) != n:
-        raise InputError(f"bad {what} '{text}': give exactly {n} numbers (x,y,yaw_deg)")
-    return values
+    return parse_numbers(text, flag, n, "1.5,2.0,90" if n == 3 else "0,60,120")
 
 
 def _grounding(kind: str | None, url: str | None) -> dict | None:
