@@ -106,3 +106,20 @@ def test_bad_frames_and_step_before_reset(tiny_cfg):
     runner.reset(np.zeros((120, 160, 3), np.uint8), (1.0, 1.0))
     with pytest.raises(InputError, match="one camera resolution"):
         runner.step(np.zeros((60, 80, 3), np.uint8))
+
+
+def test_stop_gate_masks_stop_while_the_goal_looks_far(tiny_cfg):
+    from pixnav_cli.config.policy import RunnerOptions
+
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that always wants to Stop
+        model.action_head.bias[Action.STOP] = 50.0
+    goal_rgb, gp, rgb = inputs(4)
+    free = PolicyRunner(model, tiny_cfg)
+    free.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    first = free.step(rgb[0, 0].numpy())
+    assert first.action == Action.STOP
+    gated = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_max_distance=first.distance - 1.0))
+    gated.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    out = gated.step(rgb[0, 0].numpy())
+    assert out.action != Action.STOP and out.probs[Action.STOP] == 0.0
