@@ -59,6 +59,14 @@ class RosbridgeServer:
         for t in self._threads:
             t.join(5)
 
+    def wait_ops(self, op: str, enough=bool, timeout_s: float = 5.0) -> list[dict]:
+        """`ops(op)` once `enough(ops)` holds (or after timeout_s): the client's last messages may still
+        be on their way when its `close()` returns."""
+        deadline = time.monotonic() + timeout_s
+        while not enough(self.ops(op)) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return self.ops(op)
+
     def ops(self, op: str) -> list[dict]:
         return [m for m in list(self.received) if m.get("op") == op]
 

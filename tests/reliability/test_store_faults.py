@@ -110,6 +110,25 @@ def test_a_killed_writer_leaves_no_lock(tmp_path):
     assert not _held(out)
 
 
+def test_ctrl_c_with_workers_exits_130_and_keeps_what_was_committed(tmp_path, reference):
+    out = tmp_path / "c.zarr"
+    proc = subprocess.Popen(gen_cmd(out, 500, "--workers", "2", sets=(*CHUNKS, "gen.flush_frames=1")),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and _committed(out) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130
+    assert not _held(out)
+    got, ref = snapshot(out), snapshot(reference)
+    e = min(len(got["meta/episode_ends"]), EPISODES)
+    assert e >= 2
+    n = int(ref["meta/episode_ends"][e - 1])
+    for k in ref:
+        rows = n if k.startswith("data/") else e
+        np.testing.assert_array_equal(got[k][:rows], ref[k][:rows], err_msg=k)
+
+
 def test_resume_force_is_refused_and_changes_nothing(tmp_path, reference):
     out = copy_store(reference, tmp_path / "c.zarr")
     before = snapshot(out)

@@ -48,7 +48,7 @@ def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video
         moved = [a for a in out["actions"] if a != "Stop"]
         assert len(goals) == len(moved)
         assert set(out["actions"]) <= {"Stop", "MoveAhead", "TurnLeft", "TurnRight"}  # no tilt: looks masked
-        last = server.ops("publish")[-1]
+        last = server.wait_ops("publish", lambda ms: bool(ms) and ms[-1]["msg"]["linear"]["x"] == 0.0)[-1]
         assert last["topic"] == "/cmd_vel" and last["msg"]["linear"]["x"] == 0.0
     assert out["reason"] in ("stop", "max_steps") and 1 <= out["steps"] <= 4
     store = TrajectoryStore.open(tmp_path / "real")

@@ -34,7 +34,7 @@ def test_action_goals_and_odometry():
         assert goals[1]["args"]["angle"] == pytest.approx(math.radians(30))
         assert len({g["id"] for g in goals}) == 3
         # Stop on exit: a zero Twist on cmd_vel
-        last = server.ops("publish")[-1]
+        last = server.wait_ops("publish", lambda ms: bool(ms) and ms[-1]["msg"]["linear"]["x"] == 0.0)[-1]
         assert last["topic"] == "/cmd_vel" and last["msg"]["linear"]["x"] == 0.0 and last["msg"]["angular"]["z"] == 0.0
     assert not (r1.bumped or r2.bumped or r3.bumped)
     # odometry is reported in the start frame even though the odom frame is offset and rotated
@@ -54,7 +54,8 @@ def test_bump_aborts_goal_and_is_reported():
         assert b.bumped and b.hazard == "bump"
         assert b.pose[0] == pytest.approx(0.4, abs=1e-6)
         # the hazard made the backend stop: zero twist published right after the bump
-        zero = [m for m in server.ops("publish") if m["msg"]["linear"]["x"] == 0.0]
+        zeros = lambda ms: [m for m in ms if m["msg"]["linear"]["x"] == 0.0]  # noqa: E731
+        zero = zeros(server.wait_ops("publish", lambda ms: len(zeros(ms)) >= 2))
         assert len(zero) >= 2
 
 
