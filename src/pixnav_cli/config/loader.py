@@ -74,15 +74,21 @@ def parse_set(item: str) -> tuple[str, Any]:
     return key, value
 
 
-def field_range(dotted: tuple) -> str:
-    """Human-readable allowed range/choices of a field, from its pydantic metadata."""
+def _field_info(dotted: tuple) -> Any:
+    """The pydantic FieldInfo at a dotted path of the config tree (None where the path leaves it)."""
     model: Any = PixnavConfig
     info = None
     for part in dotted:
         if not (isinstance(model, type) and issubclass(model, BaseModel)) or part not in model.model_fields:
-            return ""
+            return None
         info = model.model_fields[part]
         model = info.annotation
+    return info
+
+
+def field_range(dotted: tuple) -> str:
+    """Human-readable allowed range/choices of a field, from its pydantic metadata."""
+    info = _field_info(dotted)
     if info is None:
         return ""
     bounds = []
@@ -100,13 +106,7 @@ def field_range(dotted: tuple) -> str:
 
 def _union_tags(dotted: tuple, field: str) -> str:
     """The allowed values of the discriminator `field` of the section union at `dotted`."""
-    model: Any = PixnavConfig
-    info = None
-    for part in dotted:
-        if not (isinstance(model, type) and issubclass(model, BaseModel)) or part not in model.model_fields:
-            return ""
-        info = model.model_fields[part]
-        model = info.annotation
+    info = _field_info(dotted)
     annotation = info.annotation if info else None
     args = getattr(annotation, "__args__", None) or ()
     if getattr(annotation, "__metadata__", None) is not None and args:
