@@ -148,3 +148,32 @@ def test_bad_record_shape_rejected(tmp_path):
     rec = make_record(3, 0, h=60, w=80)
     with pytest.raises(StoreError, match="rgb"):
         w.append(rec)
+
+
+def test_a_flush_interrupted_midway_is_redone_cleanly(tmp_path, monkeypatch):
+    """Ctrl-C inside a flush, then the `with` block's closing flush: no row is written twice."""
+    import zarr.core.array
+
+    w = TrajectoryWriter.create(tmp_path / "s.zarr", PixnavConfig(), split="train")
+    w.append(make_record(4, 0))
+    w.flush()
+    rec = make_record(3, 1)
+    w.append(rec)
+    real, calls = zarr.core.array.Array.append, []
+
+    def append(self, *a, **k):
+        calls.append(self.path)
+        if len(calls) == 9:  # all frames and one per-episode array are written
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(zarr.core.array.Array, "append", append)
+    with pytest.raises(KeyboardInterrupt):
+        w.flush()
+    monkeypatch.setattr(zarr.core.array.Array, "append", real)
+    w.append(make_record(2, 2))
+    w.close()
+    store = TrajectoryStore.open(tmp_path / "s.zarr")
+    assert list(store.episode_ends) == [4, 7, 9] and not store.has_leftovers()
+    np.testing.assert_array_equal(store.read_episode(1).rgb, rec.rgb)
+    assert [int(store.read_episode(i).episode_index) for i in range(3)] == [0, 1, 2]

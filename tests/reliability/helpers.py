@@ -52,8 +52,10 @@ def assert_refused(proc: subprocess.CompletedProcess, *fragments: str) -> str:
 
 def snapshot(path: Path) -> dict[str, np.ndarray]:
     """Every array of a store, committed rows only."""
+    from pixnav_cli.data.store import TrajectoryStore
+
     root = zarr.open_group(str(path), mode="r")
-    ends = root["meta/episode_ends"][:]
+    ends = TrajectoryStore.open(path).episode_ends  # rows past the commit record are not the store's
     n, e = (int(ends[-1]) if len(ends) else 0), len(ends)
     return {k: root[k][: (n if k.startswith("data/") else e)] for k in ARRAYS}
 

@@ -575,6 +575,8 @@ class TrajectoryWriter:
         if not self._buffer:
             return
         root, recs = self.store.root, self._buffer
+        if self.store.has_leftovers():  # a flush interrupted earlier in this process (Ctrl-C): start clean
+            self.store.repair()
         every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
         for name, (dtype, _shape) in DATA_FIELDS.items():
             arr = root[f"data/{name}"].with_config(every)
