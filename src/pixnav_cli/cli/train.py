@@ -32,6 +32,7 @@ def train(
     device: str | None = typer.Option(None, "--device", help="auto, cpu or cuda (train.device)"),
     workers: int | None = typer.Option(None, "--workers", help="DataLoader workers (train.num_workers)"),
     seed: int | None = typer.Option(None, "--seed", help="Seed for init, data order, dropout (train.seed)"),
+    logger: str | None = typer.Option(None, "--logger", help="auto, tensorboard, wandb or none: where curves go besides metrics.jsonl (train.logger)"),
     no_tracking: bool = typer.Option(False, "--no-tracking", help="Ablation: no tracking head (model.use_tracking=false)"),
     no_distance: bool = typer.Option(False, "--no-distance", help="Ablation: no distance head (model.use_distance=false)"),
     no_fusion: bool = typer.Option(False, "--no-fusion", help="Ablation: goal only as memory (model.use_fusion=false)"),
@@ -44,7 +45,7 @@ def train(
 
     check_resume_force(resume, force)
     flags = dict(train__steps=steps, train__batch_size=batch_size, train__lr=lr, train__device=device,
-                 train__num_workers=workers, train__seed=seed)
+                 train__num_workers=workers, train__seed=seed, train__logger=logger)
     if resume:  # the run's own config; only the length and where it runs may change
         opts = global_options(ctx)
         fixed = {"--preset": preset, "--batch-size": batch_size, "--lr": lr, "--seed": seed, "--no-tracking": no_tracking or None,
@@ -54,7 +55,8 @@ def train(
         if given:
             raise InputError(f"--resume continues the run in {out_dir} with its own config, so {', '.join(given)} cannot change it: "
                              "drop them, or start a new run in another --out (train.init_from=... starts from its weights)")
-        cfg = resume_config(out_dir, **{"train.steps": steps, "train.device": device, "train.num_workers": workers})
+        cfg = resume_config(out_dir, **{"train.steps": steps, "train.device": device, "train.num_workers": workers,
+                                        "train.logger": logger})
     else:
         cfg = resolve_config(ctx, model__preset=preset, model__use_tracking=_flag(no_tracking),
                              model__use_distance=_flag(no_distance), model__use_fusion=_flag(no_fusion), **flags)

@@ -121,6 +121,11 @@ class TrainConfig(Section):
     val_interval: int = Field(500, ge=0, description="Validate on --val every this many steps; 0 only at the end")
     checkpoint_interval: int = Field(1000, ge=1, description="Write last.* every this many steps (and at the end)")
     log_interval: int = Field(10, ge=1, description="Append a line to metrics.jsonl every this many steps")
+    logger: Literal["auto", "tensorboard", "wandb", "none"] = Field(
+        "auto", description="Where curves go besides metrics.jsonl: TensorBoard event files in the run directory "
+                            "('auto': when the tensorboard package is installed), Weights & Biases, or nowhere else",
+    )
+    val_pictures: int = Field(4, ge=0, le=32, description="Validation episodes drawn with predicted vs true tracks at each validation (TensorBoard/W&B images)")
     val_episodes: int = Field(256, ge=1, description="Episodes of --val used per validation")
     episodes: int | None = Field(
         None, ge=1, description="Train on only the first this many episodes of the first --data store (data-scale "

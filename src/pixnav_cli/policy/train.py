@@ -21,6 +21,7 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
+from pixnav_cli.policy.loggers import make_loggers, resolve_logger, val_track_pictures
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
 RUN_FILES = ("metrics.jsonl", "last.safetensors", "last.json", "last.optim.pt", "best.safetensors", "best.json")
@@ -325,6 +326,7 @@ def train_policy(
     datas = [Path(p) for p in (data if isinstance(data, list | tuple) else [data])]
     for path in datas + ([val] if val else []):
         check_store(Path(path), cfg)
+    logger_names = resolve_logger(tcfg.logger)  # a missing package is refused before any step
     device = pick_device(tcfg.device)
     dist = _init_distributed(device)
     dev = torch.device(device, dist.local_rank) if device == "cuda" else torch.device("cpu")
@@ -350,6 +352,8 @@ def train_policy(
         if force and dist.main:
             for name in RUN_FILES:
                 (out_dir / name).unlink(missing_ok=True)
+            for events in out_dir.glob("events.out.tfevents.*"):  # TensorBoard's, from the run started over
+                events.unlink()
     train_model = model
     if dist.world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -372,7 +376,8 @@ def train_policy(
 
     if dist.main:
         out_dir.mkdir(parents=True, exist_ok=True)
-    log = _MetricsLog(out_dir / "metrics.jsonl", enabled=dist.main)
+    log = make_loggers(out_dir, logger_names, cfg.model_dump(mode="json"), start + 1 if resume else None, enabled=dist.main)
+    pictures = list(range(min(tcfg.val_pictures, len(vds)))) if val_loader is not None and logger_names else []
     W, H = cfg.camera.width, cfg.camera.height
     meta = {"params": model.num_params(), "model_dims": model.cfg.to_dict()}
     window: list[dict] = []
@@ -393,11 +398,13 @@ def train_policy(
         if step % tcfg.log_interval == 0 or step == tcfg.steps:
             dt = time.perf_counter() - t_last
             logged = _summarise(window, dt, wait, step, sched.get_last_lr()[0], dist.world)
-            log.write(logged)
+            log.log(logged)
             last_metrics, window, wait = logged, [], 0.0
         if val_loader is not None and ((tcfg.val_interval and step % tcfg.val_interval == 0) or step == tcfg.steps):
             val_metrics = {"step": step, "split": "val"} | evaluate(model, val_loader, tcfg, W, H, dev, autocast)
-            log.write(val_metrics)
+            log.log(val_metrics)
+            for i, picture in zip(pictures, val_track_pictures(model, vds, pictures, dev, W, H), strict=True):
+                log.image(f"val/track_episode_{i}", step, picture)
             if val_metrics["loss"] < best:
                 best = val_metrics["loss"]
                 save_checkpoint(out_dir / "best", model, cfg, meta | {"step": step, "val": val_metrics})
@@ -412,6 +419,7 @@ def train_policy(
         if logged is not None:  # validation and checkpoint time stay out of the throughput numbers
             t_last = time.perf_counter()
         t_wait = time.perf_counter()
+    log.close()
     if dist.world > 1:
         torch.distributed.barrier()
         torch.distributed.destroy_process_group()
@@ -489,12 +497,3 @@ def _truncate_log(path: Path, step: int) -> None:
         lines = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
         path.write_text("".join(ln + "\n" for ln in lines))
 
-
-class _MetricsLog:
-    def __init__(self, path: Path, enabled: bool):
-        self.path, self.enabled = path, enabled
-
-    def write(self, record: dict) -> None:
-        if self.enabled:
-            with self.path.open("a") as f:
-                f.write(json.dumps(record) + "\n")
