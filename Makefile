@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint clean pretrained
+.PHONY: setup demo test lint clean pretrained browser
 
 $(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null 2>&1 || { echo "need Python 3.11 ($(PY)) on PATH"; exit 2; }
@@ -19,7 +19,13 @@ setup: $(STAMP)
 lint: setup
 	$(BIN)/ruff check src tests bench
 
-test: setup lint
+# headless Chromium for the HTML report's browser test (Debian's package; skipped where it cannot be had)
+browser:
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } ; } || \
+	  echo "no chromium: the browser test will be skipped (install Debian's chromium package to run it)"
+
+test: setup lint browser
 	$(BIN)/pytest
 
 demo: setup

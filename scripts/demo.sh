@@ -26,12 +26,18 @@ shipped=$(.venv/bin/python -c "from pixnav_cli.policy.checkpoint import pretrain
 [ -n "$shipped" ] || echo "(no pretrained weights ship in this version: docs/policy.md, model card)"
 for policy in $shipped "$OUT/run/last.safetensors" expert heuristic; do
   name=$(basename "$policy" .safetensors)
-  $PIX eval --policy "$policy" --episodes 20 --level 1-3 --level 3-5 --report "$OUT/eval_$name.json"
+  html=()
+  [ "$name" = last ] && html=(--html "$OUT/report")  # the demo's own policy gets a page: open report/index.html
+  $PIX eval --policy "$policy" --episodes 20 --level 1-3 --level 3-5 --report "$OUT/eval_$name.json" "${html[@]}"
 done
+$PIX report compare "$OUT/eval_last.json" "$OUT/eval_heuristic.json" --html "$OUT/compare"
+$PIX runs show "$OUT/run" --plot "$OUT/curves.png"
 
 step "5/6 offline planning in a simulated house (prior planner, ground-truth perception)"
 $PIX plan --sim-seed 7 --target bed --planner prior --out "$OUT/plan.png" --json > "$OUT/plan.json"
 
 step "6/6 done"
-echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png"
+echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png, curves.png"
+echo "the evaluation report: $(pwd)/$OUT/report/index.html (open it in a browser; no server needed)"
+echo "tiny policy vs heuristic, episode by episode: $(pwd)/$OUT/compare/index.html"
 echo "the 300-step tiny run is a pipeline check, not a result; the shipped skill is 'pretrained' (docs/policy.md)"

@@ -39,14 +39,14 @@ def test_eval_writes_table_report_and_videos(runner, cli, tmp_path):
     assert set(data["levels"]["1-3"]) and data["levels"]["1-3"]["successes"] == sum(r["success"] for r in rows[:2])
     # one video per level (the first episode of each), with the frames of the episode
     made = sorted(p.name for p in videos.iterdir())
-    assert made == ["1-3_0000.mp4", "3-5_0000.mp4"]
+    assert made == ["1-3_0000.webm", "3-5_0000.webm"]
     cap = cv2.VideoCapture(str(videos / made[0]))
     n, ok = 0, True
     while ok:
         ok, frame = cap.read()
         n += ok
     assert n == rows[0]["steps"] + 4  # every step, plus the last frame held for a second at 4 fps
-    assert rows[0]["video"].endswith("1-3_0000.mp4") and "video" not in rows[1]
+    assert rows[0]["video"].endswith("1-3_0000.webm") and "video" not in rows[1]
 
 
 def test_official_protocol_from_the_flag(runner, cli, tmp_path):
@@ -74,7 +74,7 @@ def test_eval_runs_a_checkpoint_and_records_its_hash(runner, cli, tmp_path, tiny
     assert pol["config"]["model"]["preset"] == "tiny"
     assert pol["runner_options"]["forbid_ahead_after_collision"] is True
     assert 1 <= data["episodes"][0]["steps"] <= 6
-    assert (tmp_path / "v" / "1-3_0000.mp4").stat().st_size > 1000
+    assert (tmp_path / "v" / "1-3_0000.webm").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("args, message", [

@@ -30,7 +30,7 @@ def test_objectnav_command_writes_report_and_video(cli, runner, tmp_path):
     assert r["config"]["objectnav"]["planner"] == "prior"
     import cv2
 
-    mp4s = sorted(videos.glob("*.mp4"))
+    mp4s = sorted(videos.glob("*.webm"))
     assert len(mp4s) == 1 and mp4s[0].name.startswith("objectnav_0000_")
     cap = cv2.VideoCapture(str(mp4s[0]))
     frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))

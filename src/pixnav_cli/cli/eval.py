@@ -30,7 +30,8 @@ def eval_cmd(
     max_steps: int | None = typer.Option(None, "--max-steps", help="Most actions per episode (eval.max_steps)"),
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
     report: Path | None = typer.Option(None, "--report", "-o", help="Write the results JSON here"),
-    videos: Path | None = typer.Option(None, "--videos", help="Write episode videos (mp4) into this folder"),
+    videos: Path | None = typer.Option(None, "--videos", help="Write episode videos (VP9 WebM) into this folder"),
+    html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (index.html, videos, contact sheets) into this folder"),
     max_videos: int | None = typer.Option(None, "--max-videos", help="How many episode videos (eval.max_videos)"),
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
 ) -> None:
@@ -39,6 +40,9 @@ def eval_cmd(
 
     if report is not None:  # checked before any episode runs
         check_out_file(report, "--report")
+    if html_dir is not None:
+        make_out_dir(html_dir, "--html")
+        videos = videos or html_dir / "videos"  # the page shows the videos
     if videos is not None:
         make_out_dir(videos, "--videos")
     if task != "pixelnav":  # docs/objectnav.md
@@ -72,6 +76,10 @@ def eval_cmd(
         console.print(f"report: {write_report(result, report)}")
     if videos is not None:
         console.print(f"videos: {videos}")
+    if html_dir is not None:
+        from pixnav_cli.evaluation.html import write_html_report
+
+        console.print(f"html: {write_html_report(result, html_dir)}")
     if as_json:
         import json
 

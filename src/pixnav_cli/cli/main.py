@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from pixnav_cli import __version__
-from pixnav_cli.cli import config_cmd, data, gen, prompts_cmd, runs
+from pixnav_cli.cli import config_cmd, data, gen, prompts_cmd, report, runs
 from pixnav_cli.cli import drive as drive_cmd
 from pixnav_cli.cli import eval as eval_cmd
 from pixnav_cli.cli import plan as plan_cmd
@@ -50,6 +50,7 @@ app.add_typer(scene_cmd.app, name="scene", help="Look at one procedural house: t
 app.add_typer(gen.app, name="gen", help="Generate expert pixel-goal trajectories into a zarr store")
 app.add_typer(data.app, name="data", help="Inspect a trajectory store: info, verify, show")
 app.add_typer(train_cmd.app, name="train", help="Train the PixNav policy on a trajectory store")
+app.add_typer(report.app, name="report", help="Evaluation reports as HTML pages; two reports compared episode by episode")
 app.add_typer(runs.app, name="runs", help="Look at training runs: a summary table and a PNG of their curves")
 app.add_typer(eval_cmd.app, name="eval", help="Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)")
 app.add_typer(sweep_cmd.app, name="sweep-camera", help="Evaluate one policy under changed camera heights and FOVs (paper Table 2)")

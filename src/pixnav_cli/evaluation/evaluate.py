@@ -71,9 +71,9 @@ def run_slot(state: dict, slot: EpisodeSlot, video_dir: Path | None = None) -> d
     result = run_episode(world, spec, first, policy, protocol, cfg, trace=trace)
     row.update(sampled=True, house_index=spec.house_index, geodesic_m=spec.geodesic_m, spec=spec.to_dict(), **result)
     if trace is not None:
-        from pixnav_cli.evaluation.video import write_episode_video
+        from pixnav_cli.evaluation.video import VIDEO_SUFFIX, write_episode_video
 
-        path = Path(video_dir) / f"{slot.level}_{slot.index:04d}.mp4"
+        path = Path(video_dir) / f"{slot.level}_{slot.index:04d}{VIDEO_SUFFIX}"
         write_episode_video(path, trace, world, spec, row, cfg)
         row["video"] = str(path)
     return row

@@ -48,7 +48,7 @@ def _frame_panel(rgb: np.ndarray, goal_uv, track, distance, step: int, action: i
 
 
 def write_episode_video(path: Path, trace, world, spec, row: dict, cfg) -> Path:
-    """Write one episode's mp4 (RGB panel + top-down panel), `cfg.eval.video_fps` frames per second."""
+    """Write one episode's video (RGB panel + top-down panel), `cfg.eval.video_fps` frames per second."""
     import cv2
 
     from pixnav_cli.sim.topdown import draw_topdown, world_to_map
@@ -80,14 +80,25 @@ def write_episode_video(path: Path, trace, world, spec, row: dict, cfg) -> Path:
         if t == len(trace.rgb) - 1:
             cv2.putText(right, verdict, (8, PANEL_H - 10), cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 1, cv2.LINE_AA)
         frames.append(np.concatenate([left, right], axis=1))
+    return write_video(path, frames, float(cfg.eval.video_fps))
+
+
+#: episode videos are VP9 in WebM: it plays in every browser (OpenCV's default mp4v does not play in Chromium)
+VIDEO_SUFFIX = ".webm"
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: float, hold_s: float = 1.0) -> Path:
+    """Write RGB frames as a VP9 WebM video, holding the last frame for `hold_s` seconds."""
+    import cv2
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     H, W = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(cfg.eval.video_fps), (W, H))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"VP90"), fps, (W, H))
     if not writer.isOpened():
-        raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are .mp4, codec mp4v)")
+        raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are VP9 in WebM)")
     try:
-        for f in frames + [frames[-1]] * int(cfg.eval.video_fps):  # hold the last frame for a second
+        for f in frames + [frames[-1]] * int(fps * hold_s):
             writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
     finally:
         writer.release()

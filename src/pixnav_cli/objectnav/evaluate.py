@@ -67,9 +67,10 @@ def run_slot(state: dict, k: int, video_dir: Path | None = None, keep_trace: boo
     if keep_trace:
         row["trace"] = trace.to_dict()
     if video_dir is not None:
+        from pixnav_cli.evaluation.video import VIDEO_SUFFIX
         from pixnav_cli.objectnav.video import write_objectnav_video
 
-        path = Path(video_dir) / f"objectnav_{k:04d}_{episode.target}.mp4"
+        path = Path(video_dir) / f"objectnav_{k:04d}_{episode.target}{VIDEO_SUFFIX}"
         write_objectnav_video(path, trace, world, episode, vp, row, cfg)
         row["video"] = str(path)
     return row

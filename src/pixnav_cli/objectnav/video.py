@@ -16,6 +16,7 @@ import numpy as np
 
 from pixnav_cli.actions import ACTION_NAMES
 from pixnav_cli.errors import InputError
+from pixnav_cli.evaluation.video import write_video
 
 PANEL_H = 360
 PHASE_NAMES = {"L": "level", "P": "panorama", "F": "face", "N": "policy", "S": "stop"}
@@ -91,19 +92,7 @@ def write_objectnav_video(path: Path, trace, world, episode, vp, row: dict, cfg)
         if t == len(trace.frames) - 1:
             _label(right, [verdict], PANEL_H - 12)
         frames.append(np.concatenate([left, right], axis=1))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    H, W = frames[0].shape[:2]
-    fps = float(cfg.objectnav.video_fps)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (W, H))
-    if not writer.isOpened():
-        raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are .mp4, codec mp4v)")
-    try:
-        for f in frames + [frames[-1]] * int(fps):
-            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-    finally:
-        writer.release()
-    return path
+    return write_video(path, frames, float(cfg.objectnav.video_fps))
 
 
 def save_trajectory_map(path: Path, trace, world, episode, vp) -> Path:
