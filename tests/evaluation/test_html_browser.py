@@ -113,3 +113,41 @@ def test_compare_refuses_different_episode_sets(report, tmp_path):
     assert res.exit_code == 0, res.output
     res = CliRunner().invoke(app, ["report", "compare", str(report / "r.json"), str(tmp_path / "c.json")])
     assert res.exit_code == 2 and "episodes_per_level" in res.output
+
+
+def _loads_clean(browser, page_path: Path, shot: str) -> None:
+    page, errors = _open(browser, page_path)
+    page.wait_for_function("[...document.images].every(i => i.complete)")
+    assert page.evaluate("[...document.images].filter(i => !i.naturalWidth).length") == 0
+    page.wait_for_function("[...document.querySelectorAll('video')].every(v => v.readyState >= 1 || v.error)", timeout=20000)
+    assert page.evaluate("[...document.querySelectorAll('video')].filter(v => v.error).length") == 0
+    assert page.evaluate("document.querySelectorAll('#episodes tr.ep').length") > 0
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / shot))
+    assert errors == []
+
+
+def test_sweep_page(browser, tmp_path):
+    from typer.testing import CliRunner
+
+    from pixnav_cli.cli.main import app
+
+    res = CliRunner().invoke(app, ["sweep-camera", "--policy", "heuristic", "-n", "1", "--height", "0.48", "--workers", "1",
+                                   "--report", str(tmp_path / "s.json"), "--plot", str(tmp_path / "s.png"), "--html", str(tmp_path / "site")])
+    assert res.exit_code == 0, res.output
+    html = (tmp_path / "site" / "index.html").read_text()
+    assert "s.png" in html and "0.48" in html
+    _loads_clean(browser, tmp_path / "site" / "index.html", "sweep-report.png")
+
+
+def test_objectnav_page(browser, tmp_path):
+    from typer.testing import CliRunner
+
+    from pixnav_cli.cli.main import app
+    from tests.objectnav.conftest import TINY_SETS
+
+    sets = [arg for s in TINY_SETS + ["objectnav.houses=2"] for arg in ("--set", s)]
+    res = CliRunner().invoke(app, sets + ["eval", "--task", "objectnav", "--planner", "prior", "--policy", "expert", "-n", "2",
+                                          "--max-steps", "60", "--max-videos", "1", "--html", str(tmp_path / "site")])
+    assert res.exit_code == 0, res.output
+    _loads_clean(browser, tmp_path / "site" / "index.html", "objectnav-report.png")

@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
+from pixnav_cli.errors import InputError
 
 app = typer.Typer()
 
@@ -52,8 +53,10 @@ def eval_cmd(
                                                   seed=seed, houses=houses, protocol=protocol, max_steps=max_steps,
                                                   workers=workers, max_videos=max_videos))
         if task == "objectnav":
-            on.run_objectnav(cfg, policy, report, videos, as_json, console, out)
+            on.run_objectnav(cfg, policy, report, videos, as_json, console, out, html_dir=html_dir)
         else:
+            if html_dir is not None:
+                raise InputError("--html is for --task pixelnav and objectnav; the planner task writes its report with --report")
             on.run_planner(cfg, report, as_json, console, out)
         return
     from pixnav_cli.evaluation.evaluate import evaluate, write_report

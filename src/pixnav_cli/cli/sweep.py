@@ -28,6 +28,7 @@ def sweep_cmd(
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
     report: Path = typer.Option(Path("sweep.json"), "--report", "-o", help="Write the sweep JSON here"),
     plot: Path = typer.Option(Path("sweep.png"), "--plot", help="Write the sweep plot (PNG) here"),
+    html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (plot, tables, every episode) into this folder"),
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON"),
 ) -> None:
     """Evaluate one policy under the baseline camera and each height/FOV variation; the model is not retrained."""
@@ -35,7 +36,7 @@ def sweep_cmd(
     from pixnav_cli.evaluation.plot import plot_sweep
     from pixnav_cli.evaluation.policies import check_policy_name
     from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
-    from pixnav_cli.paths import check_out_file
+    from pixnav_cli.paths import check_out_file, make_out_dir
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers)
@@ -43,11 +44,17 @@ def sweep_cmd(
     cameras = camera_grid(cfg, height, hfov)
     check_out_file(report, "--report")  # checked before the first camera is evaluated
     check_out_file(plot, "--plot")
+    if html_dir is not None:
+        make_out_dir(html_dir, "--html")
     console.print("cameras: " + ", ".join(c.label + (" (baseline)" if c.baseline else "") for c in cameras))
     with eval_progress(f"sweep {policy}", len(cameras) * cfg.eval.episodes * len(cfg.eval.levels)) as update:
         result = sweep_camera(cfg, policy, cameras, progress=update)
     console.print(f"report: {write_report(result, report)}")
     console.print(f"plot: {plot_sweep(result, plot)}")
+    if html_dir is not None:
+        from pixnav_cli.evaluation.html import write_sweep_html
+
+        console.print(f"html: {write_sweep_html(result, html_dir, plot)}")
     if as_json:
         import json
 

@@ -27,7 +27,7 @@ table{border-collapse:collapse} td,th{padding:3px 8px;border-bottom:1px solid #e
 th{background:#f4f4f4;cursor:pointer;user-select:none} td:first-child,th:first-child{text-align:left}
 .ci{color:#777;font-size:12px} .success{color:#1a7f37} .fail{color:#b42318}
 #controls{margin:8px 0} video{max-width:560px;display:block} img.sheet{max-width:560px;display:block}
-.protocol td{text-align:left} .media td{text-align:left}
+.protocol td{text-align:left} .media td{text-align:left} figure{margin:12px 0} figure img{max-width:100%}
 """
 
 _JS = """
@@ -70,11 +70,13 @@ def _protocol_table(result: dict) -> str:
     return f"<table class=protocol>{cells}</table>"
 
 
-def _levels_table(result: dict) -> str:
-    head = "<tr><th>level</th><th>n</th><th>SR %</th><th>SPL %</th><th>DTG m</th><th>steps</th><th>bumps</th><th>stop %</th></tr>"
+def _levels_table(levels: dict, label: str = "level", suffix: str = " m") -> str:
+    """Summary rows (a level, a camera, a category: name -> the metrics every report shares)."""
+    head = (f"<tr><th>{html.escape(label)}</th><th>n</th><th>SR %</th><th>SPL %</th><th>DTG m</th><th>steps</th>"
+            "<th>bumps</th><th>stop %</th></tr>")
     body = ""
-    for lv, s in result["levels"].items():
-        body += (f"<tr><td>{html.escape(lv)} m</td><td>{s['episodes']}</td>"
+    for lv, s in levels.items():
+        body += (f"<tr><td>{html.escape(str(lv))}{suffix}</td><td>{s['episodes']}</td>"
                  f"<td>{_fmt(s['sr'] * 100, '.1f')}{_ci(s.get('sr_ci95'), 100)}</td>"
                  f"<td>{_fmt(s['spl'] * 100, '.1f')}{_ci(s.get('spl_ci95'), 100)}</td>"
                  f"<td>{_fmt(s['dtg_m'])}{_ci(s.get('dtg_ci95'), 1.0, '.2f')}</td>"
@@ -103,31 +105,47 @@ def contact_sheet(video: Path, out: Path, frames: int = 6) -> Path | None:
     return out
 
 
-def _episode_rows(rows: list[dict], out_dir: Path) -> str:
+#: the columns of a pixel-goal episode row: (header, value of a row)
+PIXEL_COLUMNS = (("level", lambda r: r["level"]), ("#", lambda r: r["index"]), ("house", lambda r: r.get("house_index", "-")),
+                 ("start geodesic m", lambda r: _fmt(r.get("geodesic_m"))))
+OBJECTNAV_COLUMNS = (("#", lambda r: r["index"]), ("target", lambda r: r.get("target", "-")),
+                     ("house", lambda r: r.get("house_index", "-")), ("start geodesic m", lambda r: _fmt(r.get("geodesic_m"))))
+
+
+def _media(r: dict, out_dir: Path, failed: bool) -> str:
+    """The row's video (copied into out_dir/videos) and, for a failure, its contact sheet."""
+    if not r.get("video"):
+        return ""
+    video = Path(r["video"])
+    local = out_dir / "videos" / video.name
+    if not video.is_file():
+        return ""
+    if video.resolve() != local.resolve():
+        local.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(video, local)
+    sheet = contact_sheet(local, out_dir / "sheets" / f"{video.stem}.png") if failed else None
+    return (f"<video controls muted preload=metadata src='videos/{html.escape(local.name)}'></video>"
+            + (f"<img class=sheet alt='contact sheet' src='sheets/{html.escape(sheet.name)}'>" if sheet else ""))
+
+
+def _episode_rows(rows: list[dict], out_dir: Path, columns=PIXEL_COLUMNS, prefix: str = "") -> str:
+    """One sortable, filterable row per episode (`columns`, then outcome, steps, SPL, DTG, bumps) and,
+    below it, its video and contact sheet."""
     body = ""
-    for r in sorted(rows, key=lambda r: (r["level"], r["index"])):
-        key = f"{r['level']}_{r['index']:04d}".replace("-", "_")
+    for n, r in enumerate(rows):
+        key = f"{prefix}{n}"
         oc = outcome(r)
         cls = "success" if oc == "success" else "fail"
-        media = ""
-        if r.get("video"):
-            video = Path(r["video"])
-            local = out_dir / "videos" / video.name
-            if video.resolve() != local.resolve():
-                local.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(video, local)
-            sheet = contact_sheet(local, out_dir / "sheets" / f"{video.stem}.png") if cls == "fail" else None
-            media = (f"<video controls muted preload=metadata src='videos/{html.escape(local.name)}'></video>"
-                     + (f"<img class=sheet alt='contact sheet' src='sheets/{html.escape(sheet.name)}'>" if sheet else ""))
-        body += (f"<tr class=ep data-key={key} data-outcome='{oc}'><td>{html.escape(r['level'])}</td><td>{r['index']}</td>"
-                 f"<td>{r.get('house_index', '-')}</td><td>{_fmt(r.get('geodesic_m'))}</td>"
+        media = _media(r, out_dir, cls == "fail")
+        cells = "".join(f"<td>{html.escape(str(fn(r)))}</td>" for _, fn in columns)
+        body += (f"<tr class=ep data-key={key} data-outcome='{oc}'>{cells}"
                  f"<td class={cls} data-v='{oc}'>{oc}</td><td>{r.get('steps', '-')}</td><td>{_fmt(r.get('spl'))}</td>"
                  f"<td>{_fmt(r.get('dtg_m'))}</td><td>{r.get('collisions', '-')}</td><td>{'yes' if media else ''}</td></tr>")
         if media:
-            body += f"<tr class=media id=m{key}><td colspan=10>{media}</td></tr>"
-    head = ("<tr><th>level</th><th>#</th><th>house</th><th>start geodesic m</th><th>outcome</th><th>steps</th><th>SPL</th>"
-            "<th>DTG m</th><th>bumps</th><th>video</th></tr>")
-    return f"<table id=episodes><thead>{head}</thead><tbody>{body}</tbody></table>"
+            body += f"<tr class=media id=m{key}><td colspan={len(columns) + 6}>{media}</td></tr>"
+    head = "".join(f"<th>{html.escape(h)}</th>" for h, _ in columns)
+    head += "<th>outcome</th><th>steps</th><th>SPL</th><th>DTG m</th><th>bumps</th><th>video</th>"
+    return f"<table id=episodes><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _page(title: str, body: str) -> str:
@@ -140,25 +158,63 @@ def _filter_controls() -> str:
     return f"<div id=controls>outcome <select id=outcome>{opts}</select> <span id=shown></span></div>"
 
 
-def write_html_report(result: dict, out_dir: str | Path, extra_images: list[tuple[str, Path]] = ()) -> Path:
-    """Write `out_dir/index.html` (and videos/, sheets/) for an evaluation report; returns the page."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    pol = result.get("policy", {})
-    title = f"pixnav eval: {pol.get('name', '?')}"
-    images = ""
-    for caption, img in extra_images:
-        local = out_dir / Path(img).name
-        if Path(img).resolve() != local.resolve():
-            shutil.copyfile(img, local)
-        images += f"<figure><img src='{html.escape(local.name)}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}</figcaption></figure>"
-    body = (f"<h1>{html.escape(title)}</h1><div class=ci>pixnav {html.escape(str(result.get('pixnav_version', '')))}, "
-            f"{html.escape(str(result.get('created_utc', '')))}</div>"
-            f"<h2>Protocol</h2>{_protocol_table(result)}<h2>Results (95 % intervals)</h2>{_levels_table(result)}{images}"
-            f"<h2>Episodes</h2>{_filter_controls()}{_episode_rows(result['episodes'], out_dir)}")
+def _header(title: str, result: dict) -> str:
+    return (f"<h1>{html.escape(title)}</h1><div class=ci>pixnav {html.escape(str(result.get('pixnav_version', '')))}, "
+            f"{html.escape(str(result.get('created_utc', '')))}</div><h2>Protocol</h2>{_protocol_table(result)}")
+
+
+def _figure(img: Path, out_dir: Path, caption: str) -> str:
+    local = out_dir / Path(img).name
+    if Path(img).resolve() != local.resolve():
+        shutil.copyfile(img, local)
+    return f"<figure><img src='{html.escape(local.name)}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}</figcaption></figure>"
+
+
+def _write(out_dir: Path, title: str, body: str) -> Path:
     page = out_dir / "index.html"
     page.write_text(_page(title, body))
     return page
+
+
+def write_html_report(result: dict, out_dir: str | Path) -> Path:
+    """Write `out_dir/index.html` (and videos/, sheets/) for a pixel-goal evaluation report; returns the page."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    title = f"pixnav eval: {result.get('policy', {}).get('name', '?')}"
+    rows = sorted(result["episodes"], key=lambda r: (r["level"], r["index"]))
+    body = (f"{_header(title, result)}<h2>Results (95 % intervals)</h2>{_levels_table(result['levels'])}"
+            f"<h2>Episodes</h2>{_filter_controls()}{_episode_rows(rows, out_dir)}")
+    return _write(out_dir, title, body)
+
+
+def write_sweep_html(result: dict, out_dir: str | Path, plot: Path | None = None) -> Path:
+    """The camera sweep: the plot, one summary table per level across cameras, and every camera's episodes."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    title = f"pixnav sweep-camera: {result.get('policy', {}).get('name', '?')}"
+    cams = result["cameras"]
+    tables = ""
+    for lv in cams[0]["levels"]:
+        per_cam = {c["label"] + (" (baseline)" if c["baseline"] else ""): c["levels"][lv] for c in cams}
+        tables += f"<h3>{html.escape(lv)} m</h3>{_levels_table(per_cam, 'camera', '')}"
+    rows = [dict(r, camera=c["label"]) for c in cams for r in sorted(c["episodes"], key=lambda r: (r["level"], r["index"]))]
+    columns = (("camera", lambda r: r["camera"]), *PIXEL_COLUMNS)
+    body = (f"{_header(title, result)}{_figure(plot, out_dir, 'SR, SPL and DTG per camera and level') if plot else ''}"
+            f"<h2>Results per camera (95 % intervals)</h2>{tables}"
+            f"<h2>Episodes</h2>{_filter_controls()}{_episode_rows(rows, out_dir, columns)}")
+    return _write(out_dir, title, body)
+
+
+def write_objectnav_html(result: dict, out_dir: str | Path) -> Path:
+    """Object navigation: the summary, per-category results, and one row per episode with its video."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    agent = result.get("agent", {})
+    title = f"pixnav objectnav: {agent.get('planner', agent.get('name', '?'))}"
+    summary = {"all": result["summary"], **result.get("per_category", {})}
+    body = (f"{_header(title, result)}<h2>Results (95 % intervals)</h2>{_levels_table(summary, 'category', '')}"
+            f"<h2>Episodes</h2>{_filter_controls()}{_episode_rows(sorted(result['episodes'], key=lambda r: r['index']), out_dir, OBJECTNAV_COLUMNS)}")
+    return _write(out_dir, title, body)
 
 
 def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str] = ("A", "B")) -> tuple[Path, dict]:

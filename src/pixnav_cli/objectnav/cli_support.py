@@ -34,7 +34,8 @@ def task_flags(task: str, *, planner: list[str], perception: str | None, split: 
     return flags
 
 
-def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | None, as_json: bool, console, out) -> dict:
+def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | None, as_json: bool, console, out,
+                  html_dir: Path | None = None) -> dict:
     from pixnav_cli.cli.progress import bar
     from pixnav_cli.evaluation.evaluate import write_report
     from pixnav_cli.objectnav.evaluate import evaluate_objectnav
@@ -52,6 +53,10 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
         console.print(f"report: {write_report(result, report)}")
     if videos is not None:
         console.print(f"videos: {videos}")
+    if html_dir is not None:
+        from pixnav_cli.evaluation.html import write_objectnav_html
+
+        console.print(f"html: {write_objectnav_html(result, html_dir)}")
     if as_json:
         out.print_json(json.dumps(finite_json({"agent": {k: result["agent"][k] for k in ("planner", "perception")},
                                            "policy": result["agent"]["policy"]["name"], "protocol": result["protocol"]["name"],
