@@ -151,3 +151,19 @@ def test_objectnav_page(browser, tmp_path):
                                           "--max-steps", "60", "--max-videos", "1", "--html", str(tmp_path / "site")])
     assert res.exit_code == 0, res.output
     _loads_clean(browser, tmp_path / "site" / "index.html", "objectnav-report.png")
+
+
+def test_planner_page(browser, tmp_path):
+    from typer.testing import CliRunner
+
+    from pixnav_cli.cli.main import app
+    from tests.objectnav.conftest import TINY_SETS
+
+    sets = [arg for s in TINY_SETS + ["objectnav.houses=2"] for arg in ("--set", s)]
+    res = CliRunner().invoke(app, sets + ["eval", "--task", "planner", "-n", "3", "--report", str(tmp_path / "p.json"),
+                                          "--html", str(tmp_path / "site")])
+    assert res.exit_code == 0, res.output
+    rows = json.loads((tmp_path / "p.json").read_text())["panoramas"]
+    _loads_clean(browser, tmp_path / "site" / "index.html", "planner-report.png")
+    page, _ = _open(browser, tmp_path / "site" / "index.html")
+    assert page.evaluate("document.querySelectorAll('#episodes tr.ep').length") == len(rows) == 3

@@ -8,7 +8,6 @@ from pathlib import Path
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
-from pixnav_cli.errors import InputError
 
 app = typer.Typer()
 
@@ -55,9 +54,7 @@ def eval_cmd(
         if task == "objectnav":
             on.run_objectnav(cfg, policy, report, videos, as_json, console, out, html_dir=html_dir)
         else:
-            if html_dir is not None:
-                raise InputError("--html is for --task pixelnav and objectnav; the planner task writes its report with --report")
-            on.run_planner(cfg, report, as_json, console, out)
+            on.run_planner(cfg, report, as_json, console, out, html_dir=html_dir)
         return
     from pixnav_cli.evaluation.evaluate import evaluate, write_report
     from pixnav_cli.evaluation.policies import check_policy_name

@@ -153,8 +153,8 @@ def _page(title: str, body: str) -> str:
             f"<style>{_CSS}</style></head><body>{body}<script>{_JS}</script></body></html>")
 
 
-def _filter_controls() -> str:
-    opts = "".join(f"<option value='{o}'>{o}</option>" for o in ("all", "failure", *OUTCOMES))
+def _filter_controls(outcomes=("all", "failure", *OUTCOMES)) -> str:
+    opts = "".join(f"<option value='{o}'>{o}</option>" for o in outcomes)
     return f"<div id=controls>outcome <select id=outcome>{opts}</select> <span id=shown></span></div>"
 
 
@@ -215,6 +215,41 @@ def write_objectnav_html(result: dict, out_dir: str | Path) -> Path:
     body = (f"{_header(title, result)}<h2>Results (95 % intervals)</h2>{_levels_table(summary, 'category', '')}"
             f"<h2>Episodes</h2>{_filter_controls()}{_episode_rows(sorted(result['episodes'], key=lambda r: r['index']), out_dir, OBJECTNAV_COLUMNS)}")
     return _write(out_dir, title, body)
+
+
+def write_planner_html(result: dict, out_dir: str | Path) -> Path:
+    """The planner's room localization and clustering: a summary per baseline and one row per panorama
+    (`success` where every baseline localized the robot's room and clustered the views right)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = list(result["summary"])
+    head = ("<tr><th>baseline</th><th>localization %</th><th>clustering %</th><th>Rand index</th>"
+            "<th>room count error</th><th>failed calls</th><th>calls / panorama</th></tr>")
+    body = ""
+    for name, sm in result["summary"].items():
+        loc, clu = sm["localization"], sm["clustering"]
+        body += (f"<tr><td>{html.escape(name)}</td><td>{_fmt(loc['rate'] * 100, '.1f')}{_ci(loc['ci95'], 100)}</td>"
+                 f"<td>{_fmt(clu['rate'] * 100, '.1f')}{_ci(clu['ci95'], 100)}</td><td>{_fmt(sm['rand_index'])}</td>"
+                 f"<td>{_fmt(sm['mean_abs_room_count_error'])}</td><td>{sm['failed_calls']}</td><td>{_fmt(sm['mean_calls'], '.1f')}</td></tr>")
+    rows = ""
+    for n, r in enumerate(result["panoramas"]):
+        scored = [r["baselines"][b] for b in names]
+        ok = all(sc["localized"] and sc["clustered"] for sc in scored)
+        cells = "".join(f"<td class={'success' if sc['localized'] else 'fail'}>{'yes' if sc['localized'] else 'no'}</td>"
+                        f"<td class={'success' if sc['clustered'] else 'fail'}>{'yes' if sc['clustered'] else 'no'}</td>"
+                        f"<td>{_fmt(sc['rand_index'])}</td>" for sc in scored)
+        rows += (f"<tr class=ep data-key=p{n} data-outcome='{'success' if ok else 'failure'}'><td>{r['index']}</td>"
+                 f"<td>{r['house_index']}</td><td>{html.escape(str(r['robot_room']))}</td>"
+                 f"<td>{_fmt(r['view_type_accuracy'])}</td>{cells}</tr>")
+    cols = "".join(f"<th>{html.escape(b)} localized</th><th>{html.escape(b)} clustered</th><th>{html.escape(b)} Rand</th>"
+                   for b in names)
+    title = "pixnav eval --task planner"
+    page_body = (f"{_header(title, result)}<h2>Results (95 % intervals)</h2><table>{head}{body}</table>"
+                 f"<p>view room-type accuracy of the captions: {_fmt(result.get('view_type_accuracy'))}</p>"
+                 f"<h2>Panoramas</h2>{_filter_controls(('all', 'failure', 'success'))}"
+                 f"<table id=episodes><thead><tr><th>#</th><th>house</th><th>robot's room</th><th>view type acc</th>{cols}"
+                 f"</tr></thead><tbody>{rows}</tbody></table>")
+    return _write(out_dir, title, page_body)
 
 
 def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str] = ("A", "B")) -> tuple[Path, dict]:

@@ -67,7 +67,7 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
     return result
 
 
-def run_planner(cfg, report: Path | None, as_json: bool, console, out) -> dict:
+def run_planner(cfg, report: Path | None, as_json: bool, console, out, html_dir: Path | None = None) -> dict:
     from pixnav_cli.cli.progress import bar
     from pixnav_cli.evaluation.evaluate import write_report
     from pixnav_cli.objectnav.planner_eval import evaluate_planner
@@ -78,6 +78,10 @@ def run_planner(cfg, report: Path | None, as_json: bool, console, out) -> dict:
         result = evaluate_planner(cfg, progress=lambda done, total: progress.update(task, completed=done))
     if report is not None:
         console.print(f"report: {write_report(result, report)}")
+    if html_dir is not None:
+        from pixnav_cli.evaluation.html import write_planner_html
+
+        console.print(f"html: {write_planner_html(result, html_dir)}")
     if as_json:
         out.print_json(json.dumps(finite_json({"protocol": result["protocol"], "view_type_accuracy": result["view_type_accuracy"],
                                            "summary": result["summary"]})))
