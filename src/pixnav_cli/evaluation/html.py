@@ -35,7 +35,7 @@ const rows=[...document.querySelectorAll('#episodes tbody tr.ep')];
 function apply(){const f=document.getElementById('outcome').value;let n=0;
  for(const r of rows){const show=f==='all'||r.dataset.outcome===f||(f==='failure'&&r.dataset.outcome!=='success');
   r.style.display=show?'':'none';const m=document.getElementById('m'+r.dataset.key);if(m)m.style.display=show?'':'none';if(show)n++;}
- document.getElementById('shown').textContent=n+' of '+rows.length+' episodes';}
+ const shown=document.getElementById('shown');shown.textContent=n+' of '+rows.length+' '+shown.dataset.noun;}
 document.getElementById('outcome').addEventListener('change',apply);
 document.querySelectorAll('#episodes th').forEach((th,i)=>th.addEventListener('click',()=>{
  const tb=document.querySelector('#episodes tbody');const asc=th.dataset.asc!=='1';th.dataset.asc=asc?'1':'0';
@@ -64,9 +64,8 @@ def _ci(ci, scale: float = 1.0, spec: str = ".1f") -> str:
 
 
 def _protocol_table(result: dict) -> str:
-    p = result["protocol"]
-    keys = ["name", "success_distance_m", "stop_required", "max_steps", "split", "seed", "episodes_per_level", "levels", "houses"]
-    cells = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(json.dumps(p.get(k)))}</td></tr>" for k in keys if k in p)
+    p = result["protocol"]  # every setting the numbers depend on, as the report records it
+    cells = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(json.dumps(v))}</td></tr>" for k, v in p.items())
     return f"<table class=protocol>{cells}</table>"
 
 
@@ -153,9 +152,9 @@ def _page(title: str, body: str) -> str:
             f"<style>{_CSS}</style></head><body>{body}<script>{_JS}</script></body></html>")
 
 
-def _filter_controls(outcomes=("all", "failure", *OUTCOMES)) -> str:
+def _filter_controls(outcomes=("all", "failure", *OUTCOMES), noun: str = "episodes") -> str:
     opts = "".join(f"<option value='{o}'>{o}</option>" for o in outcomes)
-    return f"<div id=controls>outcome <select id=outcome>{opts}</select> <span id=shown></span></div>"
+    return f"<div id=controls>outcome <select id=outcome>{opts}</select> <span id=shown data-noun={noun}></span></div>"
 
 
 def _header(title: str, result: dict) -> str:
@@ -246,7 +245,7 @@ def write_planner_html(result: dict, out_dir: str | Path) -> Path:
     title = "pixnav eval --task planner"
     page_body = (f"{_header(title, result)}<h2>Results (95 % intervals)</h2><table>{head}{body}</table>"
                  f"<p>view room-type accuracy of the captions: {_fmt(result.get('view_type_accuracy'))}</p>"
-                 f"<h2>Panoramas</h2>{_filter_controls(('all', 'failure', 'success'))}"
+                 f"<h2>Panoramas</h2>{_filter_controls(('all', 'failure', 'success'), 'panoramas')}"
                  f"<table id=episodes><thead><tr><th>#</th><th>house</th><th>robot's room</th><th>view type acc</th>{cols}"
                  f"</tr></thead><tbody>{rows}</tbody></table>")
     return _write(out_dir, title, page_body)
@@ -280,7 +279,7 @@ def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str
     body = (f"<h1>{html.escape(names[0])} vs {html.escape(names[1])}</h1><h2>Protocol</h2>{_protocol_table(a)}"
             f"<h2>Paired outcomes ({len(both)} episodes)</h2><table>{summary}</table>"
             f"<h2>Episodes where exactly one succeeds</h2><div id=controls>show <select id=outcome>{opts}</select> "
-            f"<span id=shown></span></div><table id=episodes><thead><tr><th>level</th><th>#</th><th>house</th>"
+            f"<span id=shown data-noun=episodes></span></div><table id=episodes><thead><tr><th>level</th><th>#</th><th>house</th>"
             f"<th>start geodesic m</th><th>who succeeds</th><th>{html.escape(names[0])}</th><th>{html.escape(names[1])}</th>"
             f"</tr></thead><tbody>{body_rows}</tbody></table>")
     page = out_dir / "index.html"
