@@ -8,7 +8,10 @@ the path walked so far (blue), the start (green), the goal target (orange) and t
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +86,20 @@ def write_episode_video(path: Path, trace, world, spec, row: dict, cfg) -> Path:
     return write_video(path, frames, float(cfg.eval.video_fps))
 
 
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence the C-level stderr (file descriptor 2) for a moment; our own check reports failures."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 #: episode videos are VP9 in WebM: it plays in every browser (OpenCV's default mp4v does not play in Chromium)
 VIDEO_SUFFIX = ".webm"
 
@@ -94,7 +111,8 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float, hold_s: float 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     H, W = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"VP90"), fps, (W, H))
+    with _quiet_stderr():  # OpenCV prints that WebM stores no codec tag (true, harmless) on every open
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"VP90"), fps, (W, H))
     if not writer.isOpened():
         raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are VP9 in WebM)")
     try:
