@@ -56,14 +56,15 @@ def load_run(path: str | Path) -> Run:
     if not log.is_file():
         raise InputError(f"no metrics.jsonl in {path}: pass a run directory written by `pixnav train --out DIR`")
     train, val = [], []
-    for n, line in enumerate(log.read_text().splitlines(), 1):
+    lines = log.read_text().splitlines()
+    for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
             int(rec["step"])
         except (ValueError, KeyError, TypeError):
-            if n == len(log.read_text().splitlines()):  # a run killed mid-write: its last line is cut
+            if n == len(lines):  # a run killed mid-write: its last line is cut
                 break
             raise InputError(f"{log} line {n} is not a metrics record: it is not a pixnav run log") from None
         (val if rec.get("split") == "val" else train).append(rec)
