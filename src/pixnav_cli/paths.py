@@ -18,12 +18,26 @@ def make_out_dir(path: str | Path, flag: str = "--out", shown: Path | None = Non
         raise InputError(f"{flag} {shown} {what}: choose another path for {flag}")
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".pixnav-write-probe"
-        probe.touch()
-        probe.unlink()
     except OSError as exc:
         raise InputError(f"{flag} {shown} cannot be written ({exc.strerror}): choose another path or fix its permissions") from None
+    if not can_create_in(path):
+        raise InputError(f"{flag} {shown} cannot be written (not writable): choose another path or fix its permissions")
     return path
+
+
+def can_create_in(directory: Path) -> bool:
+    """Whether a file can be created in `directory`: probed by writing one, so it is right for every
+    cause (file modes, a read-only mount, ACLs)."""
+    import os
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".pixnav-probe-", dir=directory)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
 
 
 def check_out_file(path: str | Path, flag: str) -> Path:

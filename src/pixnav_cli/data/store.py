@@ -43,6 +43,7 @@ from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.lock import LOCK_NAME, WriterLock
 from pixnav_cli.errors import StoreError
+from pixnav_cli.paths import can_create_in
 
 FORMAT_NAME = "pixnav-trajectories"
 FORMAT_VERSION = 2
@@ -629,7 +630,7 @@ def check_writable(path: Path) -> None:
     if existing != path and not existing.is_dir():
         raise StoreError(f"cannot write a store at {path}: {existing} is a file, not a directory; choose another --out")
     probe_dir = existing if existing.is_dir() else existing.parent
-    if not _can_create_in(probe_dir):
+    if not can_create_in(probe_dir):
         raise StoreError(f"cannot write a store at {path}: {probe_dir} is not writable; choose another --out or fix its permissions")
 
 
@@ -637,20 +638,8 @@ def _check_store_writable(path: Path) -> None:
     """The store's groups and arrays can take new files and metadata (checked under the writer lock, so
     no other writer is replacing them; chunk folders below the arrays are not probed)."""
     for meta in [path / "zarr.json", *path.glob("*/zarr.json"), *path.glob("*/*/zarr.json")]:
-        if not _can_create_in(meta.parent) or (meta.exists() and not os.access(meta, os.W_OK)):
+        if not can_create_in(meta.parent) or (meta.exists() and not os.access(meta, os.W_OK)):
             raise StoreError(f"cannot write the store {path}: {meta.parent} is read-only; fix its permissions")
-
-
-def _can_create_in(directory: Path) -> bool:
-    import tempfile
-
-    try:
-        fd, name = tempfile.mkstemp(prefix=".pixnav-probe-", dir=directory)
-    except OSError:
-        return False
-    os.close(fd)
-    os.unlink(name)
-    return True
 
 
 def record_field_names() -> list[str]:
