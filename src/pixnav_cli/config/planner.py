@@ -23,7 +23,8 @@ class _Endpoint(Section):
     @model_validator(mode="before")
     @classmethod
     def _legacy_json_mode(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("json_mode") in LEGACY_JSON_MODES:
+        mode = data.get("json_mode") if isinstance(data, dict) else None
+        if isinstance(mode, str) and mode in LEGACY_JSON_MODES:
             data = {**data, "json_mode": LEGACY_JSON_MODES[data["json_mode"]]}
         return data
 
