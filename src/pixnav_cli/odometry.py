@@ -19,6 +19,8 @@ from pixnav_cli.actions import Action
 DEFAULT_RANGE_M = 3.0
 #: the farthest floor-plane guess, metres
 MAX_RANGE_M = 6.0
+#: walked toward a fixed-range guess before one may take it as reached, metres
+GUESSED_ARRIVE_WALK_M = 1.0
 #: features per step (see DeadReckoner.features) and the metres that scale them to about [-1, 1]
 FEATURES = 6
 FEATURE_SCALE_M = 5.0

@@ -132,3 +132,25 @@ def test_stop_gate_masks_stop_while_the_goal_looks_far(tiny_cfg):
     gated.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
     out = gated.step(rgb[0, 0].numpy())
     assert out.action != Action.STOP and out.probs[Action.STOP] == 0.0
+
+
+def test_reckoning_gate_masks_stop_until_most_of_the_guessed_range_is_walked(tiny_cfg):
+    from pixnav_cli.config.policy import RunnerOptions
+
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that always wants to Stop
+        model.action_head.bias[Action.STOP] = 50.0
+    frame = np.zeros((120, 160, 3), np.uint8)
+    goal = (79.5, 100.0)  # straight ahead, below the horizon: a floor guess of about 2 m
+    gated = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_reckoned_fraction=0.5))
+    gated.reset(frame, goal)
+    range0, _ = gated.reckoner.to_goal()
+    out = gated.step(frame)
+    assert out.action != Action.STOP and out.probs[Action.STOP] == 0.0
+    for _ in range(int(np.ceil(0.5 * range0 / tiny_cfg.actions.forward_m))):  # walk past half of it
+        gated.executed(Action.MOVE_AHEAD)
+        out = gated.step(frame)
+    assert gated.reckoner.to_goal()[0] <= 0.5 * range0 and out.action == Action.STOP
+    above = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_reckoned_fraction=0.5))
+    above.reset(frame, (79.5, 10.0))  # above the horizon: Stop only after walking 1 m
+    assert above.reckoner.guessed and above.step(frame).action != Action.STOP

@@ -37,6 +37,16 @@ class RunnerOptions(Section):
         description="Not in the paper: mask Stop while the distance head predicts more than this many steps to go "
                     "(null = never; needs a distance head)",
     )
+    stop_reckoned_fraction: float | None = Field(
+        None, ge=0.0, le=1.0,
+        description="Not in the paper: mask Stop while the dead-reckoned goal guess (odometry.goal_guess from the "
+                    "first frame, then the executed actions) is farther than this fraction of its first range; "
+                    "for a goal at or above the horizon, until 1 m is walked (null = never)",
+    )
+
+
+#: RunnerOptions fields that mask Stop (not in the paper): a run's config overrides a checkpoint's when set
+STOP_GATES = ("stop_max_distance", "stop_reckoned_fraction")
 
 
 class ModelConfig(Section):

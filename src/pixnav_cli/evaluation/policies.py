@@ -214,7 +214,7 @@ class HeuristicPolicy:
         # goals lie on surfaces: bumping into something while heading for the goal guess means arriving
         # once most of the guessed range is walked (or, for a guessed range, after a metre)
         walked = self.range0 - dist
-        near = dist <= HEURISTIC_ARRIVE_FRACTION * self.range0 or (self.range_guessed and walked >= 1.0)
+        near = dist <= HEURISTIC_ARRIVE_FRACTION * self.range0 or (self.range_guessed and walked >= odometry.GUESSED_ARRIVE_WALK_M)
         arrived = bumped and abs(bearing) <= self.turn and near
         if bumped and not arrived:  # sidestep, wider after each bump that did not get it free
             self.bumps, self.free_moves = self.bumps + 1, 0
@@ -242,7 +242,7 @@ class CheckpointPolicy:
     def __init__(self, name_or_path: str, cfg: PixnavConfig, protocol: EvalProtocol) -> None:
         import torch
 
-        from pixnav_cli.config.policy import RunnerOptions
+        from pixnav_cli.config.policy import STOP_GATES, RunnerOptions
         from pixnav_cli.policy.checkpoint import checkpoint_hash, resolve_checkpoint
         from pixnav_cli.policy.runner import PolicyRunner
 
@@ -251,11 +251,11 @@ class CheckpointPolicy:
         self.name = str(name_or_path)
         self.runner = PolicyRunner.load(self.path)
         model_max = self.runner.max_steps
-        # the Stop gate is the checkpoint's (its config) unless this run's config sets one
-        gate = cfg.model.runner.stop_max_distance
-        gate = self.runner.cfg.model.runner.stop_max_distance if gate is None else gate
+        # each Stop gate is the checkpoint's (its config) unless this run's config sets one
+        mine, theirs = cfg.model.runner, self.runner.cfg.model.runner
+        gates = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in STOP_GATES}
         options = RunnerOptions(forbid_ahead_after_collision=protocol.forbid_ahead_after_collision,
-                                step_budget=model_max, stop_max_distance=gate)
+                                step_budget=model_max, **gates)
         self.runner.options = options
         self.camera = cfg.camera  # this run's camera (a sweep changes it), not the checkpoint's
         self.hash = checkpoint_hash(self.path)

@@ -84,6 +84,7 @@ class PolicyRunner:
         cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
         self.reckoner = odometry.DeadReckoner(goal, guessed, acts.forward_m, acts.turn_deg)
+        self._range0 = float(np.hypot(*goal))
         self.t = 0
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False) -> RunnerOutput:
@@ -106,6 +107,8 @@ class PolicyRunner:
         gate = self.options.stop_max_distance
         if gate is not None and out["distance"] > gate:  # not in the paper: no Stop while the goal looks far
             allowed[Action.STOP] = False
+        if self._far_by_reckoning():  # not in the paper: no Stop before most of the guessed range is walked
+            allowed[Action.STOP] = False
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
@@ -115,6 +118,15 @@ class PolicyRunner:
         self._last = RunnerOutput(action, out["track"], out["distance"], probs)
         self._prev = action
         return self._last
+
+    def _far_by_reckoning(self) -> bool:
+        frac = self.options.stop_reckoned_fraction
+        if frac is None:
+            return False
+        dist, _ = self.reckoner.to_goal()
+        if self.reckoner.guessed:
+            return self._range0 - dist < odometry.GUESSED_ARRIVE_WALK_M
+        return dist > frac * self._range0
 
     def executed(self, action: int) -> None:
         """Tell the runner which action was actually executed after the last `step`, when it was not the
