@@ -10,10 +10,11 @@ import typer
 from pixnav_cli.cli.common import console, out
 
 app = typer.Typer(no_args_is_help=True)
+STORE_HELP = "Store: a directory or s3://bucket/prefix"
 
 
 @app.command("info")
-def info(store: Path = typer.Argument(..., help="Store directory"), as_json: bool = typer.Option(False, "--json")) -> None:
+def info(store: str = typer.Argument(..., help=STORE_HELP), as_json: bool = typer.Option(False, "--json")) -> None:
     """Counts, length histogram, action distribution and disk size."""
     from pixnav_cli.cli.tables import info_table
     from pixnav_cli.data.inspect import store_info
@@ -25,7 +26,7 @@ def info(store: Path = typer.Argument(..., help="Store directory"), as_json: boo
 
 @app.command("verify")
 def verify(
-    store: Path = typer.Argument(..., help="Store directory"),
+    store: str = typer.Argument(..., help=STORE_HELP),
     max_episodes: int | None = typer.Option(None, "--max-episodes", help="Check only the first N episodes"),
 ) -> None:
     """Check every invariant of the store format; exit 1 on a violation."""
@@ -45,7 +46,7 @@ def verify(
 
 @app.command("show")
 def show(
-    store: Path = typer.Argument(..., help="Store directory"),
+    store: str = typer.Argument(..., help=STORE_HELP),
     episode: int = typer.Option(0, "--episode", "-e", help="Episode index"),
     out_path: Path = typer.Option(Path("episode.png"), "--out", "-o", help=".mp4/.avi video or .png/.jpg contact sheet"),
     fps: int = typer.Option(4, "--fps", help="Video frames per second"),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
@@ -14,7 +12,7 @@ app = typer.Typer()
 @app.callback(invoke_without_command=True)
 def gen(
     ctx: typer.Context,
-    out_path: Path = typer.Option(Path("data/train.zarr"), "--out", "-o", help="Store directory to write"),
+    out_path: str = typer.Option("data/train.zarr", "--out", "-o", help="Store to write: a directory or s3://bucket/prefix"),
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes to store (gen.episodes)"),
     split: str | None = typer.Option(None, "--split", help="House split: train, val or test (scene.split)"),
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (gen.workers)"),

@@ -22,8 +22,8 @@ def _flag(value: bool) -> bool | None:
 @app.callback(invoke_without_command=True)
 def train(
     ctx: typer.Context,
-    data: list[Path] = typer.Option(..., "--data", "-d", help="Training store (made by `pixnav gen`); repeat it to train on several (expert data plus DAgger rounds)"),
-    val: Path | None = typer.Option(None, "--val", help="Validation store, evaluated every train.val_interval steps"),
+    data: list[str] = typer.Option(..., "--data", "-d", help="Training store (made by `pixnav gen`: a directory or s3:// URL); repeat it to train on several (expert data plus DAgger rounds)"),
+    val: str | None = typer.Option(None, "--val", help="Validation store, evaluated every train.val_interval steps"),
     out_dir: Path = typer.Option(Path("runs/policy"), "--out", "-o", help="Run directory: checkpoints and metrics.jsonl"),
     preset: str | None = typer.Option(None, "--preset", help="Model size: paper, small or tiny (model.preset)"),
     steps: int | None = typer.Option(None, "--steps", help="Total optimizer steps (train.steps)"),

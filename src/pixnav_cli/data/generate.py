@@ -22,6 +22,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
+from pixnav_cli.data.location import store_location
 from pixnav_cli.data.relabel import rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
 from pixnav_cli.errors import StoreError, check_resume_force
@@ -237,19 +238,21 @@ class GenProgress:
 
 def generate(
     cfg: PixnavConfig,
-    out: Path,
+    out: str | Path,
     *,
     resume: bool = False,
     force: bool = False,
     progress: Callable[[GenProgress], None] | None = None,
 ) -> GenStats:
-    """Generate `cfg.gen.episodes` expert episodes into the store at `out` (see module docstring)."""
-    out = Path(out)
+    """Generate `cfg.gen.episodes` expert episodes into the store at `out`, a directory or an s3:// URL
+    (see module docstring)."""
+    loc = store_location(out)
+    out = loc.path
     target = cfg.gen.episodes
     check_resume_force(resume, force)
     relabel = relabel_attrs(cfg)  # checks the checkpoint before any work starts
-    if resume and out.exists():
-        store = TrajectoryStore.open(out, mode="r+")
+    if resume and loc.exists():
+        store = TrajectoryStore.open(loc)
         stored = generation_fingerprint(store.config)
         now = generation_fingerprint(cfg)
         if stored != now:
@@ -258,7 +261,7 @@ def generate(
         if store.attrs.get("relabel") != relabel:
             raise StoreError(f"{out} was relabelled with another checkpoint ({store.attrs.get('relabel')}): resume it with that "
                              "one, or pass --force to start over")
-        writer = TrajectoryWriter.resume(out, flush_frames=cfg.gen.flush_frames)
+        writer = TrajectoryWriter.resume(loc, flush_frames=cfg.gen.flush_frames)
         stats = GenStats.from_dict(writer.store.attrs.get("stats", {}))
         done = writer.store.num_episodes
         first = int(writer.store.meta("episode_index")[-1]) + 1 if done else 0
@@ -270,7 +273,7 @@ def generate(
             stats.discards["unrecorded"] += lost
         stats.resumed_from = done
     else:
-        writer = TrajectoryWriter.create(out, cfg, split=cfg.scene.split, overwrite=force,
+        writer = TrajectoryWriter.create(loc, cfg, split=cfg.scene.split, overwrite=force,
                                          extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
                                          flush_frames=cfg.gen.flush_frames)
         stats, first, done = GenStats(), 0, 0

@@ -51,7 +51,7 @@ class WriterLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = _describe(_read_holder(fd))
+            holder = describe_holder(_read_holder(fd))
             os.close(fd)
             raise StoreError(f"{self.store_path} is being written by {holder}: wait for it to finish or stop it "
                              "(the lock is released when that process exits, even if it crashes)") from None
@@ -60,7 +60,7 @@ class WriterLock:
             raise StoreError(f"cannot lock {self.store_path} for writing ({exc.strerror}): "
                              "put the store on a file system that supports flock") from None
         os.ftruncate(fd, 0)
-        os.pwrite(fd, json.dumps(_me()).encode(), 0)
+        os.pwrite(fd, json.dumps(whoami()).encode(), 0)
         self._fd = fd
         return self
 
@@ -76,6 +76,9 @@ class WriterLock:
             os.close(self._fd)
             self._fd = None
 
+    def check(self) -> None:
+        """A flock cannot be lost while its process lives (the object-storage lease can: `location.S3Lease`)."""
+
     def __enter__(self) -> WriterLock:
         return self.acquire()
 
@@ -83,7 +86,7 @@ class WriterLock:
         self.release()
 
 
-def _me() -> dict:
+def whoami() -> dict:
     return {
         "host": socket.gethostname(),
         "pid": os.getpid(),
@@ -99,7 +102,7 @@ def _read_holder(fd: int) -> dict:
         return {}
 
 
-def _describe(holder: dict) -> str:
+def describe_holder(holder: dict) -> str:
     if not holder:
         return "another process"
     return f"pid {holder.get('pid')} on {holder.get('host')} (`{holder.get('command')}`, since {holder.get('since')})"

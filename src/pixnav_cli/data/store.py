@@ -26,13 +26,13 @@ exist (a commit writes its frames first), and damage otherwise.
 
 Integrity (stores made by this version): every chunk carries a crc32c checksum and every chunk file is
 written (zarr would skip all-zero chunks), so a changed, cut-short or missing chunk is caught on read.
-One writer at a time: `data/lock.py`.
+One writer at a time: `data/lock.py` (a flock) for a directory, a lease for object storage
+(`data/location.py`, which also says why the commit stays atomic there).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -41,9 +41,8 @@ import numpy as np
 
 from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.lock import LOCK_NAME, WriterLock
+from pixnav_cli.data.location import StoreLocation, store_location
 from pixnav_cli.errors import StoreError
-from pixnav_cli.paths import can_create_in
 
 FORMAT_NAME = "pixnav-trajectories"
 FORMAT_VERSION = 2
@@ -212,25 +211,50 @@ def committed_ends(raw: np.ndarray, rows: int, data_rows: int, path: Path) -> np
 class TrajectoryStore:
     """Read access (and crash repair) for a trajectory store. Open with :meth:`open`."""
 
-    def __init__(self, path: Path, root: Any) -> None:
-        self.path = Path(path)
+    def __init__(self, location: StoreLocation, root: Any) -> None:
+        self.location = location
+        self.path = location.path  # a Path, or the s3:// URL
         self.root = root
         self._ends: np.ndarray | None = None
         self._present: set[str] = set()  # chunk keys already seen on disk
+        self._arrays: dict[str, Any] = {}  # array handles: each costs a metadata read (a request on object storage)
+        self._meta: dict[str, np.ndarray] = {}  # committed per-episode columns, read whole once
+
+    def array(self, name: str) -> Any:
+        """The zarr array `name` ("data/rgb"), its metadata read once per open (or until the next commit)."""
+        arr = self._arrays.get(name)
+        if arr is None:
+            arr = self._arrays[name] = self.root[name]
+        return arr
+
+    def _forget(self) -> None:
+        """Drop what was read of the arrays: a commit or a repair changed them."""
+        self._ends = None
+        self._arrays.clear()
+        self._meta.clear()
 
     # -- opening -------------------------------------------------------------------------------------
     @classmethod
-    def open(cls, path: str | Path, mode: str = "r") -> TrajectoryStore:
-        """Open and check a store; raises StoreError naming the fix for a missing, foreign or corrupt one."""
+    def open(cls, path: str | Path | StoreLocation, mode: str = "r") -> TrajectoryStore:
+        """Open and check a store (a directory or an s3:// URL); raises StoreError naming the fix for a
+        missing, foreign or corrupt one."""
         import zarr
 
-        path = Path(path)
-        if not path.exists():
+        loc = store_location(path)
+        path = loc.path
+        if not loc.exists():
             raise StoreError(f"no dataset at {path}: create one with `pixnav gen --out {path}`")
         try:
-            root = zarr.open_group(str(path), mode=mode)
+            try:
+                root = zarr.open_group(loc.zarr_store(read_only=mode == "r"), mode=mode)
+            except StoreError:
+                raise
+            except Exception:  # a writer may be creating the store right now: look once more
+                root = zarr.open_group(loc.zarr_store(read_only=mode == "r"), mode=mode)
+        except StoreError:
+            raise
         except Exception as exc:  # zarr raises several unrelated types here
-            if (path / "zarr.json").is_file():
+            if loc.has_root_metadata():
                 raise _metadata_damaged(path, "zarr.json", exc) from None
             raise StoreError(f"{path} is not a zarr store ({exc.__class__.__name__}): point to a pixnav dataset directory") from None
         fmt = root.attrs.get("format")
@@ -242,7 +266,7 @@ class TrajectoryStore:
         version = root.attrs.get("version")
         if not isinstance(version, int) or version > FORMAT_VERSION:
             raise StoreError(f"{path} has store version {version!r}; this pixnav reads version <= {FORMAT_VERSION}: upgrade pixnav")
-        store = cls(path, root)
+        store = cls(loc, root)
         store._check_arrays()
         return store
 
@@ -258,17 +282,20 @@ class TrajectoryStore:
     def _check_arrays(self) -> None:
         for name in ["data", "meta", *(f"data/{k}" for k in DATA_FIELDS), *(f"meta/{k}" for k in META_FIELDS), "meta/episode_ends"]:
             try:
-                self.root.get(name)
+                node = self.root.get(name)
             except Exception as exc:  # noqa: BLE001 - a damaged zarr.json raises JSON or unicode errors
                 raise _metadata_damaged(self.path, f"{name}/zarr.json", exc) from None
-        missing = [f"data/{k}" for k in DATA_FIELDS if f"data/{k}" not in self._names()]
-        missing += [f"meta/{k}" for k in [*self.meta_fields, "episode_ends"] if f"meta/{k}" not in self._names()]
+            if node is not None and "/" in name:
+                self._arrays[name] = node
+        names = self._names()
+        missing = [f"data/{k}" for k in DATA_FIELDS if f"data/{k}" not in names]
+        missing += [f"meta/{k}" for k in [*self.meta_fields, "episode_ends"] if f"meta/{k}" not in names]
         if missing:
             raise StoreError(f"{self.path} is corrupt: missing arrays {', '.join(missing)}; regenerate it with `pixnav gen --force`")
         ends = self.episode_ends
         n = int(ends[-1]) if len(ends) else 0
-        short = [k for k in DATA_FIELDS if self.root[f"data/{k}"].shape[0] < n]
-        short += [k for k in self.meta_fields if self.root[f"meta/{k}"].shape[0] < len(ends)]
+        short = [k for k in DATA_FIELDS if self.array(f"data/{k}").shape[0] < n]
+        short += [k for k in self.meta_fields if self.array(f"meta/{k}").shape[0] < len(ends)]
         if short:
             raise StoreError(f"{self.path} is corrupt: arrays {', '.join(short)} are shorter than meta/episode_ends says; regenerate it")
 
@@ -297,7 +324,7 @@ class TrajectoryStore:
         """The committed episode ends (an interrupted commit's zero tail is dropped; see the module doc)."""
         if self._ends is None and "committed_episodes" in self.root.attrs:
             e = int(self.root.attrs["committed_episodes"])
-            arr = self.root["meta/episode_ends"]
+            arr = self.array("meta/episode_ends")
             if not 0 <= e <= arr.shape[0]:
                 raise StoreError(f"{self.path} is corrupt: it records {e} committed episodes but meta/episode_ends holds "
                                  f"{arr.shape[0]}; restore it from a copy or regenerate it")
@@ -306,7 +333,7 @@ class TrajectoryStore:
                 raise StoreError(f"{self.path} is corrupt: meta/episode_ends is not strictly increasing; regenerate it")
             self._ends = ends
         if self._ends is None:  # stores made before the commit count: the zero-tail rule below
-            arr = self.root["meta/episode_ends"]
+            arr = self.array("meta/episode_ends")
             # a commit killed before its new chunk reached disk leaves trailing chunks absent: not committed
             keys = chunk_keys(arr, 0, arr.shape[0]) if arr.shape[0] else []
             written = len(keys)
@@ -315,7 +342,7 @@ class TrajectoryStore:
             rows = min(arr.shape[0], written * arr.chunks[0])
             raw = np.zeros(arr.shape[0], np.int64)
             raw[:rows] = self.read("meta/episode_ends", slice(0, rows))
-            self._ends = committed_ends(raw, rows, self.root["data/action"].shape[0], self.path)
+            self._ends = committed_ends(raw, rows, self.array("data/action").shape[0], self.path)
         return self._ends
 
     @property
@@ -332,7 +359,8 @@ class TrajectoryStore:
         return np.diff(np.concatenate([[0], self.episode_ends]))
 
     def has_leftovers(self) -> bool:
-        """True if an interrupted append left rows past the last committed episode."""
+        """True if an interrupted append left rows past the last committed episode (read afresh, not from
+        the cached handles: an interrupted flush in this process changed the shapes behind them)."""
         n, e = self.num_frames, self.num_episodes
         return any(self.root[f"data/{k}"].shape[0] != n for k in DATA_FIELDS) or any(
             self.root[f"meta/{k}"].shape[0] != e for k in [*self.meta_fields, "episode_ends"]
@@ -350,7 +378,11 @@ class TrajectoryStore:
             cam = self.config.camera
             value = cam.height_m if name == "camera_height_m" else cam.hfov_deg
             return np.full(self.num_episodes, value, dtype=np.float32)
-        return self.read(f"meta/{name}", slice(0, self.num_episodes))
+        if name not in self._meta:
+            col = self.read(f"meta/{name}", slice(0, self.num_episodes))
+            col.flags.writeable = False  # shared by every caller until the next commit
+            self._meta[name] = col
+        return self._meta[name]
 
     # -- reading with integrity checks ---------------------------------------------------------------
     @property
@@ -362,7 +394,7 @@ class TrajectoryStore:
     def read(self, name: str, rows: slice) -> np.ndarray:
         """Rows `rows` of array `name` ("data/rgb", "meta/goal_pixel"); a missing or damaged chunk raises
         StoreError naming the chunk, never a crash or silent zeros."""
-        arr = self.root[name]
+        arr = self.array(name)
         start, stop, _ = rows.indices(arr.shape[0])
         if stop <= start:
             return np.asarray(arr[start:stop])
@@ -406,7 +438,7 @@ class TrajectoryStore:
         names = [*(f"data/{k}" for k in DATA_FIELDS), *(f"meta/{k}" for k in self.meta_fields), "meta/episode_ends"]
         found = []
         for name in names:
-            arr = self.root[name]
+            arr = self.array(name)
             rows = n if name.startswith("data/") else e
             for key in chunk_keys(arr, 0, rows) if rows else []:
                 why = self._presence_problem(name, arr, key) or _decode_problem(arr, key)
@@ -423,7 +455,7 @@ class TrajectoryStore:
         data = {k: self.read(f"data/{k}", sl) for k in (fields_ or DATA_FIELDS)}
         for k in DATA_FIELDS:
             data.setdefault(k, None)
-        meta = {k: self.read(f"meta/{k}", slice(i, i + 1))[0] for k in self.meta_fields}
+        meta = {k: self.meta(k)[i] for k in self.meta_fields}
         cam = {k: float(meta[k]) for k in CAMERA_META if k in meta}
         return EpisodeRecord(
             **data,
@@ -440,7 +472,7 @@ class TrajectoryStore:
         )
 
     def disk_bytes(self) -> int:
-        return sum(p.stat().st_size for p in self.path.rglob("*") if p.is_file())
+        return self.location.disk_bytes()
 
     # -- repair ------------------------------------------------------------------------------------
     def repair(self) -> int:
@@ -456,6 +488,7 @@ class TrajectoryStore:
             arr = self.root[f"meta/{k}"]
             if arr.shape[0] != e:
                 arr.resize((e, *arr.shape[1:]))
+        self._forget()
         return removed
 
 
@@ -466,7 +499,7 @@ class TrajectoryWriter:
     that chunks are written mostly whole; call :meth:`flush` / :meth:`close` (or use ``with``).
     """
 
-    def __init__(self, store: TrajectoryStore, lock: WriterLock, flush_frames: int = 256) -> None:
+    def __init__(self, store: TrajectoryStore, lock, flush_frames: int = 256) -> None:
         self.store = store
         self.lock = lock
         self.flush_frames = flush_frames
@@ -486,34 +519,27 @@ class TrajectoryWriter:
         extra_attrs: dict | None = None,
         flush_frames: int = 256,
     ) -> TrajectoryWriter:
-        path = Path(path)
-        check_writable(path)
-        if path.exists() and not path.is_dir():
-            if not overwrite:
-                raise StoreError(f"{path} already exists: pass --resume to continue it or --force to overwrite it")
-            path.unlink()
-        path.mkdir(parents=True, exist_ok=True)
-        lock = WriterLock(path).acquire()  # before looking inside: another writer may be filling the store
+        loc = store_location(path)
+        loc.check_writable()
+        loc.prepare(overwrite)
+        lock = loc.writer_lock().acquire()  # before looking inside: another writer may be filling the store
         try:
-            import shutil
-
-            children = [c for c in path.iterdir() if c.name != LOCK_NAME]
-            if children and not overwrite:
-                raise StoreError(f"{path} already exists: pass --resume to continue it or --force to overwrite it")
-            for child in children:
-                shutil.rmtree(child) if child.is_dir() else child.unlink()
-            writer = cls._create_arrays(path, cfg, split, extra_attrs, flush_frames, lock)
+            if loc.children():
+                if not overwrite:
+                    raise StoreError(f"{loc.path} already exists: pass --resume to continue it or --force to overwrite it")
+                loc.clear()
+            writer = cls._create_arrays(loc, cfg, split, extra_attrs, flush_frames, lock)
         except BaseException:
             lock.release()
             raise
         return writer
 
     @classmethod
-    def _create_arrays(cls, path: Path, cfg: PixnavConfig, split: str, extra_attrs: dict | None, flush_frames: int,
-                       lock: WriterLock) -> TrajectoryWriter:
+    def _create_arrays(cls, loc: StoreLocation, cfg: PixnavConfig, split: str, extra_attrs: dict | None, flush_frames: int,
+                       lock) -> TrajectoryWriter:
         import zarr
 
-        root = zarr.open_group(str(path), mode="a")  # not "w": that would delete the lock file we hold
+        root = zarr.open_group(loc.zarr_store(read_only=False), mode="a")  # not "w": that would delete the lock we hold
         h, w = cfg.camera.height, cfg.camera.width
         chunk = cfg.gen.chunk_frames
         comp = _compressors(cfg.gen.codec)
@@ -546,19 +572,20 @@ class TrajectoryWriter:
                 **(extra_attrs or {}),
             }
         )
-        return cls(TrajectoryStore(path, root), lock, flush_frames=flush_frames)
+        return cls(TrajectoryStore(loc, root), lock, flush_frames=flush_frames)
 
     @classmethod
     def resume(cls, path: str | Path, flush_frames: int = 256) -> TrajectoryWriter:
         store = TrajectoryStore.open(path)
         if store.version < FORMAT_VERSION:
-            raise StoreError(f"{path} has store version {store.version}, which this pixnav reads but does not extend: "
+            raise StoreError(f"{store.path} has store version {store.version}, which this pixnav reads but does not extend: "
                              "generate a new store (pass --force to overwrite it)")
-        check_writable(store.path)
-        lock = WriterLock(store.path).acquire()
+        loc = store.location
+        loc.check_writable()
+        lock = loc.writer_lock().acquire()
         try:
-            _check_store_writable(store.path)
-            store = TrajectoryStore.open(path, mode="r+")  # reopened under the lock: the last writer is done
+            loc.check_store_writable()
+            store = TrajectoryStore.open(loc, mode="r+")  # reopened under the lock: the last writer is done
             store.repair()
         except BaseException:
             lock.release()
@@ -576,6 +603,7 @@ class TrajectoryWriter:
         if not self._buffer:
             return
         root, recs = self.store.root, self._buffer
+        self.lock.check()  # a writer that lost its object-storage lease must not write
         if self.store.has_leftovers():  # a flush interrupted earlier in this process (Ctrl-C): start clean
             self.store.repair()
         every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
@@ -590,8 +618,9 @@ class TrajectoryWriter:
         start = self.store.num_frames
         ends = start + np.cumsum([r.length for r in recs]).astype(np.int64)
         root["meta/episode_ends"].with_config(every).append(ends, axis=0)
+        self.lock.check()
         root.attrs["committed_episodes"] = self.store.num_episodes + len(recs)  # the commit record: one atomic write, last
-        self.store._ends = None
+        self.store._forget()
         self._buffer = []
 
     def set_stats(self, stats: dict) -> None:
@@ -619,27 +648,6 @@ class TrajectoryWriter:
     def __exit__(self, exc_type, exc, tb) -> None:
         # On an exception we still commit the whole episodes already buffered: each is complete.
         self.close()
-
-
-def check_writable(path: Path) -> None:
-    """Refuse, before any work, a store path that cannot be written: under a regular file, or in a
-    read-only directory or file system. Probes by writing, so it is right for every cause (permissions,
-    a read-only mount, ACLs)."""
-    path = Path(path)
-    existing = next(p for p in [path, *path.parents] if p.exists())
-    if existing != path and not existing.is_dir():
-        raise StoreError(f"cannot write a store at {path}: {existing} is a file, not a directory; choose another --out")
-    probe_dir = existing if existing.is_dir() else existing.parent
-    if not can_create_in(probe_dir):
-        raise StoreError(f"cannot write a store at {path}: {probe_dir} is not writable; choose another --out or fix its permissions")
-
-
-def _check_store_writable(path: Path) -> None:
-    """The store's groups and arrays can take new files and metadata (checked under the writer lock, so
-    no other writer is replacing them; chunk folders below the arrays are not probed)."""
-    for meta in [path / "zarr.json", *path.glob("*/zarr.json"), *path.glob("*/*/zarr.json")]:
-        if not can_create_in(meta.parent) or (meta.exists() and not os.access(meta, os.W_OK)):
-            raise StoreError(f"cannot write the store {path}: {meta.parent} is read-only; fix its permissions")
 
 
 def record_field_names() -> list[str]:

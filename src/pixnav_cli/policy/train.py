@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.data.location import store_name
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
@@ -41,7 +42,7 @@ class TrainSummary:
 # pieces
 
 
-def check_store(path: Path, cfg: PixnavConfig) -> None:
+def check_store(path: str | Path, cfg: PixnavConfig) -> None:
     """Refuse, before any step, an empty store or one whose camera resolution is not the run's."""
     from pixnav_cli.data.store import TrajectoryStore
 
@@ -323,9 +324,9 @@ def train_policy(
     from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
 
     tcfg, out_dir = cfg.train, Path(out_dir)
-    datas = [Path(p) for p in (data if isinstance(data, list | tuple) else [data])]
+    datas = [store_name(p) for p in (data if isinstance(data, list | tuple) else [data])]  # directories or s3:// URLs
     for path in datas + ([val] if val else []):
-        check_store(Path(path), cfg)
+        check_store(path, cfg)
     logger_names = resolve_logger(tcfg.logger)  # a missing package is refused before any step
     device = pick_device(tcfg.device)
     dist = _init_distributed(device)
