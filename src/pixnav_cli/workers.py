@@ -13,6 +13,10 @@ on purpose: a task queue, a result queue, and a parent that checks its workers w
 
 Tasks are `fn(arg)` calls of a module-level `fn`; results come back by task id (`result(i)`) or in
 completion order (`completed()`).
+
+`RayPool` has the same four calls and runs the tasks as Ray tasks on a cluster (`executor.kind: ray`);
+`open_pool` picks one from the config. Callers keep their results in task order, so a run's output is
+the same on either.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import traceback
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from pixnav_cli.errors import PixnavError
+from pixnav_cli.errors import InputError, PixnavError
 
 
 class WorkerError(PixnavError):
@@ -109,6 +113,11 @@ class WorkerPool:
         for p in self._procs:
             p.start()
 
+    @property
+    def cpus(self) -> int:
+        """Worker processes: how many tasks run at once."""
+        return len(self._procs)
+
     def submit(self, fn: Callable[[Any], Any], arg: Any) -> int:
         task_id = self._next_id
         self._next_id += 1
@@ -177,3 +186,123 @@ class WorkerPool:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+RAY_INSTALL_HINT = "--executor ray needs Ray: pip install 'pixnav-cli[ray]'"
+
+
+def _ray_call(fn: Callable[[Any], Any], arg: Any) -> Any:
+    """The Ray task: one `fn(arg)` (Ray gives a task with num_cpus=1 one OpenMP thread)."""
+    return fn(arg)
+
+
+class RayPool:
+    """Tasks as Ray tasks: joins the cluster at `address` (see `executor.ray_address`), or starts a local
+    one, which `close` stops again. A task whose worker or node dies is rerun up to `max_retries` times;
+    after that, or when the driver loses the cluster, the caller gets a WorkerError naming the fix."""
+
+    def __init__(self, address: str | None = None, cpus_per_task: float = 1.0, max_retries: int = 3) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise InputError(RAY_INSTALL_HINT) from None
+        import logging
+
+        self._ray = ray
+        self._started = not ray.is_initialized()
+        if self._started:
+            _check_reachable(address)  # ray.init retries an unreachable address for minutes
+            try:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
+                         configure_logging=True)
+            except (ConnectionError, ValueError, RuntimeError) as exc:
+                where = address or "a local cluster"
+                raise WorkerError(f"cannot join the Ray cluster at {where} ({str(exc).splitlines()[0][:120]}): start one "
+                                  "with `ray start --head`, or check --ray-address") from None
+        self._task = ray.remote(num_cpus=cpus_per_task, max_retries=max_retries, retry_exceptions=False)(_ray_call)
+        self._refs: dict[int, Any] = {}
+        self._next_id = 0
+
+    @property
+    def cpus(self) -> int:
+        """CPUs of the cluster (what `workers: 0` means on Ray)."""
+        return max(1, int(self._ray.cluster_resources().get("CPU", 1)))
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any) -> int:
+        task_id = self._next_id
+        self._next_id += 1
+        self._refs[task_id] = self._task.remote(fn, arg)
+        return task_id
+
+    def _get(self, ref) -> Any:
+        ray = self._ray
+        try:
+            return ray.get(ref)
+        except ray.exceptions.RayTaskError as exc:  # the task raised: re-raise its own exception here
+            cause = exc.cause if getattr(exc, "cause", None) is not None else exc
+            raise cause from None
+        except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError, ray.exceptions.ObjectLostError,
+                ray.exceptions.RaySystemError) as exc:
+            raise WorkerError(f"a Ray task failed after its retries ({type(exc).__name__}); rerun the command "
+                              "(add --resume where it has one)") from None
+
+    def result(self, task_id: int) -> Any:
+        return self._get(self._refs.pop(task_id))
+
+    def completed(self) -> Iterator[Any]:
+        ids = {ref: i for i, ref in self._refs.items()}
+        while ids:
+            done, _ = self._ray.wait(list(ids), num_returns=1)
+            i = ids.pop(done[0])
+            self._refs.pop(i, None)
+            yield self._get(done[0])
+
+    def close(self) -> None:
+        for ref in self._refs.values():
+            try:
+                self._ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - already finished, or the cluster is gone
+                pass
+        self._refs.clear()
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+
+    def __enter__(self) -> RayPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _check_reachable(address: str | None, timeout_s: float = 5.0) -> None:
+    """For a HOST:PORT or ray://HOST:PORT address: refuse at once when nothing listens there."""
+    import socket
+
+    if not address or address == "auto":
+        return
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise InputError(f"--ray-address {address}: give auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise WorkerError(f"cannot join the Ray cluster at {address} ({exc.strerror or type(exc).__name__}): start one "
+                          "with `ray start --head`, or check --ray-address") from None
+
+
+def check_executor(executor) -> None:
+    """Refuse, before any work, an executor whose package is missing."""
+    import importlib.util
+
+    if executor.kind == "ray" and importlib.util.find_spec("ray") is None:
+        raise InputError(RAY_INSTALL_HINT)
+
+
+def open_pool(executor, workers: int) -> WorkerPool | RayPool:
+    """The pool `executor` (an `ExecutorConfig`) asks for, with `workers` local processes (ignored by Ray,
+    whose cluster sets the parallelism)."""
+    if executor.kind == "ray":
+        return RayPool(executor.ray_address, executor.ray_cpus_per_task, executor.ray_max_retries)
+    return WorkerPool(workers)

@@ -29,6 +29,8 @@ def eval_cmd(
     protocol: str | None = typer.Option(None, "--protocol", help="strict or pixnav-official (eval.protocol)"),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Most actions per episode (eval.max_steps)"),
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
+    executor: str | None = typer.Option(None, "--executor", help="local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"),
     report: Path | None = typer.Option(None, "--report", "-o", help="Write the results JSON here"),
     videos: Path | None = typer.Option(None, "--videos", help="Write episode videos (VP9 WebM) into this folder"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (index.html, videos, contact sheets) into this folder"),
@@ -62,7 +64,7 @@ def eval_cmd(
     check_policy_name(policy)
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
-                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers,
+                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers, executor__kind=executor, executor__ray_address=ray_address,
                          eval__max_videos=max_videos)
     if cfg.eval.split == "train":
         console.print("[yellow]warning:[/] evaluating in training houses (--split train): use val or test for held-out numbers")

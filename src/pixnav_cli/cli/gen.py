@@ -20,6 +20,8 @@ def gen(
     houses: int | None = typer.Option(None, "--houses", help="Distinct houses to draw from (gen.houses)"),
     relabel_with: str | None = typer.Option(None, "--relabel-with", help="DAgger: this checkpoint drives, the expert labels each visited state (gen.relabel_with)"),
     beta: float | None = typer.Option(None, "--beta", help="DAgger: chance a step executes the expert's action instead (gen.relabel_beta)"),
+    executor: str | None = typer.Option(None, "--executor", help="local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted or shorter store with the same config"),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing store"),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON"),
@@ -32,7 +34,7 @@ def gen(
     from pixnav_cli.data.store import TrajectoryStore
 
     cfg = resolve_config(ctx, gen__episodes=episodes, scene__split=split, gen__workers=workers, gen__seed=seed, gen__houses=houses,
-                         gen__relabel_with=relabel_with, gen__relabel_beta=beta)
+                         gen__relabel_with=relabel_with, gen__relabel_beta=beta, executor__kind=executor, executor__ray_address=ray_address)
     with gen_progress(console, cfg.gen.episodes) as update:
         stats = generate(cfg, out_path, resume=resume, force=force, progress=update)
     if stats.resumed_from >= cfg.gen.episodes:

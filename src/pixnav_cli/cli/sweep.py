@@ -26,6 +26,8 @@ def sweep_cmd(
     protocol: str | None = typer.Option(None, "--protocol", help="strict or pixnav-official (eval.protocol)"),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Most actions per episode (eval.max_steps)"),
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
+    executor: str | None = typer.Option(None, "--executor", help="local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"),
     report: Path = typer.Option(Path("sweep.json"), "--report", "-o", help="Write the sweep JSON here"),
     plot: Path = typer.Option(Path("sweep.png"), "--plot", help="Write the sweep plot (PNG) here"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (plot, tables, every episode) into this folder"),
@@ -39,7 +41,7 @@ def sweep_cmd(
     from pixnav_cli.paths import check_out_file, make_out_dir
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
-                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers)
+                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers, executor__kind=executor, executor__ray_address=ray_address)
     check_policy_name(policy)
     cameras = camera_grid(cfg, height, hfov)
     check_out_file(report, "--report")  # checked before the first camera is evaluated

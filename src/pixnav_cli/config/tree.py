@@ -7,6 +7,7 @@ define it in `config/<domain>.py` as a `Section` subclass and add one field here
 from pydantic import Field
 
 from pixnav_cli.config.eval import EvalConfig
+from pixnav_cli.config.executor import ExecutorConfig
 from pixnav_cli.config.gen import GenConfig
 from pixnav_cli.config.objectnav import ObjectNavConfig
 from pixnav_cli.config.planner import PlannerConfig
@@ -38,4 +39,7 @@ class PixnavConfig(Section):
     robot: RobotConfig = Field(default_factory=RobotConfig, description="Robot, camera and safety limits (pixnav drive)")
     objectnav: ObjectNavConfig = Field(
         default_factory=ObjectNavConfig, description="Zero-shot object navigation (pixnav eval --task objectnav|planner)"
+    )
+    executor: ExecutorConfig = Field(
+        default_factory=ExecutorConfig, description="Where gen, eval and sweep-camera run their parallel work (local or Ray)"
     )

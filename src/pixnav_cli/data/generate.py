@@ -26,7 +26,7 @@ from pixnav_cli.data.location import store_location
 from pixnav_cli.data.relabel import rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
 from pixnav_cli.errors import StoreError, check_resume_force
-from pixnav_cli.workers import WorkerPool
+from pixnav_cli.workers import check_executor, open_pool
 
 #: config sections and keys that change what the generator makes (a resume must match them)
 _IGNORED_GEN_KEYS = {"episodes", "workers", "flush_frames"}
@@ -215,12 +215,13 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int) -> Ite
     """Attempt results in attempt order; blocks run ahead in a bounded window of worker processes."""
     blocks = _blocks(cfg, first_attempt)
     cfg_json = cfg.model_dump_json()
-    if workers <= 1:
+    if workers <= 1 and cfg.executor.kind == "local":
         for start, stop in blocks:
             yield from _run_block((cfg_json, start, stop))
         return
-    with WorkerPool(workers) as pool:
-        window = [pool.submit(_run_block, (cfg_json, *next(blocks))) for _ in range(2 * workers)]
+    with open_pool(cfg.executor, workers) as pool:
+        ahead = 2 * (cfg.gen.workers or pool.cpus)  # on Ray, gen.workers: 0 means the cluster's CPUs
+        window = [pool.submit(_run_block, (cfg_json, *next(blocks))) for _ in range(ahead)]
         while True:
             results = pool.result(window.pop(0))
             window.append(pool.submit(_run_block, (cfg_json, *next(blocks))))
@@ -251,6 +252,7 @@ def generate(
     target = cfg.gen.episodes
     check_resume_force(resume, force)
     relabel = relabel_attrs(cfg)  # checks the checkpoint before any work starts
+    check_executor(cfg.executor)
     if resume and loc.exists():
         store = TrajectoryStore.open(loc)
         stored = generation_fingerprint(store.config)

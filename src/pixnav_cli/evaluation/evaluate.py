@@ -103,7 +103,7 @@ def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path 
              on_rows: Callable[[list[dict]], None]) -> None:
     cfg_json = cfg.model_dump_json()
     run_groups(_run_group, lambda g: (cfg_json, policy_name, g, video_dir, videos),
-               _groups(cfg, episode_slots(cfg)), workers, on_rows)
+               _groups(cfg, episode_slots(cfg)), workers, on_rows, cfg.executor)
 
 
 # -- parent side -------------------------------------------------------------------------------------
@@ -169,7 +169,7 @@ def build_report(cfg: PixnavConfig, protocol: Protocol, policy_info: dict, rows:
         },
         "levels": levels,
         "episodes": rows,
-        "run": {"workers": workers, "elapsed_s": elapsed_s,
+        "run": {"workers": workers, "executor": cfg.executor.kind, "elapsed_s": elapsed_s,
                 "episodes_per_s": len(rows) / elapsed_s if elapsed_s > 0 else None},
         "config": cfg.model_dump(mode="json"),
     }

@@ -87,7 +87,7 @@ def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path 
     cfg_json = cfg.model_dump_json()
     slots = sorted(range(cfg.objectnav.episodes), key=lambda k: (slot_house(cfg, k, 0), k))
     groups = [list(g) for _, g in groupby(slots, key=lambda k: slot_house(cfg, k, 0))]
-    run_groups(_run_group, lambda g: (cfg_json, policy_name, g, video_dir, videos), groups, workers, on_rows)
+    run_groups(_run_group, lambda g: (cfg_json, policy_name, g, video_dir, videos), groups, workers, on_rows, cfg.executor)
 
 
 # -- parent side -------------------------------------------------------------------------------------
@@ -200,7 +200,7 @@ def build_report(cfg: PixnavConfig, agent_info: dict, rows: list[dict], *, elaps
         "protocols": protocols,
         "unsampled": sum(1 for r in rows if not r.get("sampled")),
         "episodes": rows,
-        "run": {"workers": workers, "elapsed_s": elapsed_s,
+        "run": {"workers": workers, "executor": cfg.executor.kind, "elapsed_s": elapsed_s,
                 "episodes_per_s": len(rows) / elapsed_s if elapsed_s > 0 else None},
         "config": cfg.model_dump(mode="json"),
     }
