@@ -1,10 +1,12 @@
 """Generation speed against the physical limit (raw rendering), measured on the same houses in one run.
 
-    .venv/bin/python bench/gen.py [--episodes 40] [--set key=value ...]
+    .venv/bin/python bench/gen.py [--episodes 40] [--ray] [--set key=value ...]
 
 Prints: raw render frames/s on the generator's houses; generation frames/s with 1 worker and the
 ratio to the raw limit; with 2 workers and the speedup over 1; bytes per frame on disk; and the
-projected wall time of `pixnav gen --episodes 100000` on this machine.
+projected wall time of `pixnav gen --episodes 100000` on this machine. With --ray: generation on a
+local Ray cluster of this machine's cores against the local executor with as many workers (the
+overhead of the Ray executor; the issue's limit is 10 %), and a check that both stores are identical.
 """
 
 from __future__ import annotations
@@ -65,20 +67,42 @@ def raw_render_fps_concurrent(cfg, blocks: int, processes: int) -> float:
         return sum(pool.map(_raw_worker, [(cfg.model_dump_json(), blocks)] * processes))
 
 
-def gen_fps(cfg, workers: int, tmp: Path) -> tuple[float, dict, Path]:
-    out = tmp / f"w{workers}.zarr"
+def gen_fps(cfg, workers: int, tmp: Path, executor: str = "local") -> tuple[float, dict, Path]:
+    out = tmp / f"w{workers}-{executor}.zarr"
     c = cfg.model_copy(deep=True)
     c.gen.workers = workers
+    c.executor.kind = executor
     t0 = time.perf_counter()
     stats = generate(c, out, force=True)
     dt = time.perf_counter() - t0
     return stats.frames / dt, stats.to_dict() | {"seconds": dt}, out
 
 
+def ray_vs_local(cfg, tmp: Path, cores: int, local_fps: float, local_store: Path) -> None:
+    """Generation as Ray tasks on a local cluster with `cores` CPUs, against the local executor."""
+    import ray
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.data.test_generate import assert_same_store
+
+    t0 = time.perf_counter()
+    ray.init(address="local", num_cpus=cores, include_dashboard=False, log_to_driver=False)  # a new cluster, not RAY_ADDRESS
+    start_s = time.perf_counter() - t0
+    try:
+        fps, stats, out = gen_fps(cfg, 0, tmp, executor="ray")
+    finally:
+        ray.shutdown()
+    assert_same_store(local_store, out)
+    print(f"gen on Ray ({cores} CPUs, local cluster): {fps:8.1f} frames/s = {fps / local_fps:.2f} x the local executor "
+          f"(overhead {100 * (1 - fps / local_fps):.0f} %; the cluster took {start_s:.1f} s to start, not counted); "
+          "the store is identical")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--ray", action="store_true", help="also time the Ray executor on a local cluster")
     args = ap.parse_args()
     cfg = load_config(None, [f"gen.episodes={args.episodes}", *args.set])
     blocks = max(1, math.ceil(args.episodes / cfg.gen.episodes_per_house))
@@ -88,7 +112,7 @@ def main() -> None:
         cores = os.cpu_count() or 1
         raw2 = raw_render_fps_concurrent(cfg, min(blocks, 3), 2) if cores >= 2 else float("nan")
         fps1, s1, out1 = gen_fps(cfg, 1, tmp)
-        fps2, s2, _ = gen_fps(cfg, 2, tmp) if cores >= 2 else (float("nan"), {}, None)
+        fps2, s2, out2 = gen_fps(cfg, 2, tmp) if cores >= 2 else (float("nan"), {}, None)
         store = TrajectoryStore.open(out1)
         bpf = store.disk_bytes() / max(store.num_frames, 1)
         mean_len = store.num_frames / max(store.num_episodes, 1)
@@ -109,6 +133,8 @@ def main() -> None:
               f"mean episode {mean_len:.1f} steps")
         print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
               f"{proj / 3600:.1f} h, {100_000 * mean_len * bpf / 1e9:.1f} GB")
+        if args.ray:
+            ray_vs_local(cfg, tmp, cores, fps2 if s2 else fps1, out2 if s2 else out1)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

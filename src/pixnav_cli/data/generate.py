@@ -211,21 +211,32 @@ def _blocks(cfg: PixnavConfig, first_attempt: int) -> Iterator[tuple[int, int]]:
         start = stop
 
 
-def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int) -> Iterator[AttemptResult]:
-    """Attempt results in attempt order; blocks run ahead in a bounded window of worker processes."""
+def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int,
+                     wanted: Callable[[], int] | None = None) -> Iterator[AttemptResult]:
+    """Attempt results in attempt order; blocks run ahead in a bounded window of workers (or Ray tasks).
+    `wanted()` is how many episodes are still needed: blocks are not started beyond that many attempts in
+    flight (an attempt yields at most one episode), so the end of a run computes no attempts it throws away."""
     blocks = _blocks(cfg, first_attempt)
     cfg_json = cfg.model_dump_json()
-    if workers <= 1 and cfg.executor.kind == "local":
+    if workers <= 1 and cfg.executor.kind == "local":  # in this process, one attempt at a time
         for start, stop in blocks:
-            yield from _run_block((cfg_json, start, stop))
+            for i in range(start, stop):
+                yield run_attempt(cfg, i)
         return
     with open_pool(cfg.executor, workers) as pool:
         ahead = 2 * (cfg.gen.workers or pool.cpus)  # on Ray, gen.workers: 0 means the cluster's CPUs
-        window = [pool.submit(_run_block, (cfg_json, *next(blocks))) for _ in range(ahead)]
-        while True:
-            results = pool.result(window.pop(0))
-            window.append(pool.submit(_run_block, (cfg_json, *next(blocks))))
-            yield from results
+        window: list[tuple[int, int]] = []  # (task id, attempts in it)
+
+        def fill() -> None:
+            while len(window) < ahead and (wanted is None or sum(n for _, n in window) < wanted()):
+                start, stop = next(blocks)
+                window.append((pool.submit(_run_block, (cfg_json, start, stop)), stop - start))
+
+        fill()
+        while window:
+            task, _ = window.pop(0)
+            yield from pool.result(task)
+            fill()
 
 
 @dataclass
@@ -287,7 +298,7 @@ def generate(
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
     try:
-        for res in _ordered_results(cfg, first, workers):
+        for res in _ordered_results(cfg, first, workers, wanted=lambda: target - stats.episodes):
             stats.attempts += 1
             stats.renders += res.renders
             if res.record is None:
