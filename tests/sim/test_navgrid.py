@@ -89,3 +89,27 @@ def test_every_object_can_be_reached_within_a_metre(houses, cfg):
             x0, y0, x1, y1 = o.footprint()
             dist = np.hypot(np.maximum(np.maximum(x0 - X, X - x1), 0), np.maximum(np.maximum(y0 - Y, Y - y1), 0))
             assert ((dist < 1.0) & g.largest).any(), f"house {h.index}: {o.category} {o.id} unreachable"
+
+
+def test_batched_queries_equal_one_at_a_time(grid):
+    """`nearest_navigable_many` and `segments_free` (what generation uses) give what the per-point
+    definitions give, point for point, so the batched versions cannot change a dataset."""
+    rng = np.random.default_rng(3)
+    lo, hi = grid.origin, grid.origin + np.array(grid.free.shape[::-1]) * grid.cell_m
+    xy = rng.uniform(lo - 0.5, hi + 0.5, size=(400, 2))
+    many, found = grid.nearest_navigable_many(xy, max_dist_m=0.4)
+    for k in range(len(xy)):
+        one = grid.nearest_navigable(xy[k], max_dist_m=0.4)
+        assert found[k] == (one is not None)
+        if one is not None:
+            np.testing.assert_array_equal(many[k], one)
+    assert found.any() and not found.all()
+    a = grid.sample(rng)
+    ends = a + rng.uniform(-2.0, 2.0, size=(200, 2))
+
+    def reference(b):  # the definition: sample the segment every cell / 4, all navigable
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (grid.cell_m / 4))) + 1)
+        return bool(grid.is_navigable(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)).all())
+
+    batched = grid.segments_free(a, ends)
+    assert list(batched) == [reference(b) for b in ends] and batched.any() and not batched.all()

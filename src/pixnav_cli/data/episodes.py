@@ -104,15 +104,11 @@ def sample_goal(rng: np.random.Generator, obs, cfg: PixnavConfig, pose: AgentPos
     pix, pts = _goal_candidates(rng, obs, cfg, pose, 4 * tries, objects_only)
     start = np.array([pose.x, pose.y])
     from_start = grid.distance_field(start)  # one Dijkstra for all candidates (geodesics are symmetric)
-    targets, keep = [], []
-    for k in range(len(pix)):
-        target = grid.nearest_navigable(pts[k, :2], max_dist_m=MAX_GOAL_SNAP_M)
-        if target is not None:
-            targets.append(target)
-            keep.append(k)
+    snapped, found = grid.nearest_navigable_many(pts[:, :2], max_dist_m=MAX_GOAL_SNAP_M)
+    keep = np.flatnonzero(found).tolist()
     if not keep:
         return None
-    targets = np.asarray(targets, dtype=np.float64)
+    targets = snapped[found]
     g = field_at_many(grid, from_start, targets)
     ok = np.isfinite(g) & (g >= lo) & (g <= hi)
     if not ok.any():

@@ -42,11 +42,6 @@ class ExpertSettings:
     view_margin_px: float = 4.0
 
 
-def segment_blocked(grid, start_xy: np.ndarray, end_xy: np.ndarray) -> bool:
-    """True if the straight move from start to end crosses a non-navigable cell (the World's rule)."""
-    return not grid.segment_free(start_xy, end_xy)
-
-
 def field_at_many(grid, field: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Geodesic distances at continuous points (N, 2): each cell's value plus the offset to its centre."""
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
@@ -112,7 +107,7 @@ class ShortestPathExpert:
         yaws = pose.yaw + ks * turn
         dests = here + fwd * np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # (K, 2)
         after = field_at_many(self.grid, self.field, dests)
-        free = np.array([not segment_blocked(self.grid, here, d) for d in dests]) & np.isfinite(after)
+        free = self.grid.segments_free(here, dests) & np.isfinite(after)
         if not free.any():
             raise ExpertFailure("cornered")
         # steps to go: the turns now, this move, then the distance left and the turns still needed there

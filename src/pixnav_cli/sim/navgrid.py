@@ -118,12 +118,41 @@ class NavGrid:
             return None
         return p
 
+    def nearest_navigable_many(self, xy, max_dist_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """`nearest_navigable` of each point of (N, 2) `xy` at once: (points (N, 2), found (N,) bool);
+        rows not found are nan."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        out = np.full_like(xy, np.nan)
+        nav = self.is_navigable(xy)
+        out[nav] = xy[nav]
+        rest = np.flatnonzero(~nav)
+        if len(rest):
+            if not hasattr(self, "_nearest_idx"):
+                _, idx = ndimage.distance_transform_edt(~self.free, return_indices=True)
+                self._nearest_idx = idx
+            ij = np.clip(self.to_cell(xy[rest]), 0, np.array(self.free.shape) - 1)
+            cells = self._nearest_idx[:, ij[:, 0], ij[:, 1]].T  # (M, 2)
+            ok = self.free[cells[:, 0], cells[:, 1]]
+            p = self.to_world(cells)
+            if max_dist_m is not None:
+                ok &= np.linalg.norm(p - xy[rest], axis=1) <= max_dist_m
+            out[rest[ok]] = p[ok]
+        return out, ~np.isnan(out[:, 0])
+
     def segment_free(self, a, b) -> bool:
         """Whether every point of the straight segment a-b is navigable (sampled every cell / 4)."""
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (self.cell_m / 4))) + 1)
-        pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-        return bool(self.is_navigable(pts).all())
+        return bool(self.segments_free(a, np.asarray(b, float)[None])[0])
+
+    def segments_free(self, a, bs) -> np.ndarray:
+        """`segment_free(a, b)` for each row b of (K, 2) `bs`, in one pass: (K,) bool."""
+        a, bs = np.asarray(a, float), np.asarray(bs, float).reshape(-1, 2)
+        ns = np.maximum(2, np.ceil(np.linalg.norm(bs - a, axis=1) / (self.cell_m / 4)).astype(int) + 1)
+        out = np.empty(len(bs), bool)
+        for n in np.unique(ns):  # segments with the same sample count share one linspace
+            rows = np.flatnonzero(ns == n)
+            pts = a + np.linspace(0.0, 1.0, n)[None, :, None] * (bs[rows] - a)[:, None, :]  # (R, n, 2)
+            out[rows] = self.is_navigable(pts.reshape(-1, 2)).reshape(len(rows), n).all(axis=1)
+        return out
 
     # ------------------------------------------------------------------------------------- distances
     def _build_graph(self) -> None:
