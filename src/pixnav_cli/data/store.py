@@ -120,7 +120,12 @@ def _compressors(codec: str) -> list:
     caught when the chunk is read, before the decompressor sees it)."""
     import zarr
 
-    chain = [] if codec == "none" else [zarr.codecs.BloscCodec(cname=codec, clevel=3 if codec == "zstd" else 5, shuffle="noshuffle")]
+    if codec == "zstd":  # plain zstd 3: the size of blosc-zstd 3, twice as fast both ways (docs/dataset.md, "Codecs")
+        chain = [zarr.codecs.ZstdCodec(level=3)]
+    elif codec == "lz4":
+        chain = [zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="noshuffle")]
+    else:
+        chain = []
     return [*chain, zarr.codecs.Crc32cCodec()]
 
 
