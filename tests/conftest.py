@@ -3,6 +3,8 @@
 import pytest
 from typer.testing import CliRunner
 
+from tests.procs import free_port, stop
+
 
 @pytest.fixture
 def runner() -> CliRunner:
@@ -20,7 +22,6 @@ def cli():
 def s3_server():
     """A real S3-compatible server (moto's standalone server) on 127.0.0.1, for the process's lifetime;
     yields its endpoint URL. The test's AWS settings come from `s3_env`."""
-    import socket
     import subprocess
     import sys
     import time
@@ -28,9 +29,7 @@ def s3_server():
 
     pytest.importorskip("moto.server", reason="needs the dev extras: moto[server]")
     pytest.importorskip("s3fs", reason="needs the s3 extra: s3fs")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
@@ -47,11 +46,7 @@ def s3_server():
     try:
         yield url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
 
 
 @pytest.fixture
@@ -86,9 +81,7 @@ def ray_cluster(tmp_path_factory):
 
     pytest.importorskip("ray", reason="needs the ray extra: pip install 'pixnav-cli[ray]'")
     ray_bin = shutil.which("ray", path=str(Path(sys.executable).parent)) or shutil.which("ray")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     address = f"127.0.0.1:{port}"
     log = tmp_path_factory.mktemp("ray") / "head.log"
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}

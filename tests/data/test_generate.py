@@ -1,10 +1,8 @@
 """Generation: store invariants, determinism across workers, resume after a real kill, refusals, replay."""
 
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from pixnav_cli.data.generate import generate
 from pixnav_cli.data.inspect import verify_store
 from pixnav_cli.data.store import DATA_FIELDS, META_FIELDS, TrajectoryStore
 from pixnav_cli.errors import StoreError
+from tests.procs import kill_once_committed
 
 SMALL = [
     "scene.max_rooms=4",
@@ -109,19 +108,7 @@ def test_resume_after_a_real_kill(store6, tmp_path):
     sets += ["--set", "gen.flush_frames=1"]  # commit every episode, so a kill lands between commits
     cmd = [sys.executable, "-m", "pixnav_cli", *sets, "gen", "--episodes", "6", "--out", str(path)]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    deadline = time.time() + 120
-    # kill it once at least one episode is committed but before it finishes
-    while time.time() < deadline and proc.poll() is None:
-        try:
-            if TrajectoryStore.open(path).num_episodes >= 1:
-                break
-        except StoreError:
-            pass
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    done = TrajectoryStore.open(path).num_episodes
+    done = kill_once_committed(cmd, path, at_least=1, env=env)  # at least one episode committed, not all
     assert done < 6, "the run finished before it could be killed; the test needs a bigger run"
     res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stderr

@@ -2,7 +2,6 @@
 generate, kill, resume, verify, train, damage, a second writer, a lost lease."""
 
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -18,6 +17,7 @@ from pixnav_cli.data.location import S3Lease, store_location
 from pixnav_cli.data.store import DATA_FIELDS, META_FIELDS, TrajectoryStore
 from pixnav_cli.errors import StoreError
 from tests.data.test_generate import SMALL, small_cfg
+from tests.procs import kill_once_committed
 
 ARRAYS = [f"data/{n}" for n in DATA_FIELDS] + [f"meta/{n}" for n in META_FIELDS] + ["meta/episode_ends"]
 
@@ -56,18 +56,7 @@ def test_resume_on_s3_after_a_real_kill(s3_env, local8):
     sets = sum((["--set", s] for s in SMALL), []) + ["--set", "gen.flush_frames=1"]
     cmd = [sys.executable, "-m", "pixnav_cli", *sets, "gen", "--episodes", "8", "--out", url]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    deadline = time.time() + 180
-    while time.time() < deadline and proc.poll() is None:
-        try:
-            if TrajectoryStore.open(url).num_episodes >= 2:
-                break
-        except StoreError:
-            pass
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    done = TrajectoryStore.open(url).num_episodes
+    done = kill_once_committed(cmd, url, at_least=2, env=env)
     assert done < 8, "the run finished before it could be killed; the test needs a bigger run"
     # the killed writer's lease is still there; its holder is a dead process on this host, so it is taken over
     res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=env)

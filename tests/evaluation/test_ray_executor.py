@@ -13,14 +13,14 @@ import pytest
 
 from pixnav_cli.config import with_overrides
 from pixnav_cli.data.generate import generate
-from pixnav_cli.data.store import TrajectoryStore
-from pixnav_cli.errors import InputError, StoreError
+from pixnav_cli.errors import InputError
 from pixnav_cli.evaluation.evaluate import evaluate
 from pixnav_cli.evaluation.sweep import CameraSetting, sweep_camera
 from pixnav_cli.workers import WorkerError, check_executor
 from tests.data.test_generate import SMALL, assert_same_store
 from tests.data.test_generate import small_cfg as gen_cfg
 from tests.evaluation.conftest import small_cfg as eval_cfg
+from tests.procs import kill_once_committed
 
 
 def on_ray(cfg, address):
@@ -82,18 +82,7 @@ def test_resume_after_killing_the_ray_driver(ray_cluster, local8, tmp_path):
     sets = sum((["--set", s] for s in SMALL), []) + ["--set", "gen.flush_frames=1"]
     cmd = [sys.executable, "-m", "pixnav_cli", *sets, "gen", "--episodes", "8", "--out", str(path),
            "--executor", "ray", "--ray-address", ray_cluster]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 180
-    while time.time() < deadline and proc.poll() is None:
-        try:
-            if TrajectoryStore.open(path).num_episodes >= 2:
-                break
-        except StoreError:
-            pass
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert TrajectoryStore.open(path).num_episodes < 8, "the run finished before it could be killed"
+    assert kill_once_committed(cmd, path, at_least=2) < 8, "the run finished before it could be killed"
     res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert_same_store(local8, path)

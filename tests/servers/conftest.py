@@ -7,7 +7,6 @@ These tests never skip: a server that cannot be found or started fails them, wit
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.procs import free_port, stop
 from tests.servers.tiny_model import write_tiny_model
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,12 +28,6 @@ def server_python() -> Path:
         pytest.fail(f"no llama-cpp-python server at {path}: run `make test-servers` (it builds one), or point "
                     "PIXNAV_LLAMA_SERVER_PYTHON at a Python that has llama-cpp-python[server]")
     return path
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="session")
@@ -63,10 +57,5 @@ def llama_server(tmp_path_factory):
             time.sleep(0.2)
         yield url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc)
         sys.stderr.write(f"llama-cpp-python server log: {log}\n")
