@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from pixnav_cli.cli.common import console, out, resolve_config
+from pixnav_cli.cli.common import EXECUTOR_HELP, RAY_ADDRESS_HELP, console, out, resolve_config
 
 app = typer.Typer()
 
@@ -20,8 +20,8 @@ def gen(
     houses: int | None = typer.Option(None, "--houses", help="Distinct houses to draw from (gen.houses)"),
     relabel_with: str | None = typer.Option(None, "--relabel-with", help="DAgger: this checkpoint drives, the expert labels each visited state (gen.relabel_with)"),
     beta: float | None = typer.Option(None, "--beta", help="DAgger: chance a step executes the expert's action instead (gen.relabel_beta)"),
-    executor: str | None = typer.Option(None, "--executor", help="local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"),
-    ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"),
+    executor: str | None = typer.Option(None, "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted or shorter store with the same config"),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing store"),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON"),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from pixnav_cli.cli.common import console, out, resolve_config
+from pixnav_cli.cli.common import EXECUTOR_HELP, RAY_ADDRESS_HELP, console, out, resolve_config
 from pixnav_cli.cli.eval import POLICY_HELP, eval_progress
 
 app = typer.Typer()
@@ -26,8 +26,8 @@ def sweep_cmd(
     protocol: str | None = typer.Option(None, "--protocol", help="strict or pixnav-official (eval.protocol)"),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Most actions per episode (eval.max_steps)"),
     workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
-    executor: str | None = typer.Option(None, "--executor", help="local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"),
-    ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"),
+    executor: str | None = typer.Option(None, "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     report: Path = typer.Option(Path("sweep.json"), "--report", "-o", help="Write the sweep JSON here"),
     plot: Path = typer.Option(Path("sweep.png"), "--plot", help="Write the sweep plot (PNG) here"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (plot, tables, every episode) into this folder"),

@@ -217,12 +217,12 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int,
     `wanted()` is how many episodes are still needed: blocks are not started beyond that many attempts in
     flight (an attempt yields at most one episode), so the end of a run computes no attempts it throws away."""
     blocks = _blocks(cfg, first_attempt)
-    cfg_json = cfg.model_dump_json()
     if workers <= 1 and cfg.executor.kind == "local":  # in this process, one attempt at a time
         for start, stop in blocks:
             for i in range(start, stop):
                 yield run_attempt(cfg, i)
         return
+    cfg_json = cfg.model_dump_json()
     with open_pool(cfg.executor, workers) as pool:
         ahead = 2 * (cfg.gen.workers or pool.cpus)  # on Ray, gen.workers: 0 means the cluster's CPUs
         window: list[tuple[int, int]] = []  # (task id, attempts in it)

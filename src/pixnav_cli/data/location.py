@@ -148,37 +148,34 @@ class DirectoryLocation:
 
 
 # -- object storage --------------------------------------------------------------------------------------
+_FS: dict[bool, Any] = {}  # one s3fs instance per process and kind (asynchronous: the one zarr's event loop drives)
+
+
 def _s3fs(asynchronous: bool = False):
-    try:
-        import s3fs
-    except ImportError:
-        raise StoreError(S3_INSTALL_HINT) from None
-    # no listing cache: another process (a second writer, a killed run's successor) changes the prefix
-    return s3fs.S3FileSystem(asynchronous=asynchronous, use_listings_cache=False, skip_instance_cache=True)
+    """This process's s3fs instance (the asynchronous one is what zarr stores use). Its listings are not
+    cached: another process (a second writer, a killed run's successor) changes the prefix. The
+    asynchronous instance's connection is closed on zarr's loop at exit (s3fs closes only synchronous
+    instances itself, and aiohttp warns about an unclosed session)."""
+    if asynchronous not in _FS:
+        try:
+            import s3fs
+        except ImportError:
+            raise StoreError(S3_INSTALL_HINT) from None
+        fs = _FS[asynchronous] = s3fs.S3FileSystem(asynchronous=asynchronous, use_listings_cache=False,
+                                                   skip_instance_cache=True)
+        if asynchronous:
+            def close() -> None:
+                creator = getattr(fs, "_s3creator", None)
+                if creator is not None:
+                    from zarr.core.sync import sync
 
+                    try:
+                        sync(creator.__aexit__(None, None, None))
+                    except Exception:  # noqa: BLE001 - the loop may already be gone at exit
+                        pass
 
-_ZARR_FS: list = []  # the one asynchronous file system of this process, which zarr's event loop drives
-
-
-def _zarr_fs():
-    """The asynchronous s3fs instance zarr stores use; its connection is closed on zarr's loop at exit
-    (s3fs closes only synchronous instances itself, and aiohttp warns about an unclosed session)."""
-    if not _ZARR_FS:
-        fs = _s3fs(asynchronous=True)
-        _ZARR_FS.append(fs)
-
-        def close() -> None:
-            creator = getattr(fs, "_s3creator", None)
-            if creator is not None:
-                from zarr.core.sync import sync
-
-                try:
-                    sync(creator.__aexit__(None, None, None))
-                except Exception:  # noqa: BLE001 - the loop may already be gone at exit
-                    pass
-
-        atexit.register(close)  # runs before zarr's own loop shutdown (registered earlier, at import)
-    return _ZARR_FS[0]
+            atexit.register(close)  # runs before zarr's own loop shutdown (registered earlier, at import)
+    return _FS[asynchronous]
 
 
 def _s3_error(url: str, exc: Exception) -> StoreError:
@@ -243,7 +240,7 @@ class S3Location:
     def zarr_store(self, read_only: bool) -> Any:
         from zarr.storage import FsspecStore
 
-        return FsspecStore(_zarr_fs(), read_only=read_only, path=self.key)
+        return FsspecStore(_s3fs(asynchronous=True), read_only=read_only, path=self.key)
 
     def prepare(self, overwrite: bool) -> None:
         if not self._bucket_exists():

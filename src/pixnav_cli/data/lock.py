@@ -7,8 +7,8 @@ holds the store. The file stays in the store after the writer is gone: its prese
 a held lock does.
 
 `flock` holds across processes on one machine and on most network file systems that implement it; a
-store on object storage needs a lease instead (an object written with a conditional put and an expiry,
-renewed while the writer runs). Such a backend implements the same two calls, `acquire` and `release`.
+store on object storage holds a lease instead (`data/location.py`'s `S3Lease`, with the same calls:
+`acquire`, `release`, `check`).
 """
 
 from __future__ import annotations

@@ -249,19 +249,17 @@ class TrajectoryStore:
         path = loc.path
         if not loc.exists():
             raise StoreError(f"no dataset at {path}: create one with `pixnav gen --out {path}`")
-        try:
+        zstore = loc.zarr_store(read_only=mode == "r")
+        for last in (False, True):  # a writer may be creating the store right now: look twice
             try:
-                root = zarr.open_group(loc.zarr_store(read_only=mode == "r"), mode=mode)
-            except StoreError:
-                raise
-            except Exception:  # a writer may be creating the store right now: look once more
-                root = zarr.open_group(loc.zarr_store(read_only=mode == "r"), mode=mode)
-        except StoreError:
-            raise
-        except Exception as exc:  # zarr raises several unrelated types here
-            if loc.has_root_metadata():
-                raise _metadata_damaged(path, "zarr.json", exc) from None
-            raise StoreError(f"{path} is not a zarr store ({exc.__class__.__name__}): point to a pixnav dataset directory") from None
+                root = zarr.open_group(zstore, mode=mode)
+                break
+            except Exception as exc:  # zarr raises several unrelated types here
+                if not last:
+                    continue
+                if loc.has_root_metadata():
+                    raise _metadata_damaged(path, "zarr.json", exc) from None
+                raise StoreError(f"{path} is not a zarr store ({exc.__class__.__name__}): point to a pixnav dataset directory") from None
         fmt = root.attrs.get("format")
         if fmt != FORMAT_NAME:
             raise StoreError(

@@ -20,7 +20,7 @@ import numpy as np
 
 from pixnav_cli import odometry
 from pixnav_cli.actions import START_ACTION
-from pixnav_cli.data.location import store_location
+from pixnav_cli.data.location import store_name
 from pixnav_cli.data.relabel import executed_actions
 from pixnav_cli.data.store import TrajectoryStore
 
@@ -34,7 +34,7 @@ class EpisodeDataset:
 
     def __init__(self, path: str | Path, max_steps: int, episodes: int | None = None,
                  cache_size: tuple[int, int] | None = None):
-        self.path = store_location(path).path  # a Path, or an s3:// URL as given
+        self.path = store_name(path)  # a directory, or an s3:// URL as given
         self.max_steps = max_steps
         store = TrajectoryStore.open(self.path)  # raises StoreError naming the fix
         self.config = store.config

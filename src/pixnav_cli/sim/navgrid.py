@@ -103,20 +103,8 @@ class NavGrid:
 
     def nearest_navigable(self, xy, max_dist_m: float | None = None) -> np.ndarray | None:
         """The navigable cell centre nearest to xy (xy itself if navigable), None if none within max_dist_m."""
-        xy = np.asarray(xy, float)
-        if self.is_navigable(xy):
-            return xy.copy()
-        if not hasattr(self, "_nearest_idx"):
-            _, idx = ndimage.distance_transform_edt(~self.free, return_indices=True)
-            self._nearest_idx = idx
-        ij = np.clip(self.to_cell(xy), 0, np.array(self.free.shape) - 1)
-        cell = self._nearest_idx[:, ij[0], ij[1]]
-        if not self.free[cell[0], cell[1]]:
-            return None
-        p = self.to_world(cell)
-        if max_dist_m is not None and np.linalg.norm(p - xy) > max_dist_m:
-            return None
-        return p
+        p, found = self.nearest_navigable_many(np.asarray(xy, float)[None], max_dist_m)
+        return p[0] if found[0] else None
 
     def nearest_navigable_many(self, xy, max_dist_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """`nearest_navigable` of each point of (N, 2) `xy` at once: (points (N, 2), found (N,) bool);
