@@ -65,6 +65,12 @@ class StoreLocation(Protocol):
     def writer_lock(self) -> Lock: ...
 
 
+def _bookkeeping(name: str) -> bool:
+    """pixnav's own objects in a store, not its content: the writer lock and writability probes (a reader
+    that sees only these while a writer is starting finds no dataset, rather than a broken one)."""
+    return name.rsplit("/", 1)[-1].startswith(".pixnav-")
+
+
 def is_url(path: str | Path) -> bool:
     return isinstance(path, str) and "://" in path
 
@@ -115,7 +121,7 @@ class DirectoryLocation:
         self.path.mkdir(parents=True, exist_ok=True)
 
     def children(self) -> list[str]:
-        return [c.name for c in self.path.iterdir() if c.name != LOCK_NAME] if self.path.is_dir() else []
+        return [c.name for c in self.path.iterdir() if not _bookkeeping(c.name)] if self.path.is_dir() else []
 
     def clear(self) -> None:
         for child in self.path.iterdir():
@@ -228,8 +234,9 @@ class S3Location:
     def exists(self) -> bool:
         if not self._bucket_exists():
             return False
-        page = self._call(self.fs.call_s3, "list_objects_v2", Bucket=self.bucket, Prefix=self.prefix + "/", MaxKeys=2)
-        return any(not o["Key"].endswith("/" + LOCK_NAME) for o in page.get("Contents", []))  # more than a lease
+        page = self._call(self.fs.call_s3, "list_objects_v2", Bucket=self.bucket, Prefix=self.prefix + "/",
+                          StartAfter=f"{self.prefix}/.pixnav-~", MaxKeys=1)  # bookkeeping sorts first: skip it
+        return any(not _bookkeeping(o["Key"]) for o in page.get("Contents", []))
 
     def is_file(self) -> bool:
         return False  # a prefix is never a file
@@ -251,7 +258,7 @@ class S3Location:
             names = self._call(self.fs.ls, self.key, detail=False)
         except FileNotFoundError:
             return []
-        return [n.rsplit("/", 1)[-1] for n in names if n.rsplit("/", 1)[-1] != LOCK_NAME]
+        return [n.rsplit("/", 1)[-1] for n in names if not _bookkeeping(n)]
 
     def clear(self) -> None:
         keys = [k for k in self._call(self.fs.find, self.key) if not k.endswith("/" + LOCK_NAME)]

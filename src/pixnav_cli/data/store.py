@@ -559,7 +559,7 @@ class TrajectoryWriter:
             root.create_array(f"meta/{name}", shape=(0, *tail), chunks=(4096, *tail), dtype=dtype,
                               compressors=_compressors("zstd"))
         root.create_array("meta/episode_ends", shape=(0,), chunks=(4096,), dtype="int64", compressors=_compressors("zstd"))
-        root.attrs.update(
+        root.update_attributes(  # one metadata write (attrs.update writes once per key: a reader could see half)
             {
                 "format": FORMAT_NAME,
                 "version": FORMAT_VERSION,
