@@ -25,8 +25,8 @@ class GlobalOptions:
     verbose: int = 0
 
 
-#: help of the --executor and --ray-address flags (gen, eval, sweep-camera)
-EXECUTOR_HELP = "local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli[ray]') (executor.kind)"
+#: help of the --executor and --ray-address flags (gen, eval, sweep-camera); \\[ keeps rich from reading [ray] as markup
+EXECUTOR_HELP = "local (worker processes here) or ray (a Ray cluster; pip install 'pixnav-cli\\[ray]') (executor.kind)"
 RAY_ADDRESS_HELP = "Ray cluster: auto, HOST:PORT or ray://HOST:PORT (executor.ray_address)"
 
 
