@@ -30,11 +30,11 @@ def untrained_checkpoint(cfg, preset: str, folder: Path) -> Path:
     import torch
 
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     torch.manual_seed(0)
     c = with_overrides(cfg, **{"model.preset": preset})
-    return save_checkpoint(folder / preset, PixNavPolicy(PixNavConfig.from_section(c.model)), c, {"step": 0})
+    return save_checkpoint(folder / preset, PixNavPolicy(PixNavSizes.from_section(c.model)), c, {"step": 0})
 
 
 def measure(cfg, name: str, label: str | None = None) -> dict:

@@ -27,7 +27,7 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.config.policy import ModelConfig
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
 from pixnav_cli.policy.dataset import EpisodeDataset, StepBatchSampler, collate_episodes
-from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 from pixnav_cli.policy.runner import PolicyRunner
 from pixnav_cli.policy.train import make_optimizer, train_step
 
@@ -35,7 +35,7 @@ H, W = 120, 160
 
 
 def build(preset: str, **kw) -> PixNavPolicy:
-    return PixNavPolicy(PixNavConfig.from_section(ModelConfig(preset=preset, **kw)))
+    return PixNavPolicy(PixNavSizes.from_section(ModelConfig(preset=preset, **kw)))
 
 
 def frames(t: int, seed: int = 0) -> np.ndarray:

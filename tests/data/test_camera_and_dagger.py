@@ -78,12 +78,12 @@ def learner(tmp_path_factory):
 
     from pixnav_cli.config import with_overrides
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     cfg = with_overrides(small_cfg(), **{"model.preset": "tiny", "model.prev_action": True, "model.early_fusion": True})
     torch.manual_seed(0)
     stem = tmp_path_factory.mktemp("learner") / "ckpt"
-    save_checkpoint(stem, PixNavPolicy(PixNavConfig.from_section(cfg.model)).eval(), cfg, {"step": 0})
+    save_checkpoint(stem, PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval(), cfg, {"step": 0})
     return str(stem) + ".safetensors"
 
 

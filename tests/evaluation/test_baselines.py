@@ -7,7 +7,7 @@ from pixnav_cli import odometry
 from pixnav_cli.actions import Action
 from pixnav_cli.evaluation.evaluate import evaluate
 from pixnav_cli.evaluation.policies import EpisodeStart, HeuristicPolicy, baseline_names, make_policy
-from pixnav_cli.evaluation.protocol import Protocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 from tests.evaluation.conftest import small_cfg
 
 
@@ -40,7 +40,7 @@ def test_heuristic_runs_on_the_same_episodes(cfg):
 
 def test_heuristic_turns_toward_the_goal_pixel_and_walks():
     cfg = small_cfg()
-    pol = HeuristicPolicy(cfg, Protocol.from_config(cfg))
+    pol = HeuristicPolicy(cfg, EvalProtocol.from_config(cfg))
     frame = np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8)
     w, h = cfg.camera.width, cfg.camera.height
     # a floor pixel far to the left: turn left first, then walk
@@ -60,7 +60,7 @@ def test_random_is_reproducible_and_registry_lists_baselines():
     cfg = small_cfg()
     assert baseline_names() == ["expert", "heuristic", "random"]
     frame = np.zeros((8, 8, 3), np.uint8)
-    a, b = make_policy("random", cfg, Protocol.from_config(cfg)), make_policy("random", cfg, Protocol.from_config(cfg))
+    a, b = make_policy("random", cfg, EvalProtocol.from_config(cfg)), make_policy("random", cfg, EvalProtocol.from_config(cfg))
     a.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
     b.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
     assert [a.act(None, False).action for _ in range(20)] == [b.act(None, False).action for _ in range(20)]

@@ -7,7 +7,7 @@ import pytest
 
 from pixnav_cli.config import load_config
 from pixnav_cli.evaluation.metrics import bootstrap_interval, path_length, spl, summarize, wilson_interval
-from pixnav_cli.evaluation.protocol import Protocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 from pixnav_cli.evaluation.rollout import run_episode
 from tests.evaluation.gridworld import GridWorld, Scripted, spec
 
@@ -27,7 +27,7 @@ def rollout(cfg, actions, stop=True, **flags):
     world = GridWorld(cfg)
     g = world.navgrid.geodesic(np.array(START), np.array(GOAL))
     sp = spec(START, GOAL, g)
-    row = run_episode(world, sp, world.render(), Scripted(actions, stop), Protocol.from_config(cfg), cfg)
+    row = run_episode(world, sp, world.render(), Scripted(actions, stop), EvalProtocol.from_config(cfg), cfg)
     return row, g, world
 
 
@@ -75,9 +75,9 @@ def test_strict_needs_stop_and_official_forces_it_at_step_32(cfg):
 
 
 def test_official_success_needs_no_stop_but_strict_inequality():
-    p = Protocol.from_config(load_config(flags={"eval.protocol": "pixnav-official"}))
+    p = EvalProtocol.from_config(load_config(flags={"eval.protocol": "pixnav-official"}))
     assert p.success(False, 0.99) and not p.success(True, 1.0)
-    s = Protocol.from_config(load_config())
+    s = EvalProtocol.from_config(load_config())
     assert s.success(True, 1.0) and not s.success(False, 0.1)
 
 

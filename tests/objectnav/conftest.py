@@ -53,9 +53,9 @@ def tiny_checkpoint(tmp_path_factory):
 
     from pixnav_cli.config import with_overrides
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     torch.manual_seed(0)
     cfg = with_overrides(load_config(), **{"model.preset": "tiny"})
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
     return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0})

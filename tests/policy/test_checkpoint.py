@@ -7,13 +7,13 @@ from safetensors.torch import save_file
 from pixnav_cli.config import with_overrides
 from pixnav_cli.errors import CheckpointError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint, save_checkpoint
-from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
 
 def test_checkpoint_round_trips_weights_config_and_meta(tiny_cfg, tmp_path):
     cfg = with_overrides(tiny_cfg, **{"model.use_distance": False, "camera.hfov_deg": 90})
     torch.manual_seed(3)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
     model.obs_encoder.bn1.running_mean.add_(0.5)  # buffers travel too
     path = save_checkpoint(tmp_path / "run" / "best", model, cfg, {"step": 12, "val": {"loss": 0.5}})
     assert path == tmp_path / "run" / "best.safetensors"
@@ -29,7 +29,7 @@ def test_checkpoint_round_trips_weights_config_and_meta(tiny_cfg, tmp_path):
 
 def test_hash_depends_on_weights_only(tiny_cfg, tmp_path):
     torch.manual_seed(0)
-    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model))
     a = save_checkpoint(tmp_path / "a", model, tiny_cfg, {"step": 1})
     b = save_checkpoint(tmp_path / "b", model, tiny_cfg, {"step": 2})
     assert checkpoint_hash(a) == checkpoint_hash(b)
@@ -39,7 +39,7 @@ def test_hash_depends_on_weights_only(tiny_cfg, tmp_path):
 
 
 def test_resolve_checkpoint_understands_dirs_stems_and_names_the_fix(tiny_cfg, tmp_path):
-    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model))
     save_checkpoint(tmp_path / "last", model, tiny_cfg)
     assert resolve_checkpoint(tmp_path) == tmp_path / "last.safetensors"
     save_checkpoint(tmp_path / "best", model, tiny_cfg)

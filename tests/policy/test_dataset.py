@@ -52,9 +52,9 @@ def test_missing_store_names_the_fix(tmp_path):
 
 
 def test_the_frame_cache_holds_exactly_what_the_model_would_see(stores, tiny_cfg):
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
-    model = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model)).eval()
+    model = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
     size = (model.cfg.input_height, model.cfg.input_width)
     plain, cached = EpisodeDataset(stores[0], 64), EpisodeDataset(stores[0], 64, cache_size=size)
     for i in (0, 5, 15):
@@ -86,7 +86,7 @@ def test_odometry_in_training_is_what_the_runner_computes_on_the_robot(tmp_path)
     """Train/inference parity of model.dead_reckoning on a generated store with collisions: stepping a runner
     through an episode's executed actions and bump flags gives the dataset's features at every step."""
     from pixnav_cli.config import with_overrides
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
     from pixnav_cli.policy.runner import PolicyRunner
     from tests.policy.synthetic import make_store
 
@@ -94,7 +94,7 @@ def test_odometry_in_training_is_what_the_runner_computes_on_the_robot(tmp_path)
     ds = EpisodeDataset(path, max_steps=64)
     ds.collided[::3] = True  # bumps: a MoveAhead before one did not move
     cfg = with_overrides(ds.config, **{"model.preset": "tiny", "model.dead_reckoning": True, "model.prev_action": True})
-    runner = PolicyRunner(PixNavPolicy(PixNavConfig.from_section(cfg.model)).eval(), cfg)
+    runner = PolicyRunner(PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval(), cfg)
     for i in range(len(ds)):
         item = ds[i]
         s, e = int(ds.starts[i]), int(ds.starts[i]) + len(item["action"])

@@ -4,11 +4,11 @@ import torch
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.config.policy import ModelConfig
 from pixnav_cli.errors import ConfigError
-from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy, goal_mask
+from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes, goal_mask
 
 
 def build(preset="tiny", **kw):
-    return PixNavPolicy(PixNavConfig.from_section(ModelConfig(preset=preset, **kw)))
+    return PixNavPolicy(PixNavSizes.from_section(ModelConfig(preset=preset, **kw)))
 
 
 def test_paper_preset_has_the_paper_parameter_count():

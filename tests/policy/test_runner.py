@@ -7,13 +7,13 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import with_overrides
 from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import save_checkpoint
-from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy, previous_actions
+from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes, previous_actions
 from pixnav_cli.policy.runner import PolicyRunner
 
 
 def make(cfg, seed=0):
     torch.manual_seed(seed)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
     # make BatchNorm statistics non-trivial so eval-mode encoders are exercised for real
     with torch.no_grad():
         t = min(4, cfg.model.max_steps)

@@ -149,14 +149,14 @@ def test_init_from_a_checkpoint_without_dead_reckoning_starts_with_the_same_outp
 
     from pixnav_cli import odometry
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
     from pixnav_cli.policy.train import _load_init
 
     torch.manual_seed(0)
-    old = PixNavPolicy(PixNavConfig.from_section(tiny_cfg.model)).eval()
+    old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
     path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
     grown_cfg = with_overrides(tiny_cfg, **{"model.dead_reckoning": True})
-    grown = PixNavPolicy(PixNavConfig.from_section(grown_cfg.model)).eval()
+    grown = PixNavPolicy(PixNavSizes.from_section(grown_cfg.model)).eval()
     _load_init(grown, str(path), grown_cfg)
     rgb = torch.randint(0, 255, (1, 3, 120, 160, 3), dtype=torch.uint8)
     odo = torch.randn(1, 3, odometry.FEATURES)
@@ -167,4 +167,4 @@ def test_init_from_a_checkpoint_without_dead_reckoning_starts_with_the_same_outp
     # any other difference in the model config is still refused
     other = with_overrides(tiny_cfg, **{"model.dead_reckoning": True, "model.keypoints": 4})
     with pytest.raises(CheckpointError, match="model config differs"):
-        _load_init(PixNavPolicy(PixNavConfig.from_section(other.model)), str(path), other)
+        _load_init(PixNavPolicy(PixNavSizes.from_section(other.model)), str(path), other)

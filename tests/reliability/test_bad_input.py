@@ -153,10 +153,10 @@ def test_dry_run_replays_a_video_without_the_robot(tmp_path, store):
     import cv2
 
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     cfg = PixnavConfig.model_validate({"model": {"preset": "tiny"}})
-    save_checkpoint(tmp_path / "m", PixNavPolicy(PixNavConfig.from_section(cfg.model)), cfg, {"step": 0})
+    save_checkpoint(tmp_path / "m", PixNavPolicy(PixNavSizes.from_section(cfg.model)), cfg, {"step": 0})
     video = tmp_path / "walk.avi"
     w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 5, (160, 120))
     for i in range(6):

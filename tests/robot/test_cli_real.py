@@ -17,11 +17,11 @@ def ckpt(tmp_path_factory):
     import torch
 
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny"})
     torch.manual_seed(0)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
     return str(save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0}))
 
 
@@ -93,11 +93,11 @@ def test_sim_drive_with_a_checkpoint_uses_its_camera(runner, cli, tmp_path):
 
     from pixnav_cli.data.inspect import verify_store
     from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny", "camera.hfov_deg": 90.0, "camera.width": 128, "camera.height": 96})
     torch.manual_seed(1)
-    ckpt = save_checkpoint(tmp_path / "wide", PixNavPolicy(PixNavConfig.from_section(cfg.model)), cfg, {"step": 0})
+    ckpt = save_checkpoint(tmp_path / "wide", PixNavPolicy(PixNavSizes.from_section(cfg.model)), cfg, {"step": 0})
     sets = ["scene.split=val", "scene.seed=0", "scene.max_rooms=4", "robot.backend={type: sim, start_seed: 1}"]
     res = runner.invoke(cli, [*[a for s in sets for a in ("--set", s)], "drive", "--policy", str(ckpt), "--pixel", "64,90",
                               "--max-steps", "3", "--record", str(tmp_path / "rec"), "--json"])

@@ -2,7 +2,7 @@
 
 Model sizes come from a preset (`paper`, `small`, `tiny`); any size field left at null takes the preset's
 value, so `--set model.preset=small --set model.n_layer=3` changes only the depth. The concrete sizes are
-resolved by `pixnav_cli.policy.model.PixNavConfig.from_section`.
+resolved by `pixnav_cli.policy.model.PixNavSizes.from_section`.
 """
 
 from typing import Literal

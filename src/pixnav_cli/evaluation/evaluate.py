@@ -21,7 +21,7 @@ from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, episode_slot
 from pixnav_cli.evaluation.metrics import summarize
 from pixnav_cli.evaluation.parallel import run_groups
 from pixnav_cli.evaluation.policies import make_policy
-from pixnav_cli.evaluation.protocol import Protocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 from pixnav_cli.evaluation.rollout import EpisodeTrace, run_episode
 
 REPORT_FORMAT = "pixnav-eval"
@@ -54,7 +54,7 @@ def _state(cfg_json: str, policy_name: str):
         if _STATE.get("worlds") is not None:
             _STATE["worlds"].close()
         cfg = PixnavConfig.model_validate_json(cfg_json)
-        protocol = Protocol.from_config(cfg)
+        protocol = EvalProtocol.from_config(cfg)
         _STATE.update(key=key, cfg=cfg, protocol=protocol, worlds=WorldCache(cfg),
                       policy=make_policy(policy_name, cfg, protocol))
     return _STATE
@@ -116,7 +116,7 @@ def evaluate(
     progress: Callable[[EvalProgress], None] | None = None,
 ) -> dict:
     """Evaluate `policy_name` (expert, random, heuristic or a checkpoint) with `cfg.eval`; returns the report."""
-    protocol = Protocol.from_config(cfg)
+    protocol = EvalProtocol.from_config(cfg)
     policy_info = make_policy(policy_name, cfg, protocol).describe()  # fails early on a bad checkpoint
     workers = cfg.eval.workers or (os.cpu_count() or 1)
     if video_dir is not None:
@@ -142,7 +142,7 @@ def evaluate(
     return build_report(cfg, protocol, policy_info, rows, elapsed_s=time.perf_counter() - t0, workers=workers)
 
 
-def build_report(cfg: PixnavConfig, protocol: Protocol, policy_info: dict, rows: list[dict], *,
+def build_report(cfg: PixnavConfig, protocol: EvalProtocol, policy_info: dict, rows: list[dict], *,
                  elapsed_s: float, workers: int) -> dict:
     e = cfg.eval
     levels = {}

@@ -24,7 +24,7 @@ import numpy as np
 from pixnav_cli import odometry
 from pixnav_cli.actions import NUM_ACTIONS, Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.evaluation.protocol import Protocol as EvalProtocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 
 
 @dataclass

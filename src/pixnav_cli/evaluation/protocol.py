@@ -14,7 +14,7 @@ from pixnav_cli.config import PixnavConfig
 
 
 @dataclass(frozen=True)
-class Protocol:
+class EvalProtocol:
     name: str  # strict | pixnav-official
     success_distance_m: float
     stop_required: bool  # success needs a Stop action of the agent's own
@@ -24,7 +24,7 @@ class Protocol:
     forbid_ahead_after_collision: bool  # learned policies: MoveAhead masked right after a collision
 
     @classmethod
-    def from_config(cls, cfg: PixnavConfig) -> Protocol:
+    def from_config(cls, cfg: PixnavConfig) -> EvalProtocol:
         e = cfg.eval
         official = e.protocol == "pixnav-official"
         return cls(

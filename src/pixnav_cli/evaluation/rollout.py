@@ -11,7 +11,7 @@ from pixnav_cli.actions import Action
 from pixnav_cli.data.episodes import EpisodeSpec, goal_visibility
 from pixnav_cli.evaluation.metrics import spl
 from pixnav_cli.evaluation.policies import EpisodeStart, EvalPolicy, Oracle
-from pixnav_cli.evaluation.protocol import Protocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 
 
 @dataclass
@@ -27,7 +27,7 @@ class EpisodeTrace:
     xy: list[tuple[float, float]] = field(default_factory=list)  # positions, start included
 
 
-def run_episode(world, spec: EpisodeSpec, first_obs, policy: EvalPolicy, protocol: Protocol, cfg,
+def run_episode(world, spec: EpisodeSpec, first_obs, policy: EvalPolicy, protocol: EvalProtocol, cfg,
                 trace: EpisodeTrace | None = None) -> dict:
     """Roll `policy` out on `spec` in `world` (already holding the spec's house); returns the result row."""
     world.reset(spec.start)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.evaluation.protocol import Protocol
+from pixnav_cli.evaluation.protocol import EvalProtocol
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,8 @@ class ObjectNavProtocol:
     def to_dict(self) -> dict:
         return {**asdict(self), "stop_required": True}
 
-    def policy_protocol(self, cfg: PixnavConfig) -> Protocol:
+    def policy_protocol(self, cfg: PixnavConfig) -> EvalProtocol:
         """The pixel-goal protocol the low-level policy is built with (its collision rule; no forced stop)."""
-        return Protocol(name="objectnav-subgoal", success_distance_m=cfg.gen.success_distance_m, stop_required=True,
+        return EvalProtocol(name="objectnav-subgoal", success_distance_m=cfg.gen.success_distance_m, stop_required=True,
                         strict_inequality=False, max_steps=self.policy_steps, forced_stop_step=None,
                         forbid_ahead_after_collision=cfg.eval.forbid_ahead_after_collision)

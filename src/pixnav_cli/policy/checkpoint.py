@@ -136,11 +136,11 @@ def load_checkpoint(path: str | Path, device: str = "cpu"):
     import torch
     from safetensors.torch import load_file
 
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     path = resolve_checkpoint(path)
     cfg, meta = read_header(path)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model))
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
     tensors = load_file(str(path), device="cpu")
     try:
         model.load_state_dict(tensors, strict=True)

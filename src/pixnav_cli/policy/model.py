@@ -28,7 +28,7 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 @dataclass
-class PixNavConfig:
+class PixNavSizes:
     resnet_width: int = 64
     d_goal: int = 256
     d_model: int = 768
@@ -52,7 +52,7 @@ class PixNavConfig:
     dead_reckoning: bool = False
 
     @classmethod
-    def from_section(cls, section) -> PixNavConfig:
+    def from_section(cls, section) -> PixNavSizes:
         """Concrete sizes from the `model` config section (preset + overrides)."""
         return cls(
             **section.sizes(),
@@ -151,7 +151,7 @@ class ResNet18(nn.Module):
 
 
 class CausalSelfAttention(nn.Module):
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         assert cfg.d_model % cfg.n_head == 0, "d_model must be divisible by n_head"
         self.n_head = cfg.n_head
@@ -184,7 +184,7 @@ class CausalSelfAttention(nn.Module):
 class CrossAttention(nn.Module):
     """Attention from the tokens to the memory (the goal token)."""
 
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.n_head = cfg.n_head
         self.q = nn.Linear(cfg.d_model, cfg.d_model)
@@ -204,7 +204,7 @@ class CrossAttention(nn.Module):
 
 
 class MLP(nn.Module):
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.c_fc = nn.Linear(cfg.d_model, cfg.d_ffn)
         self.c_proj = nn.Linear(cfg.d_ffn, cfg.d_model)
@@ -215,7 +215,7 @@ class MLP(nn.Module):
 
 
 class Block(nn.Module):
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.ln_1 = nn.LayerNorm(cfg.d_model)
         self.attn = CausalSelfAttention(cfg)
@@ -243,7 +243,7 @@ class GoalFusion(nn.Module):
     With `prev_action` (not in the paper) each token also gets an embedding of the previous action, and with
     `dead_reckoning` (not in the paper) a projection of the dead-reckoned goal vector (pixnav_cli.odometry)."""
 
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.use_fusion = cfg.use_fusion
         self.memory_proj = nn.Linear(cfg.d_goal, cfg.d_model)
@@ -273,7 +273,7 @@ class GoalFusion(nn.Module):
 class TrackingHead(nn.Module):
     """The goal's pixel in the current frame, as (x, y) / (W - 1, H - 1)."""
 
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.proj = nn.Linear(cfg.d_model, 2)
 
@@ -284,7 +284,7 @@ class TrackingHead(nn.Module):
 class TemporalDistanceHead(nn.Module):
     """Steps remaining to Stop. The linear layer predicts steps / max_steps, so its bias starts in range."""
 
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.proj = nn.Linear(cfg.d_model, 1)
         self.scale = float(cfg.max_steps)
@@ -349,7 +349,7 @@ def denormalise_pixel(uv, width: int, height: int):
 
 
 class PixNavPolicy(nn.Module):
-    def __init__(self, cfg: PixNavConfig):
+    def __init__(self, cfg: PixNavSizes):
         super().__init__()
         self.cfg = cfg
         self.goal_encoder = ResNet18(cfg.goal_channels, cfg.resnet_width, cfg.d_goal)

@@ -321,7 +321,7 @@ def train_policy(
     import torch
 
     from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset, SequentialBatches, StepBatchSampler
-    from pixnav_cli.policy.model import PixNavConfig, PixNavPolicy
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
     tcfg, out_dir = cfg.train, Path(out_dir)
     datas = [store_name(p) for p in (data if isinstance(data, list | tuple) else [data])]  # directories or s3:// URLs
@@ -334,7 +334,7 @@ def train_policy(
     autocast = _autocast_factory(device, tcfg.amp)
 
     torch.manual_seed(tcfg.seed)
-    model = PixNavPolicy(PixNavConfig.from_section(cfg.model)).to(dev)
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model)).to(dev)
     if device == "cuda" and tcfg.amp:
         model = model.to(memory_format=torch.channels_last)
     opt, sched = make_optimizer(model, tcfg)
@@ -361,7 +361,7 @@ def train_policy(
 
         train_model = DistributedDataParallel(model, device_ids=[dist.local_rank] if device == "cuda" else None)
 
-    size = tuple(PixNavConfig.from_section(cfg.model).to_dict()[k] for k in ("input_height", "input_width"))
+    size = tuple(PixNavSizes.from_section(cfg.model).to_dict()[k] for k in ("input_height", "input_width"))
     cache = size if tcfg.cache_frames else None
     parts = [EpisodeDataset(p, cfg.model.max_steps, episodes=tcfg.episodes if i == 0 else None, cache_size=cache)
              for i, p in enumerate(datas)]
