@@ -58,7 +58,7 @@ class PromptTemplate(BaseModel):
 
 
 def default_prompts_dir() -> Path:
-    """The packaged templates (`src/pixnav_cli/planner/prompts`, a link to the repository's `prompts/`)."""
+    """The packaged templates (`src/pixnav_cli/planner/prompts/`; the repository's `prompts/` links here)."""
     return Path(__file__).resolve().parent / "prompts"
 
 
