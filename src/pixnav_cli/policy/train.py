@@ -19,10 +19,20 @@ from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.location import store_name
+from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.augment import augment_batch
-from pixnav_cli.policy.checkpoint import read_header, save_checkpoint, stem_of
-from pixnav_cli.policy.loggers import make_loggers, resolve_logger, val_track_pictures
+from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
+from pixnav_cli.policy.dataset import (
+    ConcatEpisodes,
+    EpisodeDataset,
+    SequentialBatches,
+    StepBatchSampler,
+    collate_episodes,
+)
+from pixnav_cli.policy.loggers import make_loggers, resolve_logger
+from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+from pixnav_cli.policy.pictures import val_track_pictures
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
 RUN_FILES = ("metrics.jsonl", "last.safetensors", "last.json", "last.optim.pt", "best.safetensors", "best.json")
@@ -44,7 +54,6 @@ class TrainSummary:
 
 def check_store(path: str | Path, cfg: PixnavConfig) -> None:
     """Refuse, before any step, an empty store or one whose camera resolution is not the run's."""
-    from pixnav_cli.data.store import TrajectoryStore
 
     store = TrajectoryStore.open(path)
     if store.num_episodes == 0:
@@ -157,6 +166,20 @@ def forward_batch(model, batch: dict) -> dict:
     return model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"], batch["prev_action"], batch["odometry"])
 
 
+def predict_track(model, item: dict, device):
+    """The model's goal-pixel track for one dataset item: (T, 2) numpy in [0, 1], or None without a tracking
+    head. Runs in eval mode and restores the model's mode."""
+    import torch
+
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        out = forward_batch(model, to_device(collate_episodes([item]), device))
+    model.train(was)
+    pred = out.get("track")
+    return None if pred is None else pred[0].float().cpu().numpy()
+
+
 def train_step(model, batch: dict, opt, sched, tcfg, width: int, height: int, autocast=None) -> dict:
     """One optimizer step on a collated batch (already on the model's device) -> float metrics."""
     import contextlib
@@ -231,7 +254,6 @@ def _loader(dataset, sampler, tcfg, device: str, seed: int):
     import torch
     from torch.utils.data import DataLoader
 
-    from pixnav_cli.policy.dataset import collate_episodes
 
     return DataLoader(
         dataset,
@@ -320,9 +342,6 @@ def train_policy(
     """
     import torch
 
-    from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset, SequentialBatches, StepBatchSampler
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
-
     tcfg, out_dir = cfg.train, Path(out_dir)
     datas = [store_name(p) for p in (data if isinstance(data, list | tuple) else [data])]  # directories or s3:// URLs
     for path in datas + ([val] if val else []):
@@ -404,7 +423,7 @@ def train_policy(
         if val_loader is not None and ((tcfg.val_interval and step % tcfg.val_interval == 0) or step == tcfg.steps):
             val_metrics = {"step": step, "split": "val"} | evaluate(model, val_loader, tcfg, W, H, dev, autocast)
             log.log(val_metrics)
-            for i, picture in zip(pictures, val_track_pictures(model, vds, pictures, dev, W, H), strict=True):
+            for i, picture in zip(pictures, val_track_pictures(lambda item: predict_track(model, item, dev), vds, pictures, W, H), strict=True):
                 log.image(f"val/track_episode_{i}", step, picture)
             if val_metrics["loss"] < best:
                 best = val_metrics["loss"]
@@ -434,7 +453,6 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs)."""
     from safetensors.torch import load_file
 
-    from pixnav_cli.policy.checkpoint import resolve_checkpoint
 
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
