@@ -32,6 +32,7 @@ from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.evaluation.policies import EpisodeStart, Oracle, make_policy
 from pixnav_cli.objectnav.episodes import ObjectNavEpisode, Viewpoints
 from pixnav_cli.objectnav.protocol import ObjectNavProtocol
+from pixnav_cli.planner.pipeline import plan
 from pixnav_cli.sim.camera import AgentPose, unproject
 
 #: one letter per action in `AgentTrace.phases`
@@ -171,51 +172,11 @@ def face_view(run: EpisodeRunner, from_angle_deg: float, to_angle_deg: float) ->
     return n
 
 
-class RandomExplorer:
-    """The `random` baseline's stages 3-4: adjacency clusters; a target in sight is exploited as by the
-    `prior` planner; otherwise a uniformly random view's floor (seeded by episode and cycle)."""
-
-    def __init__(self, cfg, session, rng: np.random.Generator):
-        from pixnav_cli.planner.planners import PriorPlanner
-
-        self.prior = PriorPlanner(cfg, session)
-        self.rng = rng
-        self.scores = None
-
-    def cluster(self, summary):
-        return self.prior.cluster(summary)
-
-    def decide(self, target, summary, graph, memory):
-        from pixnav_cli.planner.priors import mentions
-        from pixnav_cli.planner.types import Decision
-
-        if any(mentions(v.objects, target) for v in summary.views):
-            decision = self.prior.decide(target, summary, graph, memory)
-            self.scores = self.prior.scores
-            return decision
-        ids = [v.id for v in summary.views]
-        pick = int(ids[int(self.rng.integers(len(ids)))])
-        self.scores = {i: float(i == pick) for i in ids}
-        return Decision(view_id=pick, goal="floor", target_in_sight=False,
-                        reason=f"no {target} in sight; view {pick} drawn uniformly from {len(ids)} views (random exploration)")
-
-
-def run_random_planner(target: str, panorama, pcfg, memory, session, rng):
-    """The five stages with `RandomExplorer` in place of a registered planner (mirrors `planner.plan`)."""
-    from pixnav_cli.planner.grounding import ground
-    from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
-    from pixnav_cli.planner.types import PlanResult
-
-    planner = RandomExplorer(pcfg, session, rng)
-    captions = perceive(panorama, pcfg, session)
-    summary = summarize(captions, panorama, pcfg, session)
-    graph = planner.cluster(summary)
-    decision = planner.decide(target, summary, graph, memory)
-    goal = ground(decision, panorama, pcfg, session)
-    return PlanResult(target=target, planner="random", perception=resolve_perception(pcfg, panorama.source),
-                      grounding=goal.backend, captions=captions, summary=summary, graph=graph, decision=decision,
-                      goal=goal, templates=dict(sorted(session.prompts.used.items())), usage=session.usage,
-                      scores=planner.scores, config={**pcfg.model_dump(mode="json"), "type": "random"})
+def planner_config(cfg: PixnavConfig):
+    """The planner config the agent plans with: `planner.*` with the type of `objectnav.planner` (the
+    `random` planner runs with the `prior` planner's: its stages need no model beyond those)."""
+    kind = "prior" if cfg.objectnav.planner == "random" else cfg.objectnav.planner
+    return cfg.planner.model_copy(update={"type": kind})
 
 
 def goal_from_pixel(view, pixel: tuple[int, int], pose: AgentPose, grid, cfg: PixnavConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -267,9 +228,7 @@ class ObjectNavAgent:
         self.protocol = ObjectNavProtocol.from_config(cfg)
         self.policy = make_policy(policy_name, cfg, self.protocol.policy_protocol(cfg))
         self.planner_name = cfg.objectnav.planner
-        # the random baseline runs the stages itself; its stages need no model beyond the prior planner's
-        kind = "prior" if self.planner_name == "random" else self.planner_name
-        self.pcfg = cfg.planner.model_copy(update={"type": kind})
+        self.pcfg = planner_config(cfg)
         self.transport = transport
 
     def describe(self) -> dict:
@@ -278,11 +237,7 @@ class ObjectNavAgent:
                 "grounding": self.cfg.planner.grounding.type, "policy": self.policy.describe()}
 
     def _plan(self, target: str, panorama, memory, session, rng):
-        from pixnav_cli.planner.pipeline import plan
-
-        if self.planner_name == "random":
-            return run_random_planner(target, panorama, self.pcfg, memory, session, rng)
-        return plan(target, panorama, self.pcfg, memory, session=session)
+        return plan(target, panorama, self.pcfg, memory, session=session, planner=self.planner_name, rng=rng)
 
     def run(self, world, episode: ObjectNavEpisode, viewpoints: Viewpoints, record_frames: bool = False) -> tuple[dict, AgentTrace]:
         """Run one episode in `world` (holding the episode's house); returns (result row, trace)."""

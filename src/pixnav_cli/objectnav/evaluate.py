@@ -92,21 +92,12 @@ def _run_all(cfg: PixnavConfig, policy_name: str, workers: int, video_dir: Path 
 
 # -- parent side -------------------------------------------------------------------------------------
 def check_endpoints(cfg: PixnavConfig) -> None:
-    """Fail before any episode when the run needs a model endpoint that is not configured."""
-    from pixnav_cli.errors import LLMError
-    from pixnav_cli.planner.client import no_endpoint_message, resolve_endpoint
+    """Fail before any episode when the run needs a model endpoint that is not configured (the agent's
+    panoramas come from the simulator)."""
+    from pixnav_cli.objectnav.agent import planner_config
+    from pixnav_cli.planner.pipeline import check_endpoints as check_planner_endpoints
 
-    roles = set()
-    if cfg.objectnav.planner == "llm":
-        roles.add("llm")
-    if cfg.planner.perception == "vlm":
-        roles |= {"llm", "vlm"}
-    if cfg.planner.grounding.type == "vlm":
-        roles.add("vlm")
-    for role in sorted(roles):
-        ep = resolve_endpoint(cfg.planner, role)
-        if not ep.base_url or not ep.model:
-            raise LLMError(no_endpoint_message(role))
+    check_planner_endpoints(planner_config(cfg), "sim")
 
 
 def evaluate_objectnav(

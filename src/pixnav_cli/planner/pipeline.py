@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.planner.client import (
@@ -90,8 +92,14 @@ def plan(
     memory: PlanMemory | None = None,
     session: LLMSession | None = None,
     on_stage: StageHook | None = None,
+    *,
+    planner: str | None = None,
+    rng: np.random.Generator | None = None,
 ) -> PlanResult:
-    """Run the five stages on one panorama and return every intermediate result plus the pixel goal."""
+    """Run the five stages on one panorama and return every intermediate result plus the pixel goal.
+
+    `planner` names a registered planner (default `cfg.type`; the ObjectNav agent passes `random`, which
+    runs with the `prior` planner's config); `rng` is the random stream a planner may draw from."""
     if not panorama.views:
         raise InputError("the panorama has no views: give at least one image or --sim-seed")
     target = target.strip().lower().replace(" ", "_")
@@ -100,21 +108,22 @@ def plan(
     memory = memory or PlanMemory()
     session = session or build_session(cfg, panorama)
     hook = on_stage or (lambda name, value: None)
-    planner = PLANNERS[cfg.type](cfg, session)
+    name = planner or cfg.type
+    room_planner = PLANNERS[name](cfg, session, rng)
 
     captions = perceive(panorama, cfg, session)
     hook("perceive", captions)
     summary = summarize(captions, panorama, cfg, session)
     hook("summarize", summary)
-    graph = planner.cluster(summary)
+    graph = room_planner.cluster(summary)
     hook("cluster", graph)
-    decision = planner.decide(target, summary, graph, memory)
+    decision = room_planner.decide(target, summary, graph, memory)
     hook("plan", decision)
     goal = ground(decision, panorama, cfg, session)
     hook("ground", goal)
     return PlanResult(
         target=target,
-        planner=cfg.type,
+        planner=name,
         perception=resolve_perception(cfg, panorama.source),
         grounding=goal.backend,
         captions=captions,
@@ -124,6 +133,6 @@ def plan(
         goal=goal,
         templates=dict(sorted(session.prompts.used.items())),
         usage=session.usage,
-        scores=planner.scores,
-        config=cfg.model_dump(mode="json"),
+        scores=room_planner.scores,
+        config={**cfg.model_dump(mode="json"), "type": name},
     )

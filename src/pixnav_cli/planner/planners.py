@@ -1,10 +1,14 @@
 """Stages 3 and 4: cluster views into a room graph, then decide where to go.
 
-Two planners behind `RoomPlanner`, chosen by `planner.type`:
+Planners behind `RoomPlanner`, registered by name (`planner.type` picks `llm` or `prior`; the ObjectNav
+agent also picks `random`, `objectnav.planner`):
 - `llm`: the LLM clusters and plans (prompts `cluster` and `plan`), replies validated and repaired.
 - `prior`: no model. Adjacent views of the same room type form one room; each view is scored by the
   object-room prior of its room plus an exploration bonus for room types not in the memory; a visible
   target always wins (exploit). Ties go to the lowest view id, and the reason states the scores.
+- `random`: the exploration baseline. The `prior` planner's clusters and its rule for a target in sight,
+  but otherwise a uniformly random view's floor, drawn from the caller's random stream (no commonsense,
+  no memory).
 """
 
 from __future__ import annotations
@@ -12,6 +16,8 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from typing import Protocol
+
+import numpy as np
 
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.planner.client import user_message
@@ -30,7 +36,9 @@ class RoomPlanner(Protocol):
     scores: dict[int, float] | None
 
 
-PLANNERS: dict[str, Callable[[PlannerConfig, LLMSession], RoomPlanner]] = {}
+#: name -> factory(cfg, session, rng); `rng` is the caller's random stream (an episode's), drawn from by
+#: `random` only
+PLANNERS: dict[str, Callable[[PlannerConfig, LLMSession, np.random.Generator | None], RoomPlanner]] = {}
 
 
 def register_planner(name: str):
@@ -62,7 +70,7 @@ def check_graph(graph: RoomGraph, view_ids: list[int]) -> None:
 
 @register_planner("llm")
 class LLMPlanner:
-    def __init__(self, cfg: PlannerConfig, session: LLMSession):
+    def __init__(self, cfg: PlannerConfig, session: LLMSession, rng: np.random.Generator | None = None):
         self.cfg, self.session = cfg, session
         self.scores = None
 
@@ -158,7 +166,7 @@ class PriorPlanner:
     #: bonus for a view that shows a doorway (it leads somewhere new)
     DOORWAY_BONUS = 0.1
 
-    def __init__(self, cfg: PlannerConfig, session: LLMSession):
+    def __init__(self, cfg: PlannerConfig, session: LLMSession, rng: np.random.Generator | None = None):
         self.cfg = cfg
         self.scores: dict[int, float] | None = None
 
@@ -208,3 +216,28 @@ class PriorPlanner:
             reason=f"no {target} in sight; view {best_id} ({view.room_type}) scores {scores[best_id]:.2f} "
             f"[{', '.join(notes[best_id])}], the highest of {len(scores)} views{tie} (explore)",
         )
+
+
+@register_planner("random")
+class RandomPlanner:
+    """Adjacency clusters; a target in sight is exploited as by the `prior` planner; otherwise a uniformly
+    random view's floor (the caller's rng: the ObjectNav agent passes one seeded by the episode)."""
+
+    def __init__(self, cfg: PlannerConfig, session: LLMSession, rng: np.random.Generator | None = None):
+        self.prior = PriorPlanner(cfg, session)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.scores: dict[int, float] | None = None
+
+    def cluster(self, summary: Summary) -> RoomGraph:
+        return self.prior.cluster(summary)
+
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision:
+        if any(mentions(v.objects, target) for v in summary.views):
+            decision = self.prior.decide(target, summary, graph, memory)
+            self.scores = self.prior.scores
+            return decision
+        ids = [v.id for v in summary.views]
+        pick = int(ids[int(self.rng.integers(len(ids)))])
+        self.scores = {i: float(i == pick) for i in ids}
+        return Decision(view_id=pick, goal="floor", target_in_sight=False,
+                        reason=f"no {target} in sight; view {pick} drawn uniformly from {len(ids)} views (random exploration)")
