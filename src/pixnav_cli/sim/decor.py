@@ -9,23 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pixnav_cli.sim.house import WALL_THICKNESS_M, Decor, Door, Part, Room, SceneObject
-
-_GLASS = (0.72, 0.86, 0.97, 1.0)
-_FRAMES = [(0.95, 0.95, 0.95), (0.45, 0.30, 0.18), (0.15, 0.15, 0.15), (0.75, 0.6, 0.3)]
-_ART = [
-    (0.85, 0.30, 0.25), (0.20, 0.45, 0.70), (0.95, 0.80, 0.30), (0.30, 0.60, 0.40), (0.55, 0.35, 0.60),
-    (0.95, 0.60, 0.40), (0.15, 0.20, 0.35), (0.85, 0.85, 0.80), (0.40, 0.70, 0.75),
-]
-_RUGS = [(0.60, 0.20, 0.20), (0.25, 0.30, 0.50), (0.75, 0.70, 0.60), (0.35, 0.45, 0.35), (0.50, 0.40, 0.55), (0.80, 0.55, 0.35)]
+from pixnav_cli.sim.elements import WALL_THICKNESS_M, Decor, Door, Part, Room, SceneObject
+from pixnav_cli.sim.palette import ART, FRAMES, GLASS, RUGS, rgba
 
 
-def _rgba(c) -> tuple[float, float, float, float]:
-    return (float(c[0]), float(c[1]), float(c[2]), 1.0)
-
-
-def _box(center, half, rgba) -> Part:
-    return Part("box", tuple(float(v) for v in center), tuple(float(v) for v in half), 0.0, rgba)
+def _box(center, half, color) -> Part:
+    return Part("box", tuple(float(v) for v in center), tuple(float(v) for v in half), 0.0, color)
 
 
 def _sides(r: Room):
@@ -83,10 +72,10 @@ def _flat_half(side, w, thick, h) -> tuple[float, float, float]:
 def _window(rng, side, line, c, normal, width) -> list[Part]:
     z0, z1 = rng.uniform(0.8, 1.0), rng.uniform(1.9, 2.1)
     zc, hh = (z0 + z1) / 2, z1 - z0
-    frame = _rgba(_FRAMES[rng.integers(2)])
+    frame = rgba(FRAMES[rng.integers(2)])
     parts = [
         _box(_on_wall(side, line, c, 0.015, zc, normal), _flat_half(side, width + 0.1, 0.015, hh + 0.1), frame),
-        _box(_on_wall(side, line, c, 0.032, zc, normal), _flat_half(side, width, 0.003, hh), _GLASS),
+        _box(_on_wall(side, line, c, 0.032, zc, normal), _flat_half(side, width, 0.003, hh), GLASS),
         _box(_on_wall(side, line, c, 0.04, zc, normal), _flat_half(side, 0.04, 0.006, hh), frame),
         _box(_on_wall(side, line, c, 0.07, z0 - 0.04, normal), _flat_half(side, width + 0.16, 0.07, 0.02), frame),
     ]
@@ -96,16 +85,16 @@ def _window(rng, side, line, c, normal, width) -> list[Part]:
 
 
 def _painting(rng, side, line, c, normal, width, height, zc) -> list[Part]:
-    frame = _rgba(_FRAMES[rng.integers(len(_FRAMES))])
+    frame = rgba(FRAMES[rng.integers(len(FRAMES))])
     parts = [_box(_on_wall(side, line, c, 0.015, zc, normal), _flat_half(side, width, 0.015, height), frame)]
     # abstract art: a background and two or three colour blocks
-    bg = _ART[rng.integers(len(_ART))]
-    parts.append(_box(_on_wall(side, line, c, 0.032, zc, normal), _flat_half(side, width - 0.08, 0.003, height - 0.08), _rgba(bg)))
+    bg = ART[rng.integers(len(ART))]
+    parts.append(_box(_on_wall(side, line, c, 0.032, zc, normal), _flat_half(side, width - 0.08, 0.003, height - 0.08), rgba(bg)))
     for _ in range(int(rng.integers(2, 4))):
         bw, bh = rng.uniform(0.15, 0.5) * width, rng.uniform(0.15, 0.5) * height
         bc = c + rng.uniform(-1, 1) * (width - 0.1 - bw) / 2
         bz = zc + rng.uniform(-1, 1) * (height - 0.1 - bh) / 2
-        parts.append(_box(_on_wall(side, line, bc, 0.036, bz, normal), _flat_half(side, bw, 0.002, bh), _rgba(_ART[rng.integers(len(_ART))])))
+        parts.append(_box(_on_wall(side, line, bc, 0.036, bz, normal), _flat_half(side, bw, 0.002, bh), rgba(ART[rng.integers(len(ART))])))
     return parts
 
 
@@ -144,15 +133,15 @@ def decorate(rooms: list[Room], doors: list[Door], objects: list[SceneObject], b
                 width = float(np.abs(back[::-1]) @ (o.bbox_max[:2] - o.bbox_min[:2]))
                 c = o.center[:2] + back * (half - 0.012)
                 out.append(Decor(r.id, "mirror", [
-                    Part("box", (float(c[0]), float(c[1]), 1.5), (width / 2 + 0.02, 0.01, 0.32), o.yaw, _rgba(_FRAMES[0])),
+                    Part("box", (float(c[0]), float(c[1]), 1.5), (width / 2 + 0.02, 0.01, 0.32), o.yaw, rgba(FRAMES[0])),
                     Part("box", (float(c[0] - back[0] * 0.012), float(c[1] - back[1] * 0.012), 1.5), (width / 2 - 0.02, 0.004, 0.28),
-                         o.yaw, _rgba((0.70, 0.80, 0.86))),
+                         o.yaw, rgba((0.70, 0.80, 0.86))),
                 ]))
         cx, cy = r.center
-        lamp = _rgba((0.98, 0.97, 0.9))
+        lamp = rgba((0.98, 0.97, 0.9))
         out.append(Decor(r.id, "lamp", [
             Part("cylinder", (float(cx), float(cy), height - 0.02), (0.22, 0.22, 0.02), 0.0, lamp),
-            Part("cylinder", (float(cx), float(cy), height - 0.045), (0.16, 0.16, 0.006), 0.0, _rgba((1.0, 1.0, 0.96))),
+            Part("cylinder", (float(cx), float(cy), height - 0.045), (0.16, 0.16, 0.006), 0.0, rgba((1.0, 1.0, 0.96))),
         ]))
         if r.type in ("living_room", "bedroom", "office", "dining_room") and rng.random() < 0.6:
             x0, y0, x1, y1 = r.interior()
@@ -161,9 +150,9 @@ def decorate(rooms: list[Room], doors: list[Door], objects: list[SceneObject], b
             if w > 0.8 and d > 0.6:
                 px = rng.uniform(x0 + 0.5 + w / 2, x1 - 0.5 - w / 2) if x1 - x0 - 1.0 > w else (x0 + x1) / 2
                 py = rng.uniform(y0 + 0.5 + d / 2, y1 - 0.5 - d / 2) if y1 - y0 - 1.0 > d else (y0 + y1) / 2
-                base, edge = _RUGS[rng.integers(len(_RUGS))], _RUGS[rng.integers(len(_RUGS))]
+                base, edge = RUGS[rng.integers(len(RUGS))], RUGS[rng.integers(len(RUGS))]
                 out.append(Decor(r.id, "rug", [
-                    _box((px, py, 0.004), (w / 2, d / 2, 0.004), _rgba(edge)),
-                    _box((px, py, 0.0085), (w / 2 - 0.12, d / 2 - 0.12, 0.0005), _rgba(base)),
+                    _box((px, py, 0.004), (w / 2, d / 2, 0.004), rgba(edge)),
+                    _box((px, py, 0.0085), (w / 2 - 0.12, d / 2 - 0.12, 0.0005), rgba(base)),
                 ]))
     return out

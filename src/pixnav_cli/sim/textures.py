@@ -1,6 +1,6 @@
 """Procedural, tileable surface textures (wood, tile, carpet, paint, stripes) as small numpy images.
 
-Each texture is a pure function of its :class:`~pixnav_cli.sim.house.Material`; it is written once as a PNG
+Each texture is a pure function of its :class:`~pixnav_cli.sim.elements.Material`; it is written once as a PNG
 into a cache folder (``$PIXNAV_CACHE_DIR/textures`` or the system temp dir) for ``pybullet.loadTexture``.
 One texture image covers :func:`period_m` metres of surface in each direction and repeats.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from pixnav_cli.sim.house import Material
+from pixnav_cli.sim.elements import Material
 
 SIZE = 128  # texture side, pixels
 

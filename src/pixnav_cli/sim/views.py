@@ -9,7 +9,8 @@ import cv2
 import numpy as np
 
 from pixnav_cli.sim.camera import AgentPose
-from pixnav_cli.sim.house import House, SceneObject
+from pixnav_cli.sim.elements import SceneObject
+from pixnav_cli.sim.house import House
 from pixnav_cli.sim.semantics import CATEGORIES, PALETTE
 
 
