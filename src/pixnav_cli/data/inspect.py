@@ -8,6 +8,7 @@ import numpy as np
 
 from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.data.store import DATA_FIELDS, TrajectoryStore
+from pixnav_cli.sim.camera import AgentPose, project
 
 
 def store_info(store: TrajectoryStore) -> dict:
@@ -67,8 +68,6 @@ class VerifyReport:
 
 def verify_store(store: TrajectoryStore, max_episodes: int | None = None, track_tol_px: float = 0.05) -> VerifyReport:
     """Check every invariant of the format; returns the violations found (empty means valid)."""
-    from pixnav_cli.sim.camera import AgentPose, project
-
     cfg = store.config
     rep = VerifyReport()
     damaged = store.scan_chunks(max_episodes)  # every chunk of every array, frames included, decoded once

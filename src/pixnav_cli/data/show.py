@@ -9,6 +9,9 @@ import numpy as np
 from pixnav_cli.actions import ACTION_NAMES
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import InputError
+from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.topdown import draw_topdown
 
 GOAL_COLOUR = (255, 60, 60)  # RGB: the goal pixel's true position (label)
 PRED_COLOUR = (60, 160, 255)  # RGB: a predicted track, when there is one
@@ -35,10 +38,6 @@ def annotate_frame(rgb: np.ndarray, track, visible: bool, text: str, scale: int 
 def episode_topdown(store: TrajectoryStore, i: int, height_px: int) -> np.ndarray | None:
     """Top-down map of the episode's house with its path, or None for stores not made in our houses."""
     import cv2
-
-    from pixnav_cli.sim.house import generate_house
-    from pixnav_cli.sim.navgrid import NavGrid
-    from pixnav_cli.sim.topdown import draw_topdown
 
     rec = store.read_episode(i, fields_=("pose",))
     if rec.house_index < 0:

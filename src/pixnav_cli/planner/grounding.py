@@ -19,7 +19,12 @@ from typing import Any, Protocol
 
 from pydantic import BaseModel, Field
 
-from pixnav_cli.config.planner import HttpGroundingConfig, PlannerConfig, SimGroundingConfig
+from pixnav_cli.config.planner import (
+    HttpGroundingConfig,
+    PlannerConfig,
+    SimGroundingConfig,
+    VlmGroundingConfig,
+)
 from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.planner.client import fit_image, png_data_url, user_message
 from pixnav_cli.planner.priors import canonical_object
@@ -257,8 +262,6 @@ class HttpGrounder:
 
 def resolve_grounding(cfg: PlannerConfig, source: str) -> Any:
     """The grounding config used for a panorama from `source` ('auto' becomes sim for simulator panoramas, else vlm)."""
-    from pixnav_cli.config.planner import SimGroundingConfig, VlmGroundingConfig
-
     if cfg.grounding.type != "auto":
         return cfg.grounding
     return SimGroundingConfig() if source == "sim" else VlmGroundingConfig()

@@ -14,6 +14,9 @@ from typing import Any
 
 from pixnav_cli.errors import InputError
 from pixnav_cli.planner.types import Panorama, View, ViewTruth
+from pixnav_cli.sim.camera import AgentPose
+from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.world import World
 
 #: a structure pixel whose 3-D point is this close to z = 0 is floor, metres (plus 1% of its depth)
 FLOOR_TOL_M = 0.03
@@ -98,7 +101,6 @@ def capture_panorama(world: Any, num_views: int = 6, spacing_deg: float = 60.0, 
 
     Each view is rendered at its exact heading (`world.render(pose=...)`); the agent's pose is unchanged.
     """
-    from pixnav_cli.sim.camera import AgentPose
 
     start = world.pose
     camera = world.cfg.camera
@@ -174,9 +176,6 @@ def sim_panorama(cfg: Any, pose: tuple[float, float, float] | None = None) -> Pa
 
     `pose` is (x, y, yaw_rad); without one the simulator's default pose (centre of the largest room) is used.
     """
-    from pixnav_cli.sim.camera import AgentPose
-    from pixnav_cli.sim.house import generate_house
-    from pixnav_cli.sim.world import World
 
     house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
     with World(house, cfg) as world:

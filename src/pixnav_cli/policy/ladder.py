@@ -15,6 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from pixnav_cli.policy.dataset import EpisodeDataset, SequentialBatches
+from pixnav_cli.policy.train import _loader, evaluate
+
 
 @dataclass(frozen=True)
 class Rung:
@@ -39,9 +42,6 @@ def measure_ladder(model, cfg, store: str | Path, episodes: int | None = None, b
     import contextlib
 
     import numpy as np
-
-    from pixnav_cli.policy.dataset import EpisodeDataset, SequentialBatches
-    from pixnav_cli.policy.train import _loader, evaluate
 
     ds = EpisodeDataset(store, cfg.model.max_steps, episodes=episodes)
     loader = _loader(ds, SequentialBatches(len(ds), batch_size), cfg.train, "cpu", 0)
