@@ -5,6 +5,7 @@ import pytest
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.world import World
 
 
 @pytest.fixture(scope="session")
@@ -30,8 +31,6 @@ def grid(house, cfg):
 
 @pytest.fixture(scope="session")
 def world(house, grid, cfg):
-    from pixnav_cli.sim.world import World
-
     w = World(house, cfg, navgrid=grid)
     yield w
     w.close()

@@ -1,6 +1,6 @@
 import numpy as np
 
-from pixnav_cli.sim.house import Material
+from pixnav_cli.sim.elements import Material
 from pixnav_cli.sim.textures import SIZE, period_m, texture_file, texture_image
 
 

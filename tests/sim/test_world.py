@@ -5,6 +5,7 @@ import pytest
 
 from pixnav_cli.actions import Action
 from pixnav_cli.config import with_overrides
+from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.views import line_of_sight
@@ -97,8 +98,6 @@ def test_set_camera(house, grid, cfg):
 
 
 def test_egl_backend_errors_clearly_or_works(house, grid, cfg):
-    from pixnav_cli.errors import SimulatorError
-
     egl = with_overrides(cfg, **{"render.backend": "egl"})
     try:
         with World(house, egl, navgrid=grid) as w:

@@ -160,8 +160,10 @@ def _bathroom(f: Furnisher, rid: int, k: float) -> None:
 
 def _unit_run(f: Furnisher, rid: int, units: list[tuple[str, Piece]], side: int, tries: int = 15,
               total: float | None = None) -> bool:
-    """Place units (category, piece) side by side, backs on one line along wall `side`; `total` is their
-    summed width (by default the sum of the widths; a caller that trimmed the run passes its own figure)."""
+    """Place units (category, piece) side by side, backs on one line along wall `side`, in up to `tries`
+    random positions along it. `total` is their summed width: by default the sum, but a caller that trimmed
+    the run passes its running total, which can differ from a fresh sum in the last bit (it does in about
+    one trimmed run in five) and the pinned houses were laid out with it."""
     pl = f.placers[rid]
     total = sum(p.width for _, p in units) if total is None else total
     for _ in range(tries):

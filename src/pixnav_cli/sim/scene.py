@@ -7,10 +7,16 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
+from pixnav_cli.errors import InputError
 from pixnav_cli.paths import make_out_dir
+from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.semantics import OBJECTNAV_CATEGORIES
+from pixnav_cli.sim.topdown import draw_topdown
+from pixnav_cli.sim.views import colorize_depth, colorize_semantic, contact_sheet, object_view_pose
+from pixnav_cli.sim.world import World
 
 
 @dataclass
@@ -30,22 +36,13 @@ class SceneSummary:
 
 
 def _imwrite(path: Path, rgb: np.ndarray) -> None:
-    import cv2
-
     if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[:, :, ::-1])):
-        from pixnav_cli.errors import InputError
-
         raise InputError(f"could not write {path}: check that the folder is writable")
 
 
 def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per_m: float = 60) -> SceneSummary:
     """House `cfg.scene.seed` of split `cfg.scene.split`: topdown.png, view_k_{rgb,depth,semantic,sheet}.png
     from navigable poses looking at objects (ObjectNav categories first), and house.json."""
-    from pixnav_cli.sim.house import generate_house
-    from pixnav_cli.sim.topdown import draw_topdown
-    from pixnav_cli.sim.views import colorize_depth, colorize_semantic, contact_sheet, object_view_pose
-    from pixnav_cli.sim.world import World
-
     out = make_out_dir(out_dir)
     house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
     summary = SceneSummary(str(out), house.split, house.index, house.seed)

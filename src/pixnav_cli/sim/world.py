@@ -4,10 +4,13 @@ One :class:`World` owns one ``pybullet.connect(pybullet.DIRECT)`` client and pas
 several worlds in one process do not interfere; the scaling model is one world per worker process (each
 render is single-threaded).
 
-Scene construction follows the renderer's cost model (shared/PERF-NOTES.md): each room is three textured
-meshes (floor, ceiling, its own walls, with UVs in metres so textures tile instead of stretching), each
-object one multi-link body of primitives, shadows off. Collisions are not simulated by pybullet at all:
-MoveAhead is checked against the nav grid, whose obstacles are already inflated by the agent radius.
+Scene construction follows the renderer's cost model: TinyRenderer pays for pixel area and for triangles
+that reach far outside the view, not for the body count (at 160x120 on one core, an empty scene ~3,600
+frames/s, one 6 m x 6 m floor box ~1,140, one 20 m x 20 m floor box ~540; textures cost ~15 %, shadows 3x;
+docs/simulator.md). So each room is three textured meshes (floor, ceiling, its own walls, with UVs in
+metres so textures tile instead of stretching), each object one multi-link body of primitives, shadows off.
+Collisions are not simulated by pybullet at all: MoveAhead is checked against the nav grid, whose obstacles
+are already inflated by the agent radius.
 """
 
 from __future__ import annotations
