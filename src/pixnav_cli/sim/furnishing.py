@@ -320,13 +320,25 @@ _MISPLACEABLE = {
 }
 
 
-def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator,
-            extra_rng: np.random.Generator | None = None) -> list[SceneObject]:
-    """Every object of the house, ids 1..N in placement order (`extra_rng`: see Furnisher)."""
+_USUAL = {
+    "living_room": ("plant", "sofa", "shelf", "cabinet", "table", "chair", "tv_monitor"),
+    "bedroom": ("bed", "plant", "shelf", "cabinet", "chair"),
+    "office": ("plant", "shelf", "cabinet", "chair", "sofa"),
+    "bathroom": ("toilet", "cabinet", "plant"),
+    "kitchen": ("table", "chair", "plant", "cabinet"),
+    "dining_room": ("table", "chair", "cabinet", "plant", "shelf"),
+    "corridor": ("plant", "cabinet", "shelf"),
+}
+
+
+def furnished(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator,
+              extra_rng: np.random.Generator | None = None) -> Furnisher:
+    """The Furnisher after every room's recipe and the commonsense noise: its objects and, per room, the
+    footprints it placed (`extra_rng`: see Furnisher)."""
     f = Furnisher(rooms, doors, scene_cfg, rng, extra_rng)
     k = float(scene_cfg.furniture_density)
     if k <= 0:
-        return []
+        return f
     for r in rooms:
         _RECIPES[r.type](f, r.id, k)
     # commonsense noise: each placed object brings, with probability misplace_prob, an extra object of a
@@ -339,16 +351,10 @@ def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Gene
         hosts = [r for r in rooms if cat not in _USUAL[r.type]]
         if hosts:
             f.against_wall(hosts[rng.integers(len(hosts))].id, cat, _MISPLACEABLE[cat], misplaced=True)
-    return f.objects
+    return f
 
 
-_USUAL = {
-    "living_room": ("plant", "sofa", "shelf", "cabinet", "table", "chair", "tv_monitor"),
-    "bedroom": ("bed", "plant", "shelf", "cabinet", "chair"),
-    "office": ("plant", "shelf", "cabinet", "chair", "sofa"),
-    "bathroom": ("toilet", "cabinet", "plant"),
-    "kitchen": ("table", "chair", "plant", "cabinet"),
-    "dining_room": ("table", "chair", "cabinet", "plant", "shelf"),
-    "corridor": ("plant", "cabinet", "shelf"),
-}
-
+def furnish(rooms: list[Room], doors: list[Door], scene_cfg, rng: np.random.Generator,
+            extra_rng: np.random.Generator | None = None) -> list[SceneObject]:
+    """Every object of the house, ids 1..N in placement order (`extra_rng`: see Furnisher)."""
+    return furnished(rooms, doors, scene_cfg, rng, extra_rng).objects
