@@ -20,8 +20,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from pixnav_cli.config import load_config, with_overrides  # noqa: E402
-from pixnav_cli.evaluation import policies  # noqa: E402
 from pixnav_cli.evaluation.evaluate import evaluate  # noqa: E402
+from pixnav_cli.policy import baselines  # noqa: E402
 
 FULL_EPISODES = 1000  # 500 per level, 2 levels
 
@@ -58,9 +58,9 @@ def main() -> None:
     results = []
     for name in ("expert", "random", "heuristic"):
         results.append(measure(cfg, name))
-    policies.HeuristicPolicy.uses_frames = True  # what every step would cost if baselines rendered
+    baselines.HeuristicPolicy.uses_frames = True  # what every step would cost if baselines rendered
     results.append(measure(cfg, "heuristic", "heuristic (rendering)"))
-    policies.HeuristicPolicy.uses_frames = False
+    baselines.HeuristicPolicy.uses_frames = False
     with tempfile.TemporaryDirectory() as tmp:
         for preset in args.presets:
             results.append(measure(cfg, str(untrained_checkpoint(cfg, preset, Path(tmp))), f"{preset} (untrained)"))

@@ -81,7 +81,7 @@ class Scripted:
         self.t = 0
 
     def act(self, rgb, collided):
-        from pixnav_cli.evaluation.policies import PolicyDecision
+        from pixnav_cli.policy.interface import PolicyDecision
 
         a = self.actions[self.t] if self.t < len(self.actions) else (Action.STOP if self.stop else Action.TURN_LEFT)
         self.t += 1

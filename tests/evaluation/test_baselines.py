@@ -6,8 +6,10 @@ import pytest
 from pixnav_cli import odometry
 from pixnav_cli.actions import Action
 from pixnav_cli.evaluation.evaluate import evaluate
-from pixnav_cli.evaluation.policies import EpisodeStart, HeuristicPolicy, baseline_names, make_policy
 from pixnav_cli.evaluation.protocol import EvalProtocol
+from pixnav_cli.policy.baselines import HeuristicPolicy
+from pixnav_cli.policy.interface import EpisodeStart
+from pixnav_cli.policy.registry import baseline_names, make_policy
 from tests.evaluation.conftest import small_cfg
 
 

@@ -59,7 +59,7 @@ def test_cached_steps_equal_the_full_sequence_forward(tiny_cfg, overrides):
     if "distance" in full:
         np.testing.assert_allclose([o.distance for o in outs], full["distance"][0].numpy(), atol=1e-3)
     else:
-        assert all(np.isnan(o.distance) for o in outs)
+        assert all(o.distance is None for o in outs)  # no distance head: no value (None, never nan)
 
 
 def test_masks_collision_and_step_budget(tiny_cfg):

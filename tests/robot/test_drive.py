@@ -11,8 +11,8 @@ import pytest
 from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.policy.baselines import ScriptedPolicy
 from pixnav_cli.robot.drive import drive
-from pixnav_cli.robot.policies import ScriptedPolicy
 from pixnav_cli.robot.recording import DriveRecorder
 from pixnav_cli.robot.safety import FrameSource
 from tests.robot.fake_robot import FakeRobot, ListCamera
@@ -109,7 +109,7 @@ import numpy as np
 from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.robot.drive import drive
-from pixnav_cli.robot.policies import ScriptedPolicy
+from pixnav_cli.policy.baselines import ScriptedPolicy
 from pixnav_cli.robot.safety import FrameSource
 from tests.robot.fake_robot import FakeRobot, ListCamera
 

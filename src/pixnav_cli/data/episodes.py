@@ -15,12 +15,11 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.expert import ExpertFailure, ExpertSettings, ShortestPathExpert, field_at_many
 from pixnav_cli.data.store import EpisodeRecord
-from pixnav_cli.sim.camera import AgentPose, project, unproject
+from pixnav_cli.sim.camera import AgentPose, project
+from pixnav_cli.sim.goals import MAX_GOAL_SNAP_M, in_depth_range, points_under
 
 #: goal points higher than this above the floor are not sampled (ceilings, tops of walls), metres
 MAX_GOAL_HEIGHT_M = 1.8
-#: farthest a goal point may be from its navigable target (the point the agent actually walks to), metres
-MAX_GOAL_SNAP_M = 1.0
 #: share of goal pixels drawn on objects (the rest: any surface below MAX_GOAL_HEIGHT_M)
 OBJECT_PIXEL_SHARE = 0.5
 
@@ -83,10 +82,9 @@ def _goal_candidates(rng: np.random.Generator, obs, cfg: PixnavConfig, pose: Age
         return np.zeros((0, 2)), np.zeros((0, 3))
     pick = rng.choice(len(xs), size=min(n, len(xs)), replace=False)
     xs, ys = xs[pick], ys[pick]
-    z = obs.depth[ys, xs].astype(np.float64)
-    ok = (z > cfg.camera.near_m) & (z < cfg.camera.far_m * 0.99)
+    ok = in_depth_range(obs.depth[ys, xs].astype(np.float64), cfg.camera)
     pix = np.stack([xs[ok], ys[ok]], axis=1).astype(np.float64)
-    pts = unproject(pix, z[ok], pose, cfg.camera)
+    pts = points_under(pix, obs.depth, pose, cfg.camera)
     low = pts[:, 2] <= MAX_GOAL_HEIGHT_M
     return pix[low], pts[low]
 

@@ -10,8 +10,8 @@ import numpy as np
 from pixnav_cli.actions import Action
 from pixnav_cli.data.episodes import EpisodeSpec, goal_visibility
 from pixnav_cli.evaluation.metrics import spl
-from pixnav_cli.evaluation.policies import EpisodeStart, EvalPolicy, Oracle
 from pixnav_cli.evaluation.protocol import EvalProtocol
+from pixnav_cli.policy.interface import PixelGoalPolicy, start_episode
 
 
 @dataclass
@@ -27,12 +27,11 @@ class EpisodeTrace:
     xy: list[tuple[float, float]] = field(default_factory=list)  # positions, start included
 
 
-def run_episode(world, spec: EpisodeSpec, first_obs, policy: EvalPolicy, protocol: EvalProtocol, cfg,
+def run_episode(world, spec: EpisodeSpec, first_obs, policy: PixelGoalPolicy, protocol: EvalProtocol, cfg,
                 trace: EpisodeTrace | None = None) -> dict:
     """Roll `policy` out on `spec` in `world` (already holding the spec's house); returns the result row."""
     world.reset(spec.start)
-    oracle = Oracle(spec, world.navgrid, lambda: world.pose) if policy.privileged else None
-    policy.reset(EpisodeStart(first_obs.rgb, spec.goal_pixel, spec.episode_seed), oracle)
+    start_episode(policy, first_obs.rgb, spec, world.navgrid, lambda: world.pose)
     obs, collided = first_obs, False
     positions = [(spec.start.x, spec.start.y)]
     collisions, stopped, forced, steps = 0, False, False, 0

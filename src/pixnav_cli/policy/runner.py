@@ -1,4 +1,5 @@
-"""`PolicyRunner`: step-by-step PixNav inference with cached encodings.
+"""`PolicyRunner`: step-by-step PixNav inference with cached encodings; `CheckpointPolicy`: a checkpoint
+behind the one policy interface (`policy.interface`), run by a PolicyRunner.
 
 The public PixNav code re-encodes the whole history through ResNet-18 at every step. Here each frame is
 encoded once; the decoder keeps its self-attention keys/values per layer (a KV cache), so a step costs one
@@ -12,23 +13,27 @@ goal mask); the first `step` receives that same first frame, then one `step` per
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
 from pixnav_cli import odometry
 from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.config.policy import RunnerOptions
+from pixnav_cli.config.policy import STOP_GATES, RunnerOptions
 from pixnav_cli.config.sim import CameraConfig
 from pixnav_cli.errors import InputError
+from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
+from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
 
 @dataclass
 class RunnerOutput:
     action: int  # pixnav_cli.actions.Action id
-    track: tuple[float, float]  # goal pixel (x, y) in this frame, image convention; nan without a tracking head
-    distance: float  # predicted steps remaining to Stop; nan without a distance head
+    track: tuple[float, float] | None  # goal pixel (x, y) in this frame, image convention; None without a tracking head
+    distance: float | None  # predicted steps remaining to Stop; None without a distance head
     probs: np.ndarray  # (6,) action probabilities after masking (what `action` was chosen from)
 
 
@@ -48,8 +53,6 @@ class PolicyRunner:
 
     @classmethod
     def load(cls, ckpt_path: str | Path, device: str = "cpu", options: RunnerOptions | None = None) -> PolicyRunner:
-        from pixnav_cli.policy.checkpoint import load_checkpoint
-
         model, cfg, meta = load_checkpoint(ckpt_path, device=device)
         runner = cls(model, cfg, device=device, options=options)
         runner.meta = meta
@@ -105,7 +108,7 @@ class PolicyRunner:
         if collided and self.options.forbid_ahead_after_collision:
             allowed[Action.MOVE_AHEAD] = False
         gate = self.options.stop_max_distance
-        if gate is not None and out["distance"] > gate:  # not in the paper: no Stop while the goal looks far
+        if gate is not None and out["distance"] is not None and out["distance"] > gate:  # not in the paper: no Stop while the goal looks far
             allowed[Action.STOP] = False
         if self._far_by_reckoning():  # not in the paper: no Stop before most of the guessed range is walked
             allowed[Action.STOP] = False
@@ -144,11 +147,11 @@ class PolicyRunner:
             h = m.decode(m.fusion(obs, self._goal, t0=self.t, prev=prev, odo=odo), self._memory, self._caches)  # (1, 1, C)
             heads = m.heads(h)
         H, W = self._hw
-        track = (float("nan"), float("nan"))
+        track = None
         if "track" in heads:
             u, v = heads["track"][0, -1].float().cpu().numpy()
             track = (float(u) * (W - 1), float(v) * (H - 1))
-        distance = float(heads["distance"][0, -1]) if "distance" in heads else float("nan")
+        distance = float(heads["distance"][0, -1]) if "distance" in heads else None
         return {"logits": heads["action_logits"][0, -1].float().cpu().numpy(), "track": track, "distance": distance}
 
 
@@ -156,3 +159,55 @@ def _masked_softmax(logits: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     z = np.where(allowed, logits.astype(np.float64), -np.inf)
     e = np.exp(z - z.max())
     return (e / e.sum()).astype(np.float32)
+
+
+class CheckpointPolicy:
+    """A trained PixNav checkpoint (a path, run dir or name for `resolve_checkpoint`, e.g. `pretrained`).
+
+    Under episode rules (an evaluation's protocol) the rules' collision rule goes to the runner and the
+    episode loop, not the runner, applies step limits and forced stops (so `max_steps` means the same for
+    every policy); each Stop gate is the checkpoint's unless this run's config sets one; torch runs one
+    thread (one per worker: identical numbers for any --workers). Without rules (a robot) the checkpoint's
+    own runner options hold, its step budget included."""
+
+    privileged: ClassVar[bool] = False
+    uses_frames: ClassVar[bool] = True
+
+    def __init__(self, name_or_path: str, cfg: PixnavConfig, rules: EpisodeRules | None = None, device: str = "cpu") -> None:
+        import torch
+
+        if rules is not None:
+            torch.set_num_threads(1)
+        self.path = resolve_checkpoint(name_or_path)
+        self.name = str(name_or_path)
+        self.rules = rules
+        self.runner = PolicyRunner.load(self.path, device=device)
+        if rules is not None:
+            mine, theirs = cfg.model.runner, self.runner.cfg.model.runner
+            gates = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in STOP_GATES}
+            self.runner.options = RunnerOptions(forbid_ahead_after_collision=rules.forbid_ahead_after_collision,
+                                                step_budget=self.runner.max_steps, **gates)
+        self.camera = cfg.camera  # this run's camera (a sweep or a robot changes it), not the checkpoint's
+
+    @cached_property
+    def sha256(self) -> str:
+        return checkpoint_hash(self.path)
+
+    def describe(self) -> dict:
+        meta = {k: v for k, v in self.runner.meta.items() if k != "path"}
+        return {"name": self.name, "kind": "checkpoint", "privileged": False, "path": str(self.path),
+                "sha256": self.sha256, "model_max_steps": self.runner.max_steps,
+                "runner_options": self.runner.options.model_dump(), "meta": meta,
+                "config": self.runner.cfg.model_dump(mode="json")}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        self.runner.reset(start.first_rgb, start.goal_pixel, camera=self.camera)
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+        full = self.runner.t >= self.runner.max_steps  # the model's history is full: it can only Stop
+        out = self.runner.step(rgb, action_mask=action_mask, collided=collided)
+        if self.rules is None:  # a robot: the runner's own step budget
+            action = out.action
+        else:  # the runner's step budget is not the protocol's: take the model's choice (after masking)
+            action = int(Action.STOP) if full else int(np.argmax(out.probs))
+        return PolicyDecision(Action(action), out.track, out.distance)

@@ -9,7 +9,6 @@ from pixnav_cli.robot import sim as _sim  # noqa: F401
 from pixnav_cli.robot.base import ActResult, Capabilities, Robot, make_robot, register_robot
 from pixnav_cli.robot.camera import Camera, FrameAdapter, make_camera, register_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
-from pixnav_cli.robot.policies import ScriptedPolicy, SimExpertPolicy, StepPolicy
 from pixnav_cli.robot.session import run_drive
 
 __all__ = [
@@ -25,8 +24,5 @@ __all__ = [
     "DriveResult",
     "StepInfo",
     "drive",
-    "ScriptedPolicy",
-    "SimExpertPolicy",
-    "StepPolicy",
     "run_drive",
 ]

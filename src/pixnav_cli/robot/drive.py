@@ -2,8 +2,9 @@
 
 The same loop drives the simulated robot and a real one (sim-to-real parity). Its contract:
 
-- the policy sees the first frame twice, as in training (`reset(first, goal)` then `step(first)`);
+- the policy sees the first frame twice, as in training (`reset` with it, then `act` on it);
 - actions the robot cannot do are masked out of the policy's choice (`Capabilities.action_mask`);
+- a privileged policy (the expert) gets the `oracle` the caller made (the sim robot's, `robot.sim.sim_oracle`);
 - before the first motion, `confirm()` is asked unless it is None (the CLI's `--yes`);
 - `dry_run` runs camera and policy but never calls `act` (the robot does not move);
 - Stop is sent on every exit: the policy's Stop, max steps, max duration, a stalled or ended camera, a
@@ -23,8 +24,8 @@ import numpy as np
 
 from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.errors import RobotError
+from pixnav_cli.policy.interface import EpisodeStart, Oracle, PixelGoalPolicy
 from pixnav_cli.robot.base import Robot
-from pixnav_cli.robot.policies import StepPolicy
 from pixnav_cli.robot.safety import (
     CameraEnded,
     CameraLost,
@@ -39,8 +40,8 @@ from pixnav_cli.robot.safety import (
 class StepInfo:
     step: int  # 1-based
     action: Action
-    track: tuple[float, float]
-    distance: float
+    track: tuple[float, float]  # (nan, nan) where the policy predicts none (the status line prints "-")
+    distance: float  # nan where the policy predicts none
     fps: float  # control steps per second so far
     collided: bool  # the previous action bumped
     pose: tuple | None
@@ -100,17 +101,20 @@ class _Stopper:
 def drive(
     robot: Robot,
     frames: FrameSource,
-    policy: StepPolicy,
+    policy: PixelGoalPolicy,
     goal_pixel: tuple[float, float],
     safety: Any,
     *,
+    oracle: Oracle | None = None,
+    seed: int = 0,
     dry_run: bool = False,
     confirm: Callable[[], bool] | None = None,
     on_step: Callable[[StepInfo], None] | None = None,
     recorder: Any = None,
     first_frame: np.ndarray | None = None,
 ) -> DriveResult:
-    """Run one episode on a connected robot. Never raises for the robot's sake: the reason is in the result."""
+    """Run one episode on a connected robot. Never raises for the robot's sake: the reason is in the result.
+    `seed` is the episode's (a stochastic policy's stream)."""
     stopper = _Stopper(robot)
     mask = robot.capabilities.action_mask()
     result = DriveResult(reason="error", steps=0, dry_run=dry_run)
@@ -119,19 +123,19 @@ def drive(
     try:
         with stop_on_signal(stopper):
             rgb = first_frame if first_frame is not None else frames.read()
-            policy.reset(rgb, goal_pixel)
+            policy.reset(EpisodeStart(rgb, goal_pixel, seed), oracle)
             if confirm is not None and not dry_run and not confirm():
                 result.reason, result.message = "declined", "not confirmed: the robot did not move"
                 return result
             limits.t0 = time.monotonic()
             while True:
                 pose = robot.odometry()
-                out = policy.step(rgb, action_mask=mask, collided=collided)
-                action = Action(int(out.action))
+                decision = policy.act(rgb, collided, mask)
+                action = Action(int(decision.action))
                 if not mask[int(action)]:
                     raise RobotError(f"the policy chose {action.name}, which this robot cannot do: mask it (the runner takes action_mask)")
-                track = tuple(float(v) for v in out.track) if getattr(out, "track", None) is not None else (math.nan, math.nan)
-                distance = float(getattr(out, "distance", math.nan))
+                track = (math.nan, math.nan) if decision.track is None else tuple(float(v) for v in decision.track)
+                distance = math.nan if decision.distance is None else float(decision.distance)
                 result.steps += 1
                 result.actions.append(int(action))
                 if recorder is not None:

@@ -26,7 +26,7 @@ class SimGoalTruth:
     """Ground truth for a pixel goal on the sim robot: the 3D goal point and its projection in each frame."""
 
     def __init__(self, robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> None:
-        from pixnav_cli.robot.policies import sim_goal
+        from pixnav_cli.robot.sim import sim_goal
 
         self.robot, self.cfg = robot, cfg
         self.point, self.target = sim_goal(robot, cfg, goal_pixel)

@@ -10,12 +10,16 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.errors import ConfigError, InputError
+from pixnav_cli.planner.pipeline import check_target
+from pixnav_cli.policy.interface import PixelGoalPolicy
+from pixnav_cli.policy.registry import make_policy
+from pixnav_cli.policy.runner import CheckpointPolicy
 from pixnav_cli.robot.base import OfflineRobot, make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
-from pixnav_cli.robot.policies import SimExpertPolicy, StepPolicy
 from pixnav_cli.robot.recording import DriveRecorder, SimGoalTruth
 from pixnav_cli.robot.safety import FrameSource, stop_on_signal
+from pixnav_cli.robot.sim import sim_oracle
 from pixnav_cli.robot.target import plan_pixel_goal
 
 
@@ -42,7 +46,7 @@ def save_frame(rgb: np.ndarray, path: Path) -> Path:
 
 def run_drive(
     cfg: Any,
-    policy: str | StepPolicy,
+    policy: str | PixelGoalPolicy,
     goal_pixel: tuple[float, float] | None,
     *,
     target: str | None = None,
@@ -56,21 +60,18 @@ def run_drive(
     device: str = "cpu",
     pick: Callable[[np.ndarray], tuple[float, float] | None] | None = None,
 ) -> DriveResult:
-    """Drive `policy` ('expert', a checkpoint path, or a StepPolicy) to `goal_pixel` in the first frame, or
-    (with `target`) to the pixel the planner picks from a panorama taken by turning in place."""
-    if isinstance(policy, str) and policy != "expert":
-        from pixnav_cli.policy.runner import PolicyRunner
-
-        runner = PolicyRunner.load(policy, device=device)
-        cfg, notes = align_to_policy(cfg, runner.cfg)
-        for note in notes:
-            on_note(note)
-        runner.camera = cfg.camera  # this robot's calibration places the goal (models with model.dead_reckoning)
-        policy = runner
+    """Drive `policy` (a name for `policy.registry.make_policy`: 'expert', 'heuristic', a checkpoint path...,
+    or a PixelGoalPolicy) to `goal_pixel` in the first frame, or (with `target`) to the pixel the planner
+    picks from a panorama taken by turning in place."""
+    if isinstance(policy, str):
+        policy = make_policy(policy, cfg, device=device)
+        if isinstance(policy, CheckpointPolicy):
+            cfg, notes = align_to_policy(cfg, policy.runner.cfg)
+            for note in notes:
+                on_note(note)
+            policy.camera = cfg.camera  # this robot's calibration places the goal (models with model.dead_reckoning)
     _check_before_connecting(cfg, policy, goal_pixel)
     if target is not None:
-        from pixnav_cli.planner.pipeline import check_target
-
         note = check_target(target, cfg.planner, "images")  # the robot's panorama is images, even in the sim
         if note:
             on_note(note)
@@ -109,12 +110,11 @@ def run_drive(
                 if not (0 <= x <= first.shape[1] - 1 and 0 <= y <= first.shape[0] - 1):
                     raise InputError(f"--pixel {x:g},{y:g} is outside the {first.shape[1]}x{first.shape[0]} frame: pick one inside it")
                 truth = SimGoalTruth(robot, cfg, goal_pixel) if getattr(robot, "world", None) is not None else None
-                if policy == "expert":
-                    policy = SimExpertPolicy(robot, cfg)
+                oracle = sim_oracle(robot, cfg, goal_pixel) if policy.privileged else None
                 split = cfg.scene.split if truth is not None else "real"  # sim: the house split, so `data show` can rebuild it
                 recorder = DriveRecorder(record, cfg, split=split, truth=truth) if record else None
-                result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, dry_run=dry_run, confirm=confirm,
-                               on_step=on_step, recorder=recorder, first_frame=first)
+                result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, oracle=oracle, dry_run=dry_run,
+                               confirm=confirm, on_step=on_step, recorder=recorder, first_frame=first)
                 if plan_info is not None:
                     result.extra["plan"] = plan_info
                 if truth is not None:
@@ -127,9 +127,9 @@ def run_drive(
                 frames.close()
 
 
-def _check_before_connecting(cfg: Any, policy: Any, goal_pixel: tuple[float, float] | None) -> None:
+def _check_before_connecting(cfg: Any, policy: PixelGoalPolicy, goal_pixel: tuple[float, float] | None) -> None:
     """Fail on a wrong flag before a robot is woken up."""
-    if policy == "expert" and cfg.robot.backend.type != "sim":
+    if policy.privileged and cfg.robot.backend.type != "sim":
         raise ConfigError(f"--policy expert needs the simulator's map: use --robot sim, or pass a checkpoint for --robot {cfg.robot.backend.type}")
     w, h = cfg.camera.width, cfg.camera.height
     if goal_pixel is not None and not (0 <= goal_pixel[0] <= w - 1 and 0 <= goal_pixel[1] <= h - 1):

@@ -3,6 +3,9 @@
 Its camera is the simulator's render at the policy's resolution and field of view, so `--camera sim`
 needs no adapter. With `realtime: true` each action takes `step_s` seconds of wall time, which exercises
 the same watchdog and limits as a real robot. The house is `scene.split` / `scene.seed`.
+
+It is also what a privileged policy needs on a robot: `sim_oracle` gives the expert the same `Oracle` an
+evaluation gives it (the goal under the pixel, the nav grid, the true pose), plus the current frame's depth.
 """
 
 from __future__ import annotations
@@ -14,7 +17,13 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.actions import Action
+from pixnav_cli.errors import ConfigError, InputError
+from pixnav_cli.policy.interface import Oracle
 from pixnav_cli.robot.base import ALL_ACTIONS, ActResult, Capabilities, Odometry, Robot, register_robot
+from pixnav_cli.sim.camera import AgentPose
+from pixnav_cli.sim.goals import in_depth_range, pixel_goal
+from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.world import World
 
 
 @register_robot("sim")
@@ -38,9 +47,6 @@ class SimRobot(Robot):
         return self.world.house if self.world is not None else self._house
 
     def connect(self) -> None:
-        from pixnav_cli.sim.house import generate_house
-        from pixnav_cli.sim.world import World
-
         house = self._house if self._house is not None else generate_house(self.cfg.scene.split, self.cfg.scene.seed, self.cfg.scene)
         world = World(house, self.cfg)
         world.__enter__()
@@ -48,8 +54,6 @@ class SimRobot(Robot):
         world.reset(self._start if self._start is not None else self.start_pose())
 
     def start_pose(self) -> Any:
-        from pixnav_cli.sim.camera import AgentPose
-
         b = self.bcfg
         if b.start_x_m is not None and b.start_y_m is not None:
             yaw = math.radians(b.start_yaw_deg) if b.start_yaw_deg is not None else 0.0
@@ -88,3 +92,30 @@ class SimRobot(Robot):
         if self.world is not None:
             self.world.__exit__(None, None, None)
             self.world = None
+
+
+def sim_goal(robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The 3D point under `goal_pixel` in the sim robot's last frame, and the navigable point nearest to it."""
+    world, cam = robot.world, cfg.camera
+    obs = robot.last_obs if robot.last_obs is not None else world.render(semantic=False)
+    x, y = (int(round(v)) for v in goal_pixel)
+    if not (0 <= x < cam.width and 0 <= y < cam.height):
+        raise InputError(f"goal pixel {goal_pixel} is outside the {cam.width}x{cam.height} frame: pick one inside it")
+    z = float(obs.depth[y, x])
+    if not in_depth_range(np.float64(z), cam):
+        raise InputError(f"goal pixel {goal_pixel} looks at nothing within {cam.far_m:g} m (depth {z:.2f} m): pick a pixel on the floor or an object")
+    point, target = pixel_goal((x, y), obs.depth, world.pose, cam, world.navgrid)
+    if target is None:
+        raise InputError(f"no navigable floor near the goal pixel {goal_pixel} (point {np.round(point, 2).tolist()}): pick another pixel")
+    return point, target
+
+
+def sim_oracle(robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> Oracle:
+    """A privileged policy's Oracle on the sim robot: the goal under `goal_pixel` in its last frame, its nav
+    grid and true pose, and the depth of the frame it sees now."""
+    world = getattr(robot, "world", None)
+    if world is None:
+        raise ConfigError("--policy expert needs the simulator's map: use it with --robot sim (connected)")
+    point, target = sim_goal(robot, cfg, goal_pixel)
+    return Oracle(world.navgrid, point, target, lambda: world.pose,
+                  frame_depth=lambda: robot.last_obs.depth if robot.last_obs is not None else None)

@@ -15,6 +15,9 @@ from collections.abc import Callable
 from typing import Any
 
 from pixnav_cli.actions import Action
+from pixnav_cli.planner.panorama import capture_panorama
+from pixnav_cli.planner.pipeline import plan
+from pixnav_cli.planner.types import Panorama, View
 from pixnav_cli.robot.safety import FrameSource
 
 
@@ -27,12 +30,8 @@ def view_turns(cfg: Any) -> tuple[int, float]:
 
 def capture_by_turning(robot: Any, frames: FrameSource, cfg: Any, *, move: bool = True) -> tuple[Any, float]:
     """Returns (Panorama, the robot's heading now relative to view 0, degrees)."""
-    from pixnav_cli.planner.types import Panorama, View
-
     k, spacing = view_turns(cfg)
     if getattr(robot, "world", None) is not None:
-        from pixnav_cli.planner.panorama import capture_panorama
-
         return capture_panorama(robot.world, num_views=cfg.planner.num_views, spacing_deg=spacing), 0.0
     num_views = cfg.planner.num_views if move else 1
     views, heading = [], 0.0
@@ -58,8 +57,6 @@ def turn_to(robot: Any, heading_deg: float, goal_deg: float, turn_deg: float) ->
 def plan_pixel_goal(robot: Any, frames: FrameSource, cfg: Any, target: str, *, dry_run: bool = False,
                     on_note: Callable[[str], None] = lambda _m: None) -> tuple[tuple[float, float], dict]:
     """Panorama -> planner -> (goal pixel for the next frame, a summary of the plan)."""
-    from pixnav_cli.planner import plan
-
     pano, heading = capture_by_turning(robot, frames, cfg, move=not dry_run)
     on_note(f"panorama: {len(pano.views)} views ({pano.source}); planning '{target}' with the {cfg.planner.type} planner")
     result = plan(target, pano, cfg.planner)

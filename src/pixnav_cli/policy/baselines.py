@@ -1,0 +1,194 @@
+"""The policies that are not a trained model, behind the one interface (`policy.interface`).
+
+    expert      ShortestPathExpert, the generator's own follower (privileged)
+    random      uniform over the six actions, seeded by the episode
+    heuristic   turn toward the goal pixel's bearing and walk a distance guessed from the pixel (RGB only)
+    scripted    a fixed action list, then Stop (dry runs, tests, demos; not in the registry)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import ClassVar
+
+import numpy as np
+
+from pixnav_cli import odometry
+from pixnav_cli.actions import NUM_ACTIONS, Action
+from pixnav_cli.config import PixnavConfig
+from pixnav_cli.data.episodes import expert_settings, goal_visibility
+from pixnav_cli.data.expert import ExpertFailure, ShortestPathExpert
+from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
+
+
+class ExpertPolicy:
+    """The generator's ShortestPathExpert, with the generator's stop distance; privileged.
+
+    In an evaluation it answers actions only. Where the Oracle gives the current frame's depth (the sim
+    robot) it also reports the goal's true pixel and the steps still to go, as a learned policy predicts
+    them, and an action the robot cannot do becomes Stop (e.g. a look action on a robot without tilt)."""
+
+    name: ClassVar[str] = "expert"
+    privileged: ClassVar[bool] = True
+    uses_frames: ClassVar[bool] = False
+
+    def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
+        self.cfg = cfg
+        self.settings = expert_settings(cfg)
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": "baseline", "privileged": True,
+                "stop_distance_m": self.settings.stop_distance_m}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        assert oracle is not None, "the expert is privileged: run it with an Oracle"
+        self.oracle = oracle
+        self.expert = ShortestPathExpert(oracle.navgrid, np.asarray(oracle.goal_target), np.asarray(oracle.goal_point),
+                                         self.cfg, self.settings)
+        self.failed: str | None = None
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+        if self.failed:
+            return PolicyDecision(Action.STOP)
+        reports = self.oracle.frame_depth is not None
+        track = self._true_track() if reports else None
+        pose = self.oracle.pose()
+        try:
+            action = self.expert.act(pose)
+        except ExpertFailure as exc:  # the follower gave up (oscillation, cornered): it stops where it is
+            self.failed = exc.reason
+            return PolicyDecision(Action.STOP, track, note=f"expert failure: {exc.reason}")
+        if action_mask is not None and not action_mask[int(action)]:
+            action = Action.STOP
+        steps_left = self.expert.geodesic((pose.x, pose.y)) / self.cfg.actions.forward_m if reports else None
+        return PolicyDecision(action, track, steps_left)
+
+    def _true_track(self) -> tuple[float, float] | None:
+        depth = self.oracle.frame_depth()
+        if depth is None:
+            return None
+        uv, _visible = goal_visibility(self.oracle.goal_point, self.oracle.pose(), depth, self.cfg)
+        return float(uv[0]), float(uv[1])
+
+
+class RandomPolicy:
+    """Uniform over the six actions (over those the robot can do, given a mask); the stream is seeded by the
+    episode, so reruns are identical."""
+
+    name: ClassVar[str] = "random"
+    privileged: ClassVar[bool] = False
+    uses_frames: ClassVar[bool] = False
+
+    def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
+        pass
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": "baseline", "privileged": False, "actions": "uniform over all 6"}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        self.rng = np.random.default_rng([start.seed, 7])
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+        choices = np.arange(NUM_ACTIONS) if action_mask is None else np.flatnonzero(action_mask)
+        return PolicyDecision(Action(int(choices[self.rng.integers(len(choices))])))
+
+
+#: the heuristic stops when its dead-reckoned goal is this close, metres
+HEURISTIC_STOP_M = 0.6
+#: a collision while facing the goal guess counts as arrival once this share of its range is left
+HEURISTIC_ARRIVE_FRACTION = 0.5
+
+
+class HeuristicPolicy:
+    """Bearing-and-range dead reckoning from the goal pixel alone: the no-learning reference.
+
+    From the camera calibration (height, field of view) and the goal pixel it guesses where the goal lies:
+    the bearing from the pixel's column; the range from where the pixel's ray meets the floor (a flat
+    floor assumption: right for floor pixels, too far for pixels on furniture) or a fixed 3 m for pixels
+    at or above the horizon. It then turns toward that point and walks, tracking its own position by
+    integrating its commanded actions (a MoveAhead that collided is assumed not to have moved), and stops
+    when the point is within 0.6 m, or when it bumps into something while facing the point once half of
+    the guessed range is left (or, for the fixed 3 m guess, after walking a metre): goals lie on surfaces,
+    and the range guess is too long for goals above the floor. Other bumps make it sidestep: turns toward
+    the goal's side (one more after each bump that did not get it free, up to five), then two steps
+    ahead. It uses no depth, no map, no true pose, and never looks at the frames after the first. Its
+    constants were chosen on train-split houses, not on the evaluation splits. It only turns and walks,
+    which every robot can do.
+    """
+
+    name: ClassVar[str] = "heuristic"
+    privileged: ClassVar[bool] = False
+    uses_frames: ClassVar[bool] = False
+
+    def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
+        self.cam = cfg.camera
+        self.fwd = cfg.actions.forward_m
+        self.turn = math.radians(cfg.actions.turn_deg)
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": "baseline", "privileged": False, "uses": "first RGB frame size + goal pixel + camera calibration + own actions",
+                "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": HEURISTIC_STOP_M}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        h, w = start.first_rgb.shape[:2]
+        goal, guessed = odometry.goal_guess(start.goal_pixel, w, h, self.cam.height_m, self.cam.hfov_deg)
+        self.reckoner = odometry.DeadReckoner(goal, guessed, self.fwd, math.degrees(self.turn))
+        self.range0 = float(np.hypot(*goal))
+        self.range_guessed = guessed
+        self.bumps, self.free_moves = 0, 0
+        self.last: Action | None = None
+        self.queue: list[Action] = []
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+        if self.last is not None:
+            self.reckoner.integrate(self.last, collided)
+        dist, bearing = self.reckoner.to_goal()
+        bumped = collided and self.last == Action.MOVE_AHEAD
+        if self.last == Action.MOVE_AHEAD and not collided:
+            self.free_moves += 1
+            if self.free_moves >= 3:
+                self.bumps = 0
+        # goals lie on surfaces: bumping into something while heading for the goal guess means arriving
+        # once most of the guessed range is walked (or, for a guessed range, after a metre)
+        walked = self.range0 - dist
+        near = dist <= HEURISTIC_ARRIVE_FRACTION * self.range0 or (self.range_guessed and walked >= odometry.GUESSED_ARRIVE_WALK_M)
+        arrived = bumped and abs(bearing) <= self.turn and near
+        if bumped and not arrived:  # sidestep, wider after each bump that did not get it free
+            self.bumps, self.free_moves = self.bumps + 1, 0
+            side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
+            self.queue = [side] * min(1 + self.bumps, 5) + [Action.MOVE_AHEAD, Action.MOVE_AHEAD]
+        if dist <= HEURISTIC_STOP_M or arrived:
+            action = Action.STOP
+        elif self.queue:
+            action = self.queue.pop(0)
+        elif abs(bearing) > self.turn / 2:
+            action = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+        else:
+            action = Action.MOVE_AHEAD
+        self.last = action
+        return PolicyDecision(action)
+
+
+class ScriptedPolicy:
+    """Plays `actions` in order, then Stop (it ignores the action mask: a robot's drive loop refuses an
+    action it cannot do)."""
+
+    name: ClassVar[str] = "scripted"
+    privileged: ClassVar[bool] = False
+    uses_frames: ClassVar[bool] = False
+
+    def __init__(self, actions: Sequence[int | Action]) -> None:
+        self.actions = [Action(a) for a in actions]
+        self.t = 0
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": "scripted", "privileged": False, "actions": [int(a) for a in self.actions]}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        self.t = 0
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+        a = self.actions[self.t] if self.t < len(self.actions) else Action.STOP
+        self.t += 1
+        return PolicyDecision(a)

@@ -1,0 +1,50 @@
+"""Every policy `pixnav eval`, object navigation and `pixnav drive` can run, by name.
+
+    expert | random | heuristic    the baselines (`policy.baselines`), registered by name
+    anything else                  a checkpoint (`policy.runner.CheckpointPolicy`): a .safetensors file, a
+                                   stem, a run directory, or a shipped name such as `pretrained`
+"""
+
+from __future__ import annotations
+
+from pixnav_cli.config import PixnavConfig
+from pixnav_cli.policy.baselines import ExpertPolicy, HeuristicPolicy, RandomPolicy
+from pixnav_cli.policy.checkpoint import resolve_checkpoint
+from pixnav_cli.policy.interface import EpisodeRules, PixelGoalPolicy
+from pixnav_cli.policy.runner import CheckpointPolicy
+
+_REGISTRY: dict[str, type] = {}
+
+
+def register_policy(name: str):
+    """Class decorator: `make_policy(name, cfg, rules)` builds `cls(cfg, rules)`."""
+
+    def deco(cls: type) -> type:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+for _cls in (ExpertPolicy, RandomPolicy, HeuristicPolicy):
+    register_policy(_cls.name)(_cls)
+
+
+def baseline_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def check_policy_name(name: str) -> None:
+    """Raise the one-line CheckpointError now if `name` is neither a baseline nor a resolvable checkpoint,
+    so a command refuses before it builds houses or starts workers."""
+    if name not in _REGISTRY:
+        resolve_checkpoint(name)
+
+
+def make_policy(name: str, cfg: PixnavConfig, rules: EpisodeRules | None = None, *, device: str = "cpu") -> PixelGoalPolicy:
+    """A baseline by name, else a checkpoint resolved by `policy.checkpoint.resolve_checkpoint`. `rules` are
+    the episode loop's (an evaluation's protocol); None on a robot."""
+    if name in _REGISTRY:
+        return _REGISTRY[name](cfg, rules)
+    return CheckpointPolicy(name, cfg, rules, device=device)
