@@ -59,7 +59,7 @@ def eval_cmd(
             on.run_planner(cfg, report, as_json, console, out, html_dir=html_dir)
         return
     from pixnav_cli.evaluation.evaluate import evaluate, write_report
-    from pixnav_cli.evaluation.policies import check_policy_name
+    from pixnav_cli.policy.registry import check_policy_name
 
     check_policy_name(policy)
 

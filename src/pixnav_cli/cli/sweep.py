@@ -36,9 +36,9 @@ def sweep_cmd(
     """Evaluate one policy under the baseline camera and each height/FOV variation; the model is not retrained."""
     from pixnav_cli.evaluation.evaluate import write_report
     from pixnav_cli.evaluation.plot import plot_sweep
-    from pixnav_cli.evaluation.policies import check_policy_name
     from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
     from pixnav_cli.paths import check_out_file, make_out_dir
+    from pixnav_cli.policy.registry import check_policy_name
 
     cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
                          eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers, executor__kind=executor, executor__ray_address=ray_address)

@@ -20,9 +20,9 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, episode_slots, sample_slot, slot_house
 from pixnav_cli.evaluation.metrics import summarize
 from pixnav_cli.evaluation.parallel import run_groups
-from pixnav_cli.evaluation.policies import make_policy
 from pixnav_cli.evaluation.protocol import EvalProtocol
 from pixnav_cli.evaluation.rollout import EpisodeTrace, run_episode
+from pixnav_cli.policy.registry import make_policy
 
 REPORT_FORMAT = "pixnav-eval"
 REPORT_VERSION = 1

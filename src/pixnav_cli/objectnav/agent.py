@@ -7,7 +7,7 @@ One cycle:
 3. plan (perceive -> summarize -> cluster -> plan -> ground) with the memory of visited rooms;
 4. turn the shorter way to the chosen view's heading (0-6 turns);
 5. hand the pixel goal (in that view's frame) to the low-level policy (`expert`, `heuristic` or a PixNav
-   checkpoint, from `evaluation.policies`) and let it act until it stops or `objectnav.policy_steps` end.
+   checkpoint, from `policy.registry`) and let it act until it stops or `objectnav.policy_steps` end.
 If the planner said the target is in sight and the policy stopped, the agent calls Stop; otherwise it
 replans. The policy's own Stop is not an environment action (as in the public PixNav benchmark). Every
 action counts toward `objectnav.max_steps`, and every decision is written to the trace.
@@ -29,17 +29,16 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import EpisodeSpec, derive_seed, goal_visibility
 from pixnav_cli.errors import InputError, LLMError
-from pixnav_cli.evaluation.policies import EpisodeStart, Oracle, make_policy
 from pixnav_cli.objectnav.episodes import ObjectNavEpisode, Viewpoints
 from pixnav_cli.objectnav.protocol import ObjectNavProtocol
 from pixnav_cli.planner.pipeline import plan
-from pixnav_cli.sim.camera import AgentPose, unproject
+from pixnav_cli.policy.interface import start_episode
+from pixnav_cli.policy.registry import make_policy
+from pixnav_cli.sim.camera import AgentPose
+from pixnav_cli.sim.goals import MAX_GOAL_SNAP_M, pixel_goal
 
 #: one letter per action in `AgentTrace.phases`
 PHASES = {"level": "L", "panorama": "P", "face": "F", "policy": "N", "stop": "S"}
-#: farthest a grounded 3-D point may be from the navigable point the expert walks to, metres (the
-#: generator's MAX_GOAL_SNAP_M); beyond it the nearest navigable point anywhere is used
-GOAL_SNAP_M = 1.0
 
 
 @dataclass
@@ -180,11 +179,9 @@ def planner_config(cfg: PixnavConfig):
 
 
 def goal_from_pixel(view, pixel: tuple[int, int], pose: AgentPose, grid, cfg: PixnavConfig) -> tuple[np.ndarray, np.ndarray]:
-    """The 3-D point under a pixel of a view (its depth) and the navigable point the expert walks to."""
-    u, v = int(pixel[0]), int(pixel[1])
-    z = float(view.depth[v, u])
-    point = unproject(np.array([[float(u), float(v)]]), np.array([z]), pose, cfg.camera)[0]
-    target = grid.nearest_navigable(point[:2], max_dist_m=GOAL_SNAP_M)
+    """The 3-D point under a pixel of a view (its depth) and the navigable point the expert walks to: the
+    nearest within the generator's MAX_GOAL_SNAP_M, else the nearest anywhere, else where the agent stands."""
+    point, target = pixel_goal((int(pixel[0]), int(pixel[1])), view.depth, pose, cfg.camera, grid, snap_m=MAX_GOAL_SNAP_M)
     if target is None:
         target = grid.nearest_navigable(point[:2])
     if target is None:
@@ -359,8 +356,7 @@ class ObjectNavAgent:
                            goal_point=tuple(float(v) for v in point), goal_target=(float(target[0]), float(target[1])),
                            geodesic_m=float(world.navgrid.geodesic(pose.xy, target)))
         policy = self.policy
-        oracle = Oracle(spec, world.navgrid, lambda: world.pose) if policy.privileged else None
-        policy.reset(EpisodeStart(view.rgb, spec.goal_pixel, seed), oracle)
+        start_episode(policy, view.rgb, spec, world.navgrid, lambda: world.pose)
         first, collided, stopped, note, taken = True, False, False, None, 0
         event = {"kind": "policy", "cycle": run.cycle, "step": run.steps, "pixel": list(goal.pixel),
                  "goal_point": [round(float(v), 4) for v in point], "goal_target": [round(float(v), 4) for v in target],
