@@ -15,12 +15,9 @@ are already inflated by the agent radius.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -28,9 +25,11 @@ from pixnav_cli.actions import Action
 from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose, Intrinsics, depth_from_buffer, projection_matrix, view_matrix
 from pixnav_cli.sim.house import House
+from pixnav_cli.sim.meshes import Mesh
 from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.portals import visible_rooms, wrap_angle
 from pixnav_cli.sim.semantics import category_id
-from pixnav_cli.sim.textures import cache_dir, period_m, texture_file
+from pixnav_cli.sim.textures import period_m, texture_file
 
 
 @dataclass
@@ -49,64 +48,6 @@ class StepResult:
 
 def _quat_z(yaw: float) -> list[float]:
     return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
-
-
-class _Mesh:
-    """Accumulates axis-aligned quads with UVs in metres / period."""
-
-    def __init__(self, period: float):
-        self.period = period
-        self.v: list = []
-        self.n: list = []
-        self.uv: list = []
-        self.idx: list = []
-
-    def quad(self, corners: np.ndarray, normal: np.ndarray) -> None:
-        axis = int(np.argmax(np.abs(normal)))
-        a, b = [(1, 2), (0, 2), (0, 1)][axis]
-        base = len(self.v)
-        c = corners
-        if np.dot(np.cross(c[1] - c[0], c[2] - c[0]), normal) < 0:  # counter-clockwise seen from the normal
-            c = c[::-1]
-        for p in c:
-            self.v.append(p.tolist())
-            self.n.append(normal.tolist())
-            self.uv.append([p[a] / self.period, p[b] / self.period])
-        self.idx += [base, base + 1, base + 2, base, base + 2, base + 3]
-
-    def obj_file(self) -> Path:
-        """The mesh as a Wavefront OBJ in the cache folder (named by its content, written once)."""
-        lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in self.v]
-        lines += [f"vt {u:.5f} {v:.5f}" for u, v in self.uv]
-        lines += [f"vn {x:.0f} {y:.0f} {z:.0f}" for x, y, z in self.n]
-        lines += [f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in np.array(self.idx).reshape(-1, 3) + 1]
-        text = "\n".join(lines) + "\n"
-        folder = cache_dir().parent / "meshes"
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{hashlib.sha1(text.encode()).hexdigest()[:20]}.obj"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(text)
-            os.replace(tmp, path)
-        return path
-
-    def box_sides(self, lo, hi, bottom: bool = False, room=None) -> None:
-        """The vertical faces of a box (and its underside for lintels), except faces on the room's outline
-        that look out of the room: no camera ever sees those."""
-        x0, y0, z0 = lo
-        x1, y1, z1 = hi
-        P = np.array
-        eps = 1e-6
-        if room is None or abs(x0 - room.x0) > eps:
-            self.quad(P([[x0, y0, z0], [x0, y1, z0], [x0, y1, z1], [x0, y0, z1]]), P([-1.0, 0, 0]))
-        if room is None or abs(x1 - room.x1) > eps:
-            self.quad(P([[x1, y0, z0], [x1, y1, z0], [x1, y1, z1], [x1, y0, z1]]), P([1.0, 0, 0]))
-        if room is None or abs(y0 - room.y0) > eps:
-            self.quad(P([[x0, y0, z0], [x1, y0, z0], [x1, y0, z1], [x0, y0, z1]]), P([0, -1.0, 0]))
-        if room is None or abs(y1 - room.y1) > eps:
-            self.quad(P([[x0, y1, z0], [x1, y1, z0], [x1, y1, z1], [x0, y1, z1]]), P([0, 1.0, 0]))
-        if bottom:
-            self.quad(P([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]]), P([0, 0, -1.0]))
 
 
 class World:
@@ -185,7 +126,7 @@ class World:
             self._textures[path] = self.p.loadTexture(path, physicsClientId=self.client)
         return self._textures[path]
 
-    def _mesh_body(self, mesh: _Mesh, material) -> int:
+    def _mesh_body(self, mesh: Mesh, material) -> int:
         p = self.p
         # an OBJ file rather than vertices= : pybullet's EGL renderer cannot draw vertex-defined meshes
         vs = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh.obj_file()), physicsClientId=self.client)
@@ -216,12 +157,12 @@ class World:
         P = np.array
         for r in h.rooms:
             fm, wm = h.floor_materials[r.id], h.wall_materials[r.id]
-            floor = _Mesh(period_m(fm))
+            floor = Mesh(period_m(fm))
             floor.quad(P([[r.x0, r.y0, 0.0], [r.x1, r.y0, 0.0], [r.x1, r.y1, 0.0], [r.x0, r.y1, 0.0]]), P([0, 0, 1.0]))
-            ceil = _Mesh(period_m(h.ceiling_material))
+            ceil = Mesh(period_m(h.ceiling_material))
             ceil.quad(P([[r.x0, r.y0, H], [r.x1, r.y0, H], [r.x1, r.y1, H], [r.x0, r.y1, H]]), P([0, 0, -1.0]))
             bodies = [self._mesh_body(floor, fm), self._mesh_body(ceil, h.ceiling_material)]
-            walls = _Mesh(period_m(wm))
+            walls = Mesh(period_m(wm))
             for w in h.walls:
                 if w.room_id == r.id:
                     walls.box_sides((w.x0, w.y0, w.z0), (w.x1, w.y1, w.z1), bottom=w.z0 > 0, room=r)
@@ -308,7 +249,7 @@ class World:
 
     def reset(self, pose: AgentPose) -> None:
         """Put the agent at `pose` (not checked against the nav grid)."""
-        self._pose = AgentPose(float(pose.x), float(pose.y), _wrap(float(pose.yaw)), float(pose.pitch))
+        self._pose = AgentPose(float(pose.x), float(pose.y), wrap_angle(float(pose.yaw)), float(pose.pitch))
 
     def step(self, action: Action | int) -> StepResult:
         a = Action(int(action))
@@ -323,7 +264,7 @@ class World:
                 collided = True
         elif a in (Action.TURN_LEFT, Action.TURN_RIGHT):
             sign = 1.0 if a == Action.TURN_LEFT else -1.0
-            pose = pose.with_(yaw=_wrap(pose.yaw + sign * math.radians(acfg.turn_deg)))
+            pose = pose.with_(yaw=wrap_angle(pose.yaw + sign * math.radians(acfg.turn_deg)))
         elif a in (Action.LOOK_UP, Action.LOOK_DOWN):
             sign = 1.0 if a == Action.LOOK_UP else -1.0
             lo, hi = math.radians(acfg.min_pitch_deg), math.radians(acfg.max_pitch_deg)
@@ -407,57 +348,3 @@ def egl_works() -> bool:
         except (OSError, subprocess.TimeoutExpired):
             _egl_ok = False
     return _egl_ok
-
-
-def _half_fov_xy(pose: AgentPose, camera_cfg) -> float:
-    """Half-angle of the view frustum projected on the floor plane, around the yaw direction (radians)."""
-    K = Intrinsics.from_config(camera_cfg)
-    tx, ty = (K.width / 2) / K.fx, (K.height / 2) / K.fy
-    cp, sp = math.cos(pose.pitch), math.sin(pose.pitch)
-    half = 0.0
-    for y in (-ty, ty):
-        fwd = cp - sp * y  # horizontal forward component of the corner ray (camera y is down)
-        if fwd <= 1e-3:
-            return math.pi
-        half = max(half, math.atan2(tx, fwd))
-    return min(math.pi, half + math.radians(2.0))
-
-
-def visible_rooms(house: House, pose: AgentPose, camera_cfg, doors_of: dict[int, list] | None = None) -> set[int]:
-    """Rooms the camera can see: 2-D portal culling through doorways, narrowing the view cone at each one.
-
-    Walls are full height, so a room is visible only through a chain of doorways inside the view cone."""
-    if doors_of is None:
-        doors_of = {r.id: [d for d in house.doors if r.id in (d.room_a, d.room_b)] for r in house.rooms}
-    cam = np.array([pose.x, pose.y])
-    half = _half_fov_xy(pose, camera_cfg)
-    start = [r.id for r in house.rooms if r.contains(pose.x, pose.y, margin=-0.3)]
-    seen = set(start)
-    if half >= math.pi - 1e-9:
-        lo0, hi0 = -math.pi, math.pi
-    else:
-        lo0, hi0 = -half, half
-    stack = [(rid, lo0, hi0, None, 0) for rid in start]
-    while stack:
-        rid, lo, hi, via, depth = stack.pop()
-        if depth > 8:
-            continue
-        for d in doors_of[rid]:
-            if d.id == via:
-                continue
-            other = d.room_b if d.room_a == rid else d.room_a
-            a = [_wrap(math.atan2(py - cam[1], px - cam[0]) - pose.yaw) for px, py in ((d.x0, d.y0), (d.x1, d.y1))]
-            if abs(a[0] - a[1]) > math.pi or np.linalg.norm(d.center - cam) < 0.35:  # the doorway surrounds us
-                dlo, dhi = -math.pi, math.pi
-            else:
-                dlo, dhi = min(a), max(a)
-            nlo, nhi = max(lo, dlo), min(hi, dhi)
-            if nlo < nhi:
-                seen.add(other)
-                stack.append((other, nlo, nhi, d.id, depth + 1))
-    return seen
-
-
-def _wrap(a: float) -> float:
-    """Angle to (-pi, pi]."""
-    return float(math.atan2(math.sin(a), math.cos(a)))
