@@ -130,7 +130,7 @@ def test_help_does_not_import_torch_or_zarr():
 
 
 def test_prefetch_keeps_order_and_hands_on_errors():
-    from pixnav_cli.policy.train import prefetch
+    from pixnav_cli.policy.loading import prefetch
 
     assert list(prefetch(iter(range(7)))) == list(range(7))
 

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pixnav_cli.policy.dataset import EpisodeDataset, SequentialBatches
-from pixnav_cli.policy.train import _loader, evaluate
+from pixnav_cli.policy.loading import make_loader
+from pixnav_cli.policy.train import evaluate
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ def measure_ladder(model, cfg, store: str | Path, episodes: int | None = None, b
     import numpy as np
 
     ds = EpisodeDataset(store, cfg.model.max_steps, episodes=episodes)
-    loader = _loader(ds, SequentialBatches(len(ds), batch_size), cfg.train, "cpu", 0)
+    loader = make_loader(ds, SequentialBatches(len(ds), batch_size), cfg.train, "cpu", 0)
     m = evaluate(model, loader, cfg.train, cfg.camera.width, cfg.camera.height, "cpu", contextlib.nullcontext)
     counts = np.bincount(ds.action, minlength=6)
     return {r.metric: float(m[r.metric]) for r in RUNGS} | {"majority_action": float(counts.max() / max(1, counts.sum()))}

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,16 +19,14 @@ from pathlib import Path
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
-from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
+from pixnav_cli.errors import CheckpointError, StoreError
 from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
 from pixnav_cli.policy.dataset import (
-    ConcatEpisodes,
-    EpisodeDataset,
-    SequentialBatches,
-    StepBatchSampler,
     collate_episodes,
 )
+from pixnav_cli.policy.devices import autocast_factory, init_distributed, pick_device
+from pixnav_cli.policy.loading import prefetch, train_and_val_loaders, use_prefetch
 from pixnav_cli.policy.loggers import make_loggers, resolve_logger
 from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 from pixnav_cli.policy.pictures import val_track_pictures
@@ -115,16 +112,6 @@ def make_optimizer(model, tcfg):
     opt = torch.optim.AdamW(groups, lr=tcfg.lr, betas=(0.9, 0.95))
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, tcfg))
     return opt, sched
-
-
-def pick_device(name: str) -> str:
-    import torch
-
-    if name == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("train.device=cuda but torch sees no GPU: pass --device cpu or --device auto")
-    return name
 
 
 def to_device(batch: dict, device) -> dict:
@@ -224,108 +211,6 @@ def evaluate(model, loader, tcfg, width: int, height: int, device, autocast) -> 
 # the run
 
 
-@dataclass
-class _Dist:
-    rank: int = 0
-    world: int = 1
-    local_rank: int = 0
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def _init_distributed(device: str) -> _Dist:
-    """torchrun sets WORLD_SIZE/RANK/LOCAL_RANK; without them this is a single process."""
-    if int(os.environ.get("WORLD_SIZE", "1")) <= 1:
-        return _Dist()
-    import torch
-    import torch.distributed as dist
-
-    d = _Dist(int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"]), int(os.environ.get("LOCAL_RANK", "0")))
-    if device == "cuda":
-        torch.cuda.set_device(d.local_rank)
-    if not dist.is_initialized():
-        dist.init_process_group(backend="nccl" if device == "cuda" else "gloo")
-    return d
-
-
-def _loader(dataset, sampler, tcfg, device: str, seed: int):
-    import torch
-    from torch.utils.data import DataLoader
-
-
-    return DataLoader(
-        dataset,
-        batch_sampler=sampler,
-        collate_fn=collate_episodes,
-        num_workers=tcfg.num_workers,
-        pin_memory=device == "cuda",
-        persistent_workers=False,
-        prefetch_factor=4 if tcfg.num_workers else None,
-        generator=torch.Generator().manual_seed(seed),  # keeps the global RNG (dropout) untouched
-    )
-
-
-def use_prefetch(tcfg) -> bool:
-    """train.prefetch: a background thread only helps when a core is free for it. Measured on the 2-core
-    machine with 2 torch threads, the thread cut tiny training from 620 to 455 frames/s (four busy threads on
-    two cores); with one torch thread it took `data_wait_frac` from 0.20 to 0.002-0.02."""
-    import torch
-
-    if tcfg.num_workers or tcfg.prefetch == "off":
-        return False
-    return tcfg.prefetch == "on" or torch.get_num_threads() < (os.cpu_count() or 1)
-
-
-def prefetch(iterable, depth: int = 2):
-    """Yield from `iterable`, computed `depth` items ahead in a background thread.
-
-    With `train.num_workers=0` collating and augmenting the next batch then overlaps the current
-    optimizer step (torch and numpy release the GIL for the heavy parts) instead of adding to it.
-    Exceptions are re-raised in the caller; the thread stops when the caller stops iterating."""
-    import queue
-    import threading
-
-    q: queue.Queue = queue.Queue(maxsize=depth)
-    done, stop = object(), threading.Event()
-
-    def work():
-        try:
-            for item in iterable:
-                while not stop.is_set():
-                    try:
-                        q.put(item, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
-                    return
-            q.put(done)
-        except BaseException as exc:  # handed to the consumer
-            q.put(exc)
-
-    thread = threading.Thread(target=work, daemon=True, name="pixnav-prefetch")
-    thread.start()
-    try:
-        while (item := q.get()) is not done:
-            if isinstance(item, BaseException):
-                raise item
-            yield item
-    finally:
-        stop.set()
-
-
-def _autocast_factory(device: str, amp: bool):
-    import contextlib
-
-    import torch
-
-    if device == "cuda" and amp and torch.cuda.is_bf16_supported():
-        return lambda: torch.autocast("cuda", dtype=torch.bfloat16)
-    return contextlib.nullcontext
-
-
 def train_policy(
     cfg: PixnavConfig,
     data: str | Path | list,
@@ -348,51 +233,22 @@ def train_policy(
         check_store(path, cfg)
     logger_names = resolve_logger(tcfg.logger)  # a missing package is refused before any step
     device = pick_device(tcfg.device)
-    dist = _init_distributed(device)
+    dist = init_distributed(device)
     dev = torch.device(device, dist.local_rank) if device == "cuda" else torch.device("cpu")
-    autocast = _autocast_factory(device, tcfg.amp)
+    autocast = autocast_factory(device, tcfg.amp)
 
     torch.manual_seed(tcfg.seed)
     model = PixNavPolicy(PixNavSizes.from_section(cfg.model)).to(dev)
     if device == "cuda" and tcfg.amp:
         model = model.to(memory_format=torch.channels_last)
     opt, sched = make_optimizer(model, tcfg)
-    start, best, last_metrics = 0, math.inf, {}
-    last_stem = out_dir / "last"
-    if resume:
-        start, best, last_metrics = _restore(last_stem, model, opt, sched, cfg)
-        if dist.main:
-            _truncate_log(out_dir / "metrics.jsonl", start)
-    else:
-        if tcfg.init_from:
-            _load_init(model, tcfg.init_from, cfg)
-        torch.manual_seed(tcfg.seed + dist.rank)
-        if not force and (out_dir / "metrics.jsonl").exists():  # every rank refuses, so none waits forever
-            raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
-        if force and dist.main:
-            for name in RUN_FILES:
-                (out_dir / name).unlink(missing_ok=True)
-            for events in out_dir.glob("events.out.tfevents.*"):  # TensorBoard's, from the run started over
-                events.unlink()
+    start, best, last_metrics = _start_or_resume(model, opt, sched, cfg, out_dir, resume, force, dist)
     train_model = model
     if dist.world > 1:
         from torch.nn.parallel import DistributedDataParallel
 
         train_model = DistributedDataParallel(model, device_ids=[dist.local_rank] if device == "cuda" else None)
-
-    size = tuple(PixNavSizes.from_section(cfg.model).to_dict()[k] for k in ("input_height", "input_width"))
-    cache = size if tcfg.cache_frames else None
-    parts = [EpisodeDataset(p, cfg.model.max_steps, episodes=tcfg.episodes if i == 0 else None, cache_size=cache)
-             for i, p in enumerate(datas)]
-    ds = parts[0] if len(parts) == 1 else ConcatEpisodes(parts)
-    if len(ds) == 0:
-        raise StoreError(f"{datas[0]} holds no episodes: generate some with `pixnav gen --out {datas[0]}`")
-    sampler = StepBatchSampler(len(ds), tcfg.batch_size, tcfg.seed, start, tcfg.steps, dist.rank, dist.world)
-    loader = _loader(ds, sampler, tcfg, device, tcfg.seed)
-    val_loader = None
-    if val and dist.main:
-        vds = EpisodeDataset(val, cfg.model.max_steps, episodes=tcfg.val_episodes, cache_size=cache)
-        val_loader = _loader(vds, SequentialBatches(len(vds), tcfg.batch_size), tcfg, device, 0)
+    loader, vds, val_loader = train_and_val_loaders(cfg, datas, val, start, dist, device)
 
     if dist.main:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -421,10 +277,7 @@ def train_policy(
             log.log(logged)
             last_metrics, window, wait = logged, [], 0.0
         if val_loader is not None and ((tcfg.val_interval and step % tcfg.val_interval == 0) or step == tcfg.steps):
-            val_metrics = {"step": step, "split": "val"} | evaluate(model, val_loader, tcfg, W, H, dev, autocast)
-            log.log(val_metrics)
-            for i, picture in zip(pictures, val_track_pictures(lambda item: predict_track(model, item, dev), vds, pictures, W, H), strict=True):
-                log.image(f"val/track_episode_{i}", step, picture)
+            val_metrics = _validate(model, val_loader, vds, pictures, log, step, cfg, dev, autocast)
             if val_metrics["loss"] < best:
                 best = val_metrics["loss"]
                 save_checkpoint(out_dir / "best", model, cfg, meta | {"step": step, "val": val_metrics})
@@ -432,8 +285,8 @@ def train_policy(
             if val_loader is None and last_metrics and last_metrics["loss"] < best:  # no --val: best train window
                 best = last_metrics["loss"]
                 save_checkpoint(out_dir / "best", model, cfg, meta | {"step": step, "train": last_metrics})
-            save_checkpoint(last_stem, model, cfg, meta | {"step": step, "train": last_metrics})
-            save_training_state(last_stem, model, opt, sched, step, best, last_metrics)
+            save_checkpoint(out_dir / "last", model, cfg, meta | {"step": step, "train": last_metrics})
+            save_training_state(out_dir / "last", model, opt, sched, step, best, last_metrics)
         if on_step is not None and dist.main:
             on_step(step, tcfg.steps, logged)
         if logged is not None:  # validation and checkpoint time stay out of the throughput numbers
@@ -446,6 +299,41 @@ def train_policy(
     best_path = out_dir / "best.safetensors"
     return TrainSummary(step, meta["params"], out_dir / "last.safetensors", best_path if best_path.exists() else None,
                         last_metrics, val_metrics)
+
+
+def _validate(model, val_loader, vds, pictures: list[int], log, step: int, cfg: PixnavConfig, dev, autocast) -> dict:
+    """Validation metrics at `step`, logged with the track pictures of the first val episodes."""
+    W, H = cfg.camera.width, cfg.camera.height
+    val_metrics = {"step": step, "split": "val"} | evaluate(model, val_loader, cfg.train, W, H, dev, autocast)
+    log.log(val_metrics)
+    tracks = val_track_pictures(lambda item: predict_track(model, item, dev), vds, pictures, W, H)
+    for i, picture in zip(pictures, tracks, strict=True):
+        log.image(f"val/track_episode_{i}", step, picture)
+    return val_metrics
+
+
+def _start_or_resume(model, opt, sched, cfg: PixnavConfig, out_dir: Path, resume: bool, force: bool, dist) -> tuple:
+    """-> (start step, best loss, last metrics): restored from `last` on resume, else a new run (its init
+    weights loaded, an old run in out_dir refused or, with force, deleted)."""
+    import torch
+
+    tcfg = cfg.train
+    if resume:
+        start, best, last_metrics = _restore(out_dir / "last", model, opt, sched, cfg)
+        if dist.main:
+            _truncate_log(out_dir / "metrics.jsonl", start)
+        return start, best, last_metrics
+    if tcfg.init_from:
+        _load_init(model, tcfg.init_from, cfg)
+    torch.manual_seed(tcfg.seed + dist.rank)
+    if not force and (out_dir / "metrics.jsonl").exists():  # every rank refuses, so none waits forever
+        raise CheckpointError(f"{out_dir} already holds a run: pass --resume to continue it, --force to start over, or another --out")
+    if force and dist.main:
+        for name in RUN_FILES:
+            (out_dir / name).unlink(missing_ok=True)
+        for events in out_dir.glob("events.out.tfevents.*"):  # TensorBoard's, from the run started over
+            events.unlink()
+    return 0, math.inf, {}
 
 
 def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
