@@ -101,58 +101,86 @@ def _painting(rng, side, line, c, normal, width, height, zc) -> list[Part]:
 def decorate(rooms: list[Room], doors: list[Door], objects: list[SceneObject], bounds, height: float,
              rng: np.random.Generator) -> list[Decor]:
     """Windows on outside walls, paintings, a ceiling lamp per room and rugs in living rooms and bedrooms."""
-    xmin, ymin, xmax, ymax = bounds
     out: list[Decor] = []
     for r in rooms:
-        outline = {0: abs(r.x0 - xmin) < 1e-6, 1: abs(r.x1 - xmax) < 1e-6, 2: abs(r.y0 - ymin) < 1e-6, 3: abs(r.y1 - ymax) < 1e-6}
-        taken: dict[int, list] = {}
-        for side, line, lo, hi, normal in _sides(r):
-            taken[side] = _blocked_spans(r, side, line, doors, objects, z_lo=0.85)
-            if not outline[side] or r.type == "corridor" and rng.random() < 0.5:
-                continue
-            n_win = 1 if hi - lo < 3.2 or r.type == "bathroom" else 2
-            for _ in range(n_win):
-                width = min(rng.uniform(0.8, 1.5), (hi - lo) / n_win - 0.5) if r.type != "bathroom" else rng.uniform(0.5, 0.7)
-                c = _free_spot(rng, lo + 0.25, hi - 0.25, width + 0.2, taken[side]) if width > 0.45 else None
-                if c is not None:
-                    out.append(Decor(r.id, "window", _window(rng, side, line, c, normal, width)))
-                    taken[side].append((c - width / 2 - 0.1, c + width / 2 + 0.1))
-        n_art = 0 if r.type == "bathroom" else int(rng.integers(0, 3))
-        for _ in range(n_art):
-            side, line, lo, hi, normal = _sides(r)[rng.integers(4)]
-            width, hgt = rng.uniform(0.4, 1.1), rng.uniform(0.35, 0.8)
-            spans = taken[side] + _blocked_spans(r, side, line, doors, objects, z_lo=1.05, reach=0.5)
-            c = _free_spot(rng, lo + 0.2, hi - 0.2, width + 0.1, spans)
-            if c is not None:
-                out.append(Decor(r.id, "painting", _painting(rng, side, line, c, normal, width, hgt, rng.uniform(1.45, 1.7))))
-                taken[side].append((c - width / 2 - 0.05, c + width / 2 + 0.05))
-        for o in objects:  # a mirror on the wall above each bathroom basin
-            if o.room_id == r.id and o.category == "sink" and r.type == "bathroom":
-                back = np.array([np.sin(o.yaw), -np.cos(o.yaw)])
-                half = np.abs(back) @ (o.bbox_max[:2] - o.bbox_min[:2]) / 2
-                width = float(np.abs(back[::-1]) @ (o.bbox_max[:2] - o.bbox_min[:2]))
-                c = o.center[:2] + back * (half - 0.012)
-                out.append(Decor(r.id, "mirror", [
-                    Part("box", (float(c[0]), float(c[1]), 1.5), (width / 2 + 0.02, 0.01, 0.32), o.yaw, rgba(FRAMES[0])),
-                    Part("box", (float(c[0] - back[0] * 0.012), float(c[1] - back[1] * 0.012), 1.5), (width / 2 - 0.02, 0.004, 0.28),
-                         o.yaw, rgba((0.70, 0.80, 0.86))),
-                ]))
-        cx, cy = r.center
-        lamp = rgba((0.98, 0.97, 0.9))
-        out.append(Decor(r.id, "lamp", [
-            Part("cylinder", (float(cx), float(cy), height - 0.02), (0.22, 0.22, 0.02), 0.0, lamp),
-            Part("cylinder", (float(cx), float(cy), height - 0.045), (0.16, 0.16, 0.006), 0.0, rgba((1.0, 1.0, 0.96))),
-        ]))
+        taken = _windows(r, doors, objects, bounds, rng, out)
+        _paintings(r, doors, objects, taken, rng, out)
+        _mirrors(r, objects, out)
+        out.append(_lamp(r, height))
         if r.type in ("living_room", "bedroom", "office", "dining_room") and rng.random() < 0.6:
-            x0, y0, x1, y1 = r.interior()
-            w = min(rng.uniform(1.4, 2.6), (x1 - x0) - 1.0)
-            d = min(rng.uniform(1.0, 1.8), (y1 - y0) - 1.0)
-            if w > 0.8 and d > 0.6:
-                px = rng.uniform(x0 + 0.5 + w / 2, x1 - 0.5 - w / 2) if x1 - x0 - 1.0 > w else (x0 + x1) / 2
-                py = rng.uniform(y0 + 0.5 + d / 2, y1 - 0.5 - d / 2) if y1 - y0 - 1.0 > d else (y0 + y1) / 2
-                base, edge = RUGS[rng.integers(len(RUGS))], RUGS[rng.integers(len(RUGS))]
-                out.append(Decor(r.id, "rug", [
-                    _box((px, py, 0.004), (w / 2, d / 2, 0.004), rgba(edge)),
-                    _box((px, py, 0.0085), (w / 2 - 0.12, d / 2 - 0.12, 0.0005), rgba(base)),
-                ]))
+            rug = _rug(r, rng)
+            if rug is not None:
+                out.append(rug)
     return out
+
+
+def _windows(r: Room, doors, objects, bounds, rng, out: list[Decor]) -> dict[int, list]:
+    """One or two windows on each outside wall (corridors: half of them); returns the spans taken per side."""
+    xmin, ymin, xmax, ymax = bounds
+    outline = {0: abs(r.x0 - xmin) < 1e-6, 1: abs(r.x1 - xmax) < 1e-6, 2: abs(r.y0 - ymin) < 1e-6, 3: abs(r.y1 - ymax) < 1e-6}
+    taken: dict[int, list] = {}
+    for side, line, lo, hi, normal in _sides(r):
+        taken[side] = _blocked_spans(r, side, line, doors, objects, z_lo=0.85)
+        if not outline[side] or r.type == "corridor" and rng.random() < 0.5:
+            continue
+        n_win = 1 if hi - lo < 3.2 or r.type == "bathroom" else 2
+        for _ in range(n_win):
+            width = min(rng.uniform(0.8, 1.5), (hi - lo) / n_win - 0.5) if r.type != "bathroom" else rng.uniform(0.5, 0.7)
+            c = _free_spot(rng, lo + 0.25, hi - 0.25, width + 0.2, taken[side]) if width > 0.45 else None
+            if c is not None:
+                out.append(Decor(r.id, "window", _window(rng, side, line, c, normal, width)))
+                taken[side].append((c - width / 2 - 0.1, c + width / 2 + 0.1))
+    return taken
+
+
+def _paintings(r: Room, doors, objects, taken: dict[int, list], rng, out: list[Decor]) -> None:
+    """Up to two paintings on free stretches of wall (none in bathrooms)."""
+    n_art = 0 if r.type == "bathroom" else int(rng.integers(0, 3))
+    for _ in range(n_art):
+        side, line, lo, hi, normal = _sides(r)[rng.integers(4)]
+        width, hgt = rng.uniform(0.4, 1.1), rng.uniform(0.35, 0.8)
+        spans = taken[side] + _blocked_spans(r, side, line, doors, objects, z_lo=1.05, reach=0.5)
+        c = _free_spot(rng, lo + 0.2, hi - 0.2, width + 0.1, spans)
+        if c is not None:
+            out.append(Decor(r.id, "painting", _painting(rng, side, line, c, normal, width, hgt, rng.uniform(1.45, 1.7))))
+            taken[side].append((c - width / 2 - 0.05, c + width / 2 + 0.05))
+
+
+def _mirrors(r: Room, objects, out: list[Decor]) -> None:
+    """A mirror on the wall above each bathroom basin."""
+    for o in objects:
+        if o.room_id == r.id and o.category == "sink" and r.type == "bathroom":
+            back = np.array([np.sin(o.yaw), -np.cos(o.yaw)])
+            half = np.abs(back) @ (o.bbox_max[:2] - o.bbox_min[:2]) / 2
+            width = float(np.abs(back[::-1]) @ (o.bbox_max[:2] - o.bbox_min[:2]))
+            c = o.center[:2] + back * (half - 0.012)
+            out.append(Decor(r.id, "mirror", [
+                Part("box", (float(c[0]), float(c[1]), 1.5), (width / 2 + 0.02, 0.01, 0.32), o.yaw, rgba(FRAMES[0])),
+                Part("box", (float(c[0] - back[0] * 0.012), float(c[1] - back[1] * 0.012), 1.5), (width / 2 - 0.02, 0.004, 0.28),
+                     o.yaw, rgba((0.70, 0.80, 0.86))),
+            ]))
+
+
+def _lamp(r: Room, height: float) -> Decor:
+    cx, cy = r.center
+    lamp = rgba((0.98, 0.97, 0.9))
+    return Decor(r.id, "lamp", [
+        Part("cylinder", (float(cx), float(cy), height - 0.02), (0.22, 0.22, 0.02), 0.0, lamp),
+        Part("cylinder", (float(cx), float(cy), height - 0.045), (0.16, 0.16, 0.006), 0.0, rgba((1.0, 1.0, 0.96))),
+    ])
+
+
+def _rug(r: Room, rng) -> Decor | None:
+    """A bordered rug at least 0.5 m from the walls, or None when the room is too small for one."""
+    x0, y0, x1, y1 = r.interior()
+    w = min(rng.uniform(1.4, 2.6), (x1 - x0) - 1.0)
+    d = min(rng.uniform(1.0, 1.8), (y1 - y0) - 1.0)
+    if not (w > 0.8 and d > 0.6):
+        return None
+    px = rng.uniform(x0 + 0.5 + w / 2, x1 - 0.5 - w / 2) if x1 - x0 - 1.0 > w else (x0 + x1) / 2
+    py = rng.uniform(y0 + 0.5 + d / 2, y1 - 0.5 - d / 2) if y1 - y0 - 1.0 > d else (y0 + y1) / 2
+    base, edge = RUGS[rng.integers(len(RUGS))], RUGS[rng.integers(len(RUGS))]
+    return Decor(r.id, "rug", [
+        _box((px, py, 0.004), (w / 2, d / 2, 0.004), rgba(edge)),
+        _box((px, py, 0.0085), (w / 2 - 0.12, d / 2 - 0.12, 0.0005), rgba(base)),
+    ])

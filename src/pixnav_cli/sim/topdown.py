@@ -94,6 +94,17 @@ def draw_topdown(
     s = float(px_per_m)
     Hm, Wm = map_size(house, s)
     img = np.full((Hm, Wm, 3), 250, np.uint8)
+    _draw_plan(img, house, grid, s)
+    _draw_overlays(img, house, s, paths, points, agents, agent_labels)
+    if labels:
+        _draw_labels(img, house, s)
+    if legend if legend is not None else labels:
+        img = np.hstack([img, _legend(house, Hm)])
+    return img
+
+
+def _draw_plan(img: np.ndarray, house: House, grid, s: float) -> None:
+    """Rooms, the navigable area, objects below 1 m (with a tick toward their front), walls, windows, doors."""
     for r in house.rooms:
         _rect(img, house, s, r.x0, r.y0, r.x1, r.y1, ROOM_COLORS[r.type])
     if grid is not None:
@@ -119,6 +130,10 @@ def draw_topdown(
     for d in house.doors:  # door thresholds
         a, b = _pt((d.x0, d.y0), house, s), _pt((d.x1, d.y1), house, s)
         cv2.line(img, a, b, (170, 140, 100), max(1, int(s * 0.04)), cv2.LINE_AA)
+
+
+def _draw_overlays(img: np.ndarray, house: House, s: float, paths, points, agents, agent_labels: bool) -> None:
+    """Paths (red polylines), points (dots) and agents (numbered arrows)."""
     for path in paths:
         path = np.asarray(path, float)
         if len(path) >= 2:
@@ -133,29 +148,29 @@ def draw_topdown(
         cv2.circle(img, _pt((a.x, a.y), house, s), max(5, int(s * 0.16)), (235, 120, 0), -1, cv2.LINE_AA)
         if agent_labels:
             _text(img, str(k), world_to_map((a.x, a.y), house, s), max(0.3, s / 150), (255, 255, 255), 1, False)
-    if labels:
-        fs = max(s / 100, 0.3)
-        for o in house.objects:
-            if o.bbox_min[2] > 1.0:
-                continue
-            _text(img, o.category.replace("_", " "), world_to_map(o.center[:2], house, s), 0.62 * fs, (20, 20, 20))
-        for r in house.rooms:
-            c = world_to_map(_label_spot(house, r), house, s)
-            name, area = r.type.replace("_", " ").upper(), f"{r.area:.1f} m2"
-            thick = 2 if s >= 50 else 1
-            scale = 0.95 * fs
+
+
+def _draw_labels(img: np.ndarray, house: House, s: float) -> None:
+    """Object names, and each room's type and area (the name shrunk to fit a narrow room)."""
+    fs = max(s / 100, 0.3)
+    for o in house.objects:
+        if o.bbox_min[2] > 1.0:
+            continue
+        _text(img, o.category.replace("_", " "), world_to_map(o.center[:2], house, s), 0.62 * fs, (20, 20, 20))
+    for r in house.rooms:
+        c = world_to_map(_label_spot(house, r), house, s)
+        name, area = r.type.replace("_", " ").upper(), f"{r.area:.1f} m2"
+        thick = 2 if s >= 50 else 1
+        scale = 0.95 * fs
+        (tw, th), _ = cv2.getTextSize(name, _FONT, scale, thick)
+        room_px = (r.x1 - r.x0 - 0.2) * s
+        if tw > room_px:  # shrink the name to fit a narrow room
+            scale = max(0.28, scale * room_px / tw)
             (tw, th), _ = cv2.getTextSize(name, _FONT, scale, thick)
-            room_px = (r.x1 - r.x0 - 0.2) * s
-            if tw > room_px:  # shrink the name to fit a narrow room
-                scale = max(0.28, scale * room_px / tw)
-                (tw, th), _ = cv2.getTextSize(name, _FONT, scale, thick)
-            u0, u1 = world_to_map((r.x0, r.y0), house, s)[0], world_to_map((r.x1, r.y0), house, s)[0]
-            c = (float(np.clip(c[0], u0 + tw / 2 + 3, max(u0 + tw / 2 + 3, u1 - tw / 2 - 3))), c[1])
-            _text(img, name, (c[0], c[1] - th * 0.7), scale, (40, 40, 100), thick)
-            _text(img, area, (c[0], c[1] + th * 0.9), min(0.7 * fs, scale), (70, 70, 100))
-    if legend if legend is not None else labels:
-        img = np.hstack([img, _legend(house, Hm)])
-    return img
+        u0, u1 = world_to_map((r.x0, r.y0), house, s)[0], world_to_map((r.x1, r.y0), house, s)[0]
+        c = (float(np.clip(c[0], u0 + tw / 2 + 3, max(u0 + tw / 2 + 3, u1 - tw / 2 - 3))), c[1])
+        _text(img, name, (c[0], c[1] - th * 0.7), scale, (40, 40, 100), thick)
+        _text(img, area, (c[0], c[1] + th * 0.9), min(0.7 * fs, scale), (70, 70, 100))
 
 
 def _label_spot(house: House, room) -> np.ndarray:
