@@ -1,8 +1,9 @@
 """The episode set is a pure function of (split, seed, level, count): the same for every policy and
 every worker count, and results are identical for any worker count."""
 
-from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, sample_slot
+from pixnav_cli.evaluation.episode_set import EpisodeSlot, sample_slot
 from pixnav_cli.evaluation.evaluate import evaluate
+from pixnav_cli.evaluation.harness import WorldCache
 from tests.evaluation.conftest import small_cfg
 
 

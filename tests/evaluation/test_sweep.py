@@ -5,7 +5,8 @@ import re
 
 import numpy as np
 
-from pixnav_cli.evaluation.episodes import EpisodeSlot, WorldCache, sample_slot
+from pixnav_cli.evaluation.episode_set import EpisodeSlot, sample_slot
+from pixnav_cli.evaluation.harness import WorldCache
 from pixnav_cli.evaluation.sweep import camera_grid, relative_change
 from tests.evaluation.conftest import small_cfg
 

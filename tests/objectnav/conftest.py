@@ -5,6 +5,7 @@ import math
 import pytest
 
 from pixnav_cli.config import load_config
+from tests.evaluation.conftest import tiny_checkpoint  # noqa: F401 (one untrained checkpoint for both packages)
 
 #: val house 0 with exactly three rooms: bedroom (0), bathroom (1), living room (2); doorways 0-1 and 0-2,
 #: so from the living room the toilet (in the bathroom) is two rooms away, through the bedroom
@@ -35,7 +36,7 @@ def tiny_world():
 
 
 def living_room_episode(world, target: str = "toilet", yaw: float = START_YAW):
-    from pixnav_cli.objectnav.episodes import ObjectNavEpisode, Viewpoints
+    from pixnav_cli.objectnav.goals import ObjectNavEpisode, Viewpoints
     from pixnav_cli.sim.camera import AgentPose
 
     house = world.house
@@ -44,18 +45,3 @@ def living_room_episode(world, target: str = "toilet", yaw: float = START_YAW):
     vp = Viewpoints(house, world.navgrid, target, 1.0)
     start = AgentPose(float(xy[0]), float(xy[1]), yaw, 0.0)
     return ObjectNavEpisode("val", 0, TINY_HOUSE, house.seed, 123, target, start, vp.distance(xy)), vp
-
-
-@pytest.fixture(scope="module")
-def tiny_checkpoint(tmp_path_factory):
-    """An untrained tiny-preset PixNav checkpoint (exercises the learned-policy path, not its skill)."""
-    import torch
-
-    from pixnav_cli.config import with_overrides
-    from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
-
-    torch.manual_seed(0)
-    cfg = with_overrides(load_config(), **{"model.preset": "tiny"})
-    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
-    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0})

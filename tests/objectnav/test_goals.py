@@ -3,7 +3,7 @@
 import math
 
 from pixnav_cli.config.objectnav import OBJECTNAV_TARGETS
-from pixnav_cli.objectnav.episodes import HouseCache, sample_slot
+from pixnav_cli.objectnav.goals import HouseCache, sample_slot
 from tests.objectnav.conftest import tiny_cfg
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from pixnav_cli.evaluation.metrics import path_length, spl
-from pixnav_cli.objectnav.episodes import Viewpoints
-from pixnav_cli.objectnav.evaluate import protocol_block, rejudge
-from pixnav_cli.objectnav.protocol import ObjectNavProtocol
+from pixnav_cli.objectnav.benchmark import protocol_block, rejudge
+from pixnav_cli.objectnav.goals import Viewpoints
+from pixnav_cli.objectnav.rules import ObjectNavProtocol
 from pixnav_cli.sim.navgrid import NavGrid
 from tests.objectnav.conftest import tiny_cfg
 

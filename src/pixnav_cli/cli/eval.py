@@ -1,17 +1,40 @@
-"""`pixnav eval`: pixel-goal evaluation of a checkpoint or a baseline (SR, SPL, DTG per level)."""
+"""`pixnav eval`: pixel-goal evaluation of a checkpoint or a baseline (SR, SPL, DTG per level); with `--task`,
+object navigation or the planner's room scores.
+
+The library is imported in the command bodies: it loads numpy, scipy and the simulator (seconds), which
+`pixnav --help` should not pay.
+"""
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Annotated, Any
 
 import typer
 
 from pixnav_cli.cli.common import EXECUTOR_HELP, RAY_ADDRESS_HELP, console, out, resolve_config
+from pixnav_cli.cli.progress import eval_progress
+from pixnav_cli.cli.tables import objectnav_table, planner_table, results_table
+from pixnav_cli.errors import ConfigError
+from pixnav_cli.paths import check_out_file, make_out_dir
 
 app = typer.Typer()
 
 POLICY_HELP = "pretrained (the shipped skill), expert, random, heuristic, or a checkpoint (.safetensors or run dir)"
+TASKS = ("pixelnav", "objectnav", "planner")
+
+# the flags `pixnav eval` and `pixnav sweep-camera` share
+Split = Annotated[str | None, typer.Option("--split", help="House split: val or test (eval.split)")]
+Levels = Annotated[list[str], typer.Option("--level", help="Goal-distance level 1-3 or 3-5, repeatable (eval.levels)")]
+Seed = Annotated[int | None, typer.Option("--seed", help="Episode-set seed (eval.seed)")]
+Houses = Annotated[int | None, typer.Option("--houses", help="Distinct houses to draw from (eval.houses)")]
+ProtocolName = Annotated[str | None, typer.Option("--protocol", help="strict or pixnav-official (eval.protocol)")]
+MaxSteps = Annotated[int | None, typer.Option("--max-steps", help="Most actions per episode (eval.max_steps)")]
+Workers = Annotated[int | None, typer.Option("--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)")]
+Executor = Annotated[str | None, typer.Option("--executor", help=EXECUTOR_HELP)]
+RayAddress = Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)]
 
 
 @app.callback(invoke_without_command=True)
@@ -21,16 +44,16 @@ def eval_cmd(
     task: str = typer.Option("pixelnav", "--task", help="pixelnav (pixel goals), objectnav (the hierarchical agent) or planner (room localization/clustering)"),
     planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior or random (objectnav.planner); planner: geometric and/or llm, repeatable"),
     perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
-    split: str | None = typer.Option(None, "--split", help="House split: val or test (eval.split)"),
+    split: Split = None,
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level (eval.episodes)"),
-    level: list[str] = typer.Option([], "--level", help="Goal-distance level 1-3 or 3-5, repeatable (eval.levels)"),
-    seed: int | None = typer.Option(None, "--seed", help="Episode-set seed (eval.seed)"),
-    houses: int | None = typer.Option(None, "--houses", help="Distinct houses to draw from (eval.houses)"),
-    protocol: str | None = typer.Option(None, "--protocol", help="strict or pixnav-official (eval.protocol)"),
-    max_steps: int | None = typer.Option(None, "--max-steps", help="Most actions per episode (eval.max_steps)"),
-    workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes, 0 = all cores (eval.workers)"),
-    executor: str | None = typer.Option(None, "--executor", help=EXECUTOR_HELP),
-    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
+    level: Levels = [],  # noqa: B006 (typer's default, never mutated)
+    seed: Seed = None,
+    houses: Houses = None,
+    protocol: ProtocolName = None,
+    max_steps: MaxSteps = None,
+    workers: Workers = None,
+    executor: Executor = None,
+    ray_address: RayAddress = None,
     report: Path | None = typer.Option(None, "--report", "-o", help="Write the results JSON here"),
     videos: Path | None = typer.Option(None, "--videos", help="Write episode videos (VP9 WebM) into this folder"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (index.html, videos, contact sheets) into this folder"),
@@ -38,8 +61,6 @@ def eval_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
-    from pixnav_cli.paths import check_out_file, make_out_dir
-
     if report is not None:  # checked before any episode runs
         check_out_file(report, "--report")
     if html_dir is not None:
@@ -47,103 +68,111 @@ def eval_cmd(
         videos = videos or html_dir / "videos"  # the page shows the videos
     if videos is not None:
         make_out_dir(videos, "--videos")
-    if task != "pixelnav":  # docs/objectnav.md
-        from pixnav_cli.objectnav import cli_support as on
+    if task == "pixelnav":
+        from pixnav_cli.policy.registry import check_policy_name
 
-        cfg = resolve_config(ctx, **on.task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
-                                                  seed=seed, houses=houses, protocol=protocol, max_steps=max_steps,
-                                                  workers=workers, max_videos=max_videos))
-        if task == "objectnav":
-            on.run_objectnav(cfg, policy, report, videos, as_json, console, out, html_dir=html_dir)
-        else:
-            on.run_planner(cfg, report, as_json, console, out, html_dir=html_dir)
+        check_policy_name(policy)
+        cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
+                             eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers,
+                             executor__kind=executor, executor__ray_address=ray_address, eval__max_videos=max_videos)
+        run_pixelnav(cfg, policy, report, videos, html_dir, as_json)
         return
-    from pixnav_cli.evaluation.evaluate import evaluate, write_report
-    from pixnav_cli.policy.registry import check_policy_name
+    cfg = resolve_config(ctx, **task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
+                                           seed=seed, houses=houses, protocol=protocol, max_steps=max_steps,
+                                           workers=workers, max_videos=max_videos))
+    if task == "objectnav":  # docs/objectnav.md
+        run_objectnav(cfg, policy, report, videos, html_dir, as_json)
+    else:
+        run_planner(cfg, report, html_dir, as_json)
 
-    check_policy_name(policy)
 
-    cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
-                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers, executor__kind=executor, executor__ray_address=ray_address,
-                         eval__max_videos=max_videos)
-    if cfg.eval.split == "train":
-        console.print("[yellow]warning:[/] evaluating in training houses (--split train): use val or test for held-out numbers")
-    total = cfg.eval.episodes * len(cfg.eval.levels)
-    with eval_progress(f"eval {policy}", total) as update:
-        result = evaluate(cfg, policy, video_dir=videos, progress=update)
-    missing = sum(s["unsampled"] for s in result["levels"].values())
-    if missing:
-        console.print(f"[yellow]warning:[/] {missing} episode slots found no goal in range and are left out of the metrics")
+def task_flags(task: str, *, planner: list[str], perception: str | None, split: str | None, episodes: int | None,
+               seed: int | None, houses: int | None, protocol: str | None, max_steps: int | None,
+               workers: int | None, max_videos: int | None) -> dict[str, Any]:
+    """`resolve_config` keyword flags ('__' for '.') of the objectnav and planner tasks."""
+    if task not in TASKS[1:]:
+        raise ConfigError(f"unknown --task '{task}': use one of {', '.join(TASKS)}")
+    flags: dict[str, Any] = {"objectnav__split": split, "objectnav__seed": seed, "objectnav__houses": houses,
+                             "planner__perception": perception}
+    if task == "objectnav":
+        if len(planner) > 1:
+            raise ConfigError("--task objectnav takes one --planner: llm, prior or random")
+        flags.update(objectnav__planner=planner[0] if planner else None, objectnav__episodes=episodes,
+                     objectnav__protocol=protocol, objectnav__max_steps=max_steps, objectnav__workers=workers,
+                     objectnav__max_videos=max_videos)
+    else:
+        if protocol is not None or max_steps is not None:
+            raise ConfigError("--protocol and --max-steps apply to --task pixelnav and objectnav, not planner")
+        flags.update(objectnav__planner_panoramas=episodes, objectnav__planner_baselines=planner or None)
+    return flags
+
+
+def save_outputs(result: dict, report: Path | None, videos: Path | None, html_dir: Path | None,
+                 write_html: Callable[[dict, Path], Path]) -> None:
+    """Write the report and the HTML page where asked, and say where they (and the videos) are."""
+    from pixnav_cli.evaluation.harness import write_report
+
     if report is not None:
         console.print(f"report: {write_report(result, report)}")
     if videos is not None:
         console.print(f"videos: {videos}")
     if html_dir is not None:
-        from pixnav_cli.evaluation.html import write_html_report
+        console.print(f"html: {write_html(result, html_dir)}")
 
-        console.print(f"html: {write_html_report(result, html_dir)}")
+
+def run_pixelnav(cfg, policy: str, report: Path | None, videos: Path | None, html_dir: Path | None, as_json: bool) -> dict:
+    from pixnav_cli.evaluation.evaluate import evaluate
+    from pixnav_cli.evaluation.html import write_html_report
+
+    if cfg.eval.split == "train":
+        console.print("[yellow]warning:[/] evaluating in training houses (--split train): use val or test for held-out numbers")
+    with eval_progress(console, f"eval {policy}", cfg.eval.episodes * len(cfg.eval.levels)) as update:
+        result = evaluate(cfg, policy, video_dir=videos, progress=update)
+    missing = sum(s["unsampled"] for s in result["levels"].values())
+    if missing:
+        console.print(f"[yellow]warning:[/] {missing} episode slots found no goal in range and are left out of the metrics")
+    save_outputs(result, report, videos, html_dir, write_html_report)
     if as_json:
-        import json
-
         out.print_json(json.dumps({"policy": result["policy"]["name"], "protocol": result["protocol"]["name"],
                                    "levels": result["levels"]}))
     else:
         out.print(results_table(result))
+    return result
 
 
-@contextmanager
-def eval_progress(description: str, total: int):
-    from pixnav_cli.cli.progress import bar
+def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | None, html_dir: Path | None,
+                  as_json: bool) -> dict:
+    from pixnav_cli.evaluation.harness import finite_json
+    from pixnav_cli.evaluation.html import write_objectnav_html
+    from pixnav_cli.objectnav.benchmark import evaluate_objectnav
 
-    with bar(console) as progress:
-        task = progress.add_task(description, total=total, extra="")
-
-        def update(p) -> None:
-            rate = p.done / max(p.elapsed_s, 1e-9)
-            progress.update(task, completed=p.done, extra=f"{rate:.2f} ep/s  SR so far {p.successes / max(p.done, 1):.0%}")
-
-        yield update
-
-
-def results_table(result: dict):
-    from rich.table import Table
-
-    proto = result["protocol"]
-    t = Table(title=f"{result['policy']['name']}: {proto['name']} protocol, {proto['split']} split, seed {proto['seed']}",
-              title_justify="left")
-    for col in ("level", "n", "SR %\n95% CI", "SPL %\n95% CI", "DTG m\n95% CI", "steps", "bumps", "stop %"):
-        t.add_column(col, justify="right")
-    for name, s in result["levels"].items():
-        t.add_row(
-            f"{name} m",
-            str(s["episodes"]),
-            _pct(s["sr"], s["sr_ci95"]),
-            _pct(s["spl"], s["spl_ci95"]),
-            _num(s["dtg_m"], s["dtg_ci95"]),
-            _num(s["mean_steps"], digits=1),
-            _num(s["mean_collisions"], digits=1),
-            _pct(s["stop_rate"]),
-        )
-    return t
+    if not policy:
+        raise ConfigError("--task objectnav needs the low-level --policy: pretrained, expert, heuristic or a checkpoint")
+    with eval_progress(console, f"objectnav {cfg.objectnav.planner}+{policy}", cfg.objectnav.episodes) as update:
+        result = evaluate_objectnav(cfg, policy, video_dir=videos, progress=update)
+    save_outputs(result, report, videos, html_dir, write_objectnav_html)
+    if as_json:
+        out.print_json(json.dumps(finite_json({"agent": {k: result["agent"][k] for k in ("planner", "perception")},
+                                               "policy": result["agent"]["policy"]["name"], "protocol": result["protocol"]["name"],
+                                               "summary": result["summary"], "per_category": result["per_category"],
+                                               "protocols": {p: b["overall"] for p, b in result["protocols"].items()}})))
+    else:
+        out.print(objectnav_table(result))
+    return result
 
 
-def _ok(x) -> bool:
-    return x is not None and x == x
+def run_planner(cfg, report: Path | None, html_dir: Path | None, as_json: bool) -> dict:
+    from pixnav_cli.evaluation.harness import finite_json
+    from pixnav_cli.evaluation.html import write_planner_html
+    from pixnav_cli.objectnav.planner_eval import evaluate_planner
 
-
-def _pct(x, ci=None) -> str:
-    if not _ok(x):
-        return "-"
-    text = f"{100 * x:.1f}"
-    if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f"\n{100 * ci[0]:.1f}-{100 * ci[1]:.1f}"
-    return text
-
-
-def _num(x, ci=None, digits: int = 2) -> str:
-    if not _ok(x):
-        return "-"
-    text = f"{x:.{digits}f}"
-    if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f"\n{ci[0]:.2f}-{ci[1]:.2f}"
-    return text
+    description = "planner " + ",".join(cfg.objectnav.planner_baselines)
+    with eval_progress(console, description, cfg.objectnav.planner_panoramas, rates=False) as update:
+        result = evaluate_planner(cfg, progress=update)
+    save_outputs(result, report, None, html_dir, write_planner_html)
+    if as_json:
+        out.print_json(json.dumps(finite_json({"protocol": result["protocol"], "view_type_accuracy": result["view_type_accuracy"],
+                                               "summary": result["summary"]})))
+    else:
+        out.print(planner_table(result))
+    return result

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from rich.console import Console
@@ -31,15 +31,52 @@ def bar(console: Console) -> Progress:
 
 
 @contextmanager
-def gen_progress(console: Console, total: int) -> Iterator:
+def task_bar(console: Console, description: str, total: int) -> Iterator[Callable[..., None]]:
+    """One bar; yields `update(completed, extra=None)` (extra None keeps the last text)."""
     with bar(console) as progress:
-        task = progress.add_task("episodes", total=total, extra="")
+        task = progress.add_task(description, total=total, extra="")
 
-        def update(p) -> None:
-            rate = p.episodes / max(p.elapsed_s, 1e-9)
-            fps = p.frames / max(p.elapsed_s, 1e-9)
-            progress.update(
-                task, completed=p.episodes, extra=f"{rate:.1f} ep/s {fps:.0f} frames/s discarded {p.discards}"
-            )
+        def update(completed: int, extra: str | None = None) -> None:
+            progress.update(task, completed=completed, **({"extra": extra} if extra is not None else {}))
 
         yield update
+
+
+@contextmanager
+def gen_progress(console: Console, total: int) -> Iterator:
+    with task_bar(console, "episodes", total) as update:
+
+        def on_progress(p) -> None:
+            rate = p.episodes / max(p.elapsed_s, 1e-9)
+            fps = p.frames / max(p.elapsed_s, 1e-9)
+            update(p.episodes, f"{rate:.1f} ep/s {fps:.0f} frames/s discarded {p.discards}")
+
+        yield on_progress
+
+
+@contextmanager
+def eval_progress(console: Console, description: str, total: int, *, rates: bool = True) -> Iterator:
+    """The bar of an evaluation, fed `evaluation.harness.EvalProgress`: episodes per second and the
+    success rate so far (`rates=False`: the count alone, for runs without successes)."""
+    with task_bar(console, description, total) as update:
+
+        def on_progress(p) -> None:
+            rate = p.done / max(p.elapsed_s, 1e-9)
+            update(p.done, f"{rate:.2f} ep/s  SR so far {p.successes / max(p.done, 1):.0%}" if rates else None)
+
+        yield on_progress
+
+
+@contextmanager
+def train_progress(console: Console, total: int) -> Iterator:
+    """The bar of `pixnav train`, fed train_policy's on_step(step, total, metrics)."""
+    with task_bar(console, "train", total) as update:
+
+        def on_step(step: int, total: int, metrics: dict | None) -> None:
+            info = None
+            if metrics:
+                track = f" track {metrics['track_px']:.1f}px" if "track_px" in metrics else ""
+                info = f"loss {metrics['loss']:.3f} acc {metrics['action_acc']:.2f}{track} {metrics['samples_per_s']:.1f} ep/s"
+            update(step, info)
+
+        yield on_step

@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from pixnav_cli.cli.common import console, global_options, out, resolve_config
+from pixnav_cli.cli.progress import train_progress
 from pixnav_cli.errors import InputError, check_resume_force
 
 app = typer.Typer()
@@ -63,7 +64,7 @@ def train(
     if os.environ.get("RANK", "0") != "0":  # under torchrun only rank 0 shows progress and results
         train_policy(cfg, data, out_dir, val=val, resume=resume, force=force)
         return
-    with _progress(cfg.train.steps) as on_step:
+    with train_progress(console, cfg.train.steps) as on_step:
         summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step, force=force)
     result = {"step": summary.step, "params": summary.params, "last": str(summary.last),
               "best": str(summary.best) if summary.best else None, "train": summary.train, "val": summary.val}
@@ -77,36 +78,3 @@ def train(
                   f"{t['samples_per_s']:.1f} episodes/s")
     if v:
         out.print(f"val:   loss {v['loss']:.3f}  action acc {v['action_acc']:.3f}  track {v.get('track_px', float('nan')):.1f} px")
-
-
-class _progress:
-    """A rich progress bar fed by train_policy's on_step callback."""
-
-    def __init__(self, total: int):
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        self.bar = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                            TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
-        self.task = self.bar.add_task("train", total=total, info="")
-
-    def __enter__(self):
-        self.bar.start()
-
-        def on_step(step: int, total: int, metrics: dict | None) -> None:
-            info = None
-            if metrics:
-                track = f" track {metrics['track_px']:.1f}px" if "track_px" in metrics else ""
-                info = f"loss {metrics['loss']:.3f} acc {metrics['action_acc']:.2f}{track} {metrics['samples_per_s']:.1f} ep/s"
-            self.bar.update(self.task, completed=step, **({"info": info} if info else {}))
-
-        return on_step
-
-    def __exit__(self, *exc) -> None:
-        self.bar.stop()

@@ -19,6 +19,7 @@ import numpy as np
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.eval import LEVELS
 from pixnav_cli.data.episodes import derive_seed, sample_episode
+from pixnav_cli.evaluation.harness import WorldCache
 
 #: stable integer ids of the levels (part of every episode's seed)
 LEVEL_IDS = {"1-3": 13, "3-5": 35}
@@ -48,34 +49,6 @@ def slot_house(cfg: PixnavConfig, slot: EpisodeSlot, attempt: int = 0) -> int:
 
 def slot_seed(cfg: PixnavConfig, slot: EpisodeSlot, attempt: int = 0) -> int:
     return derive_seed(cfg.eval.seed, LEVEL_IDS[slot.level], slot.index, attempt, 2)
-
-
-class WorldCache:
-    """Holds the World of the last house used (house builds are the expensive part of a slot).
-
-    Houses come from `split` (default: the eval split)."""
-
-    def __init__(self, cfg: PixnavConfig, split: str | None = None) -> None:
-        self.cfg = cfg
-        self.split = split or cfg.eval.split
-        self.house_index: int | None = None
-        self.world = None
-
-    def get(self, house_index: int):
-        if house_index != self.house_index:
-            from pixnav_cli.sim.house import generate_house
-            from pixnav_cli.sim.world import World
-
-            self.close()
-            house = generate_house(self.split, house_index, self.cfg.scene)
-            self.world = World(house, self.cfg)
-            self.house_index = house_index
-        return self.world
-
-    def close(self) -> None:
-        if self.world is not None:
-            self.world.close()
-        self.world, self.house_index = None, None
 
 
 def sample_slot(cfg: PixnavConfig, slot: EpisodeSlot, worlds: WorldCache):

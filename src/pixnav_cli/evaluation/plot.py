@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pixnav_cli.errors import InputError
+
 PANEL_W, PANEL_H = 420, 300
 MARGIN_L, MARGIN_B, MARGIN_T = 48, 70, 34
 LEVEL_COLORS = [(200, 120, 40), (60, 150, 230), (90, 180, 90)]  # BGR
@@ -80,7 +82,5 @@ def plot_sweep(report: dict, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), img):
-        from pixnav_cli.errors import InputError
-
         raise InputError(f"could not write {path}: check the folder exists and the name ends in .png")
     return path

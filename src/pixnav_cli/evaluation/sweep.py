@@ -1,4 +1,5 @@
-"""Camera sweep (the paper's Table 2): one policy, evaluated zero-shot under changed rendering cameras.
+"""Camera sweep (the paper's Table 2): one policy, evaluated zero-shot under changed rendering cameras
+(one pixel-goal `evaluate` per camera, on the episode harness).
 
 The baseline camera is the config's; each variation changes the height or the field of view alone. The
 policy is never retrained. Each camera gets the same episode slots (houses, seeds, start poses of the
@@ -12,10 +13,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pixnav_cli import __version__
+from pydantic import ValidationError
+
 from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.config.loader import field_range
+from pixnav_cli.config.sim import CameraConfig
 from pixnav_cli.errors import InputError
-from pixnav_cli.evaluation.evaluate import EvalProgress, evaluate
+from pixnav_cli.evaluation.evaluate import evaluate
+from pixnav_cli.evaluation.harness import EvalProgress, report_header
 
 SWEEP_FORMAT = "pixnav-sweep"
 #: the paper's Table 2 variations around its (0.88 m, 79 deg) camera
@@ -54,11 +59,6 @@ def camera_grid(cfg: PixnavConfig, heights: list[float] | None = None, hfovs: li
 
 
 def _check_camera_value(cfg: PixnavConfig, flag: str, key: str, value: float) -> None:
-    from pydantic import ValidationError
-
-    from pixnav_cli.config.loader import field_range
-    from pixnav_cli.config.sim import CameraConfig
-
     try:
         CameraConfig.model_validate({**cfg.camera.model_dump(), key: value})
     except ValidationError as err:
@@ -106,10 +106,7 @@ def sweep_camera(
     first = results[0][1]
     protocol = {k: v for k, v in first["protocol"].items() if k != "camera"}
     return {
-        "format": SWEEP_FORMAT,
-        "version": 1,
-        "pixnav_version": __version__,
-        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **report_header(SWEEP_FORMAT, 1),
         "policy": first["policy"],
         "protocol": protocol,
         "baseline_camera": {"height_m": cameras[0].height_m, "hfov_deg": cameras[0].hfov_deg},

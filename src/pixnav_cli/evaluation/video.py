@@ -1,5 +1,8 @@
 """Episode videos: what the policy saw, with the goal and its predictions drawn, beside a top-down map.
 
+The composer (`first_person_panel`, `TopDownTrack`, `write_panels`, `write_video`) is shared with the
+ObjectNav videos (`objectnav.replay`); `write_episode_video` is the pixel-goal episode's.
+
 Left: the RGB frame (upscaled), the true goal point's projection (green ring; in the first frame it is
 the goal pixel itself), the policy's tracked goal pixel (red cross; learned policies only), the step,
 the action and the predicted steps to Stop. Right: the house from above with the shortest path (red),
@@ -21,12 +24,27 @@ from pixnav_cli.errors import InputError
 
 PANEL_H = 360  # output height, pixels
 FONT_SCALE = 0.5
+PX_PER_M = 40.0  # top-down maps are drawn at this scale, then fitted to PANEL_H
 
 
-def _frame_panel(rgb: np.ndarray, goal_uv, track, distance, step: int, action: int, scale: float) -> np.ndarray:
+# -- the composer: panels both episode videos (pixel goals, ObjectNav) are made of ----------------------
+def label(img: np.ndarray, lines: list[str], org_y: int = 18) -> None:
+    """White text with a black outline, one line per 18 px from `org_y` down."""
+    import cv2
+
+    for i, text in enumerate(lines):
+        org = (6, org_y + 18 * i)
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+def first_person_panel(rgb: np.ndarray, goal_uv, lines: list[str], track=None) -> np.ndarray:
+    """The frame upscaled to PANEL_H with the goal's projection (green ring), a tracked pixel (red
+    cross) when given and finite, and the text lines."""
     import cv2
 
     h, w = rgb.shape[:2]
+    scale = PANEL_H / h
     img = cv2.resize(rgb, (int(round(w * scale)), int(round(h * scale))), interpolation=cv2.INTER_NEAREST)
     img = np.ascontiguousarray(img)
 
@@ -40,50 +58,88 @@ def _frame_panel(rgb: np.ndarray, goal_uv, track, distance, step: int, action: i
         r = int(2.5 * scale)
         cv2.line(img, (x - r, y - r), (x + r, y + r), (230, 40, 40), 2, cv2.LINE_AA)
         cv2.line(img, (x - r, y + r), (x + r, y - r), (230, 40, 40), 2, cv2.LINE_AA)
-    lines = [f"t={step} {ACTION_NAMES[action]}"]
-    if distance is not None and math.isfinite(distance):
-        lines.append(f"steps to stop: {distance:.1f}")
-    for i, text in enumerate(lines):
-        org = (6, 18 + 18 * i)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (255, 255, 255), 1, cv2.LINE_AA)
+    label(img, lines)
     return img
 
 
+class TopDownTrack:
+    """A top-down map fitted to PANEL_H and the path walked on it: `frame(t)` draws the path up to
+    position t (blue), any dots, and the agent as an arrow."""
+
+    def __init__(self, topdown: np.ndarray, house, xy, yaw: list[float]):
+        import cv2
+
+        self.scale = PANEL_H / topdown.shape[0]
+        size = (int(round(topdown.shape[1] * self.scale)), PANEL_H)
+        self.base = cv2.resize(topdown, size, interpolation=cv2.INTER_AREA)
+        self.house = house
+        self.xy = np.asarray(xy, float)
+        self.yaw = yaw
+        self.uv = self.to_panel(self.xy)
+
+    def to_panel(self, xy) -> np.ndarray:
+        """World xy (..., 2) -> panel pixels."""
+        from pixnav_cli.sim.topdown import world_to_map  # (sim.topdown imports cv2)
+
+        return world_to_map(xy, self.house, PX_PER_M) * self.scale
+
+    def walked(self, t: int | None = None) -> np.ndarray:
+        """The map with the path walked up to position t (all of it when None)."""
+        import cv2
+
+        img = self.base.copy()
+        pts = np.round(self.uv if t is None else self.uv[: t + 1]).astype(np.int32)
+        if len(pts) >= 2:
+            cv2.polylines(img, [pts], False, (40, 90, 230), 2, cv2.LINE_AA)
+        return img
+
+    def frame(self, t: int, dots=()) -> np.ndarray:
+        import cv2
+
+        img = self.walked(t)
+        for at in dots:
+            cv2.circle(img, tuple(int(v) for v in np.round(at)), 4, (240, 140, 20), -1, cv2.LINE_AA)
+        yaw = self.yaw[t]
+        tail = np.round(self.uv[t]).astype(np.int32)
+        tip = self.to_panel(self.xy[t] + 0.4 * np.array([math.cos(yaw), math.sin(yaw)]))
+        cv2.arrowedLine(img, tuple(int(v) for v in tail), tuple(int(round(v)) for v in tip), (20, 20, 20), 2,
+                        cv2.LINE_AA, tipLength=0.4)
+        return img
+
+
+def write_panels(path: Path, frames: int, left, right, fps: float) -> Path:
+    """A video of `frames` frames, each `left(t)` beside `right(t)`."""
+    return write_video(path, [np.concatenate([left(t), right(t)], axis=1) for t in range(frames)], fps)
+
+
+# -- pixel-goal episodes -----------------------------------------------------------------------------------
 def write_episode_video(path: Path, trace, world, spec, row: dict, cfg) -> Path:
     """Write one episode's video (RGB panel + top-down panel), `cfg.eval.video_fps` frames per second."""
     import cv2
 
-    from pixnav_cli.sim.topdown import draw_topdown, world_to_map
+    from pixnav_cli.sim.topdown import draw_topdown  # (sim.topdown imports cv2)
 
     house, grid = world.house, world.navgrid
     start, goal = np.array([spec.start.x, spec.start.y]), np.array(spec.goal_target)
-    px_per_m = 40.0
-    base = draw_topdown(house, grid, paths=[grid.shortest_path(start, goal)],
-                        points=[(start, (40, 170, 40)), (goal, (240, 140, 20))], px_per_m=px_per_m, labels=False)
-    map_scale = PANEL_H / base.shape[0]
-    base = cv2.resize(base, (int(round(base.shape[1] * map_scale)), PANEL_H), interpolation=cv2.INTER_AREA)
-    xy = np.asarray(trace.xy, float)
-    uv = world_to_map(xy, house, px_per_m) * map_scale
-    h, w = trace.rgb[0].shape[:2]
-    scale = PANEL_H / h
+    topdown = draw_topdown(house, grid, paths=[grid.shortest_path(start, goal)],
+                           points=[(start, (40, 170, 40)), (goal, (240, 140, 20))], px_per_m=PX_PER_M, labels=False)
+    track = TopDownTrack(topdown, house, trace.xy, [p.yaw for p in trace.pose])
     verdict = f"{'SUCCESS' if row['success'] else 'failure'}  DTG {row['dtg_m']:.2f} m" if row["dtg_m"] is not None else "failure"
-    frames = []
-    for t in range(len(trace.rgb)):
-        goal_uv = spec.goal_pixel if t == 0 else trace.goal_uv[t]
-        left = _frame_panel(trace.rgb[t], goal_uv, trace.track[t], trace.distance[t], t + 1, trace.action[t], scale)
-        right = base.copy()
-        pts = np.round(uv[: t + 1]).astype(np.int32)
-        if len(pts) >= 2:
-            cv2.polylines(right, [pts], False, (40, 90, 230), 2, cv2.LINE_AA)
-        yaw = trace.pose[t].yaw
-        tip = world_to_map(xy[t] + 0.4 * np.array([math.cos(yaw), math.sin(yaw)]), house, px_per_m) * map_scale
-        cv2.arrowedLine(right, tuple(int(v) for v in pts[-1]), tuple(int(round(v)) for v in tip), (20, 20, 20), 2,
-                        cv2.LINE_AA, tipLength=0.4)
-        if t == len(trace.rgb) - 1:
-            cv2.putText(right, verdict, (8, PANEL_H - 10), cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 1, cv2.LINE_AA)
-        frames.append(np.concatenate([left, right], axis=1))
-    return write_video(path, frames, float(cfg.eval.video_fps))
+    n = len(trace.rgb)
+
+    def left(t: int) -> np.ndarray:
+        lines = [f"t={t + 1} {ACTION_NAMES[trace.action[t]]}"]
+        if trace.distance[t] is not None and math.isfinite(trace.distance[t]):
+            lines.append(f"steps to stop: {trace.distance[t]:.1f}")
+        return first_person_panel(trace.rgb[t], spec.goal_pixel if t == 0 else trace.goal_uv[t], lines, trace.track[t])
+
+    def right(t: int) -> np.ndarray:
+        img = track.frame(t)
+        if t == n - 1:
+            cv2.putText(img, verdict, (8, PANEL_H - 10), cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 1, cv2.LINE_AA)
+        return img
+
+    return write_panels(path, n, left, right, float(cfg.eval.video_fps))
 
 
 @contextlib.contextmanager

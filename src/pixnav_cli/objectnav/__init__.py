@@ -2,7 +2,8 @@
 replan) and its evaluation (`pixnav eval --task objectnav`), plus the planner's room-localization and
 room-clustering scores against the house's ground truth (`pixnav eval --task planner`).
 
-Modules: `episodes` (the episode set and viewpoints), `protocol` (success rules), `agent` (the loop and its
-trace), `evaluate` (parallel runner and report), `planner_eval` (cluster-stage scores), `video`.
+Modules: `goals` (the episode set and the goal's viewpoints), `rules` (success rules), `agent` (the loop
+and its trace), `benchmark` (the agent's run on the episode harness and its report), `planner_eval`
+(cluster-stage scores, also on the harness), `replay` (episode videos and trajectory maps).
 No heavy imports here.
 """

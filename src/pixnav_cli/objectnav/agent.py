@@ -29,8 +29,8 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import EpisodeSpec, derive_seed, goal_visibility
 from pixnav_cli.errors import InputError, LLMError
-from pixnav_cli.objectnav.episodes import ObjectNavEpisode, Viewpoints
-from pixnav_cli.objectnav.protocol import ObjectNavProtocol
+from pixnav_cli.objectnav.goals import ObjectNavEpisode, Viewpoints
+from pixnav_cli.objectnav.rules import ObjectNavProtocol
 from pixnav_cli.planner.pipeline import plan
 from pixnav_cli.policy.interface import start_episode
 from pixnav_cli.policy.registry import make_policy

@@ -21,7 +21,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import derive_seed
-from pixnav_cli.evaluation.episodes import WorldCache
+from pixnav_cli.evaluation.harness import WorldCache
 from pixnav_cli.sim.camera import AgentPose
 
 #: a stable id mixed into every ObjectNav seed (keeps them apart from pixel-goal eval seeds)
@@ -160,7 +160,7 @@ def sample_in_house(world, k: int, seed: int, house_index: int, cfg: PixnavConfi
 def sample_slot(cfg: PixnavConfig, k: int, worlds):
     """(world, episode, viewpoints, attempts used) for slot k; episode None if every attempt failed.
 
-    `worlds` is an `evaluation.episodes.WorldCache`-like object whose `get(house_index)` returns a World
+    `worlds` is an `evaluation.harness.WorldCache`-like object whose `get(house_index)` returns a World
     of `cfg.objectnav.split`."""
     world = None
     for attempt in range(cfg.objectnav.sample_attempts):

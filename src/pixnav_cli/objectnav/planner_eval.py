@@ -22,18 +22,26 @@ LLM (`cluster` prompt). Both see the same summary from the configured perception
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter
 from collections.abc import Callable
+from dataclasses import dataclass
 from itertools import combinations
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import derive_seed
+from pixnav_cli.errors import LLMError
+from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, report_header, run_task
 from pixnav_cli.evaluation.metrics import wilson_interval
-from pixnav_cli.objectnav.episodes import HouseCache
+from pixnav_cli.objectnav.goals import HouseCache
+from pixnav_cli.planner.panorama import capture_panorama, floor_points
+from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
+from pixnav_cli.planner.pipeline import build_session
+from pixnav_cli.planner.planners import LLMPlanner, PriorPlanner
+from pixnav_cli.planner.priors import canonical_room
 from pixnav_cli.sim.camera import AgentPose
 
 REPORT_FORMAT = "pixnav-planner-eval"
@@ -49,8 +57,6 @@ def panorama_pose(cfg: PixnavConfig, k: int) -> tuple[int, int]:
 
 def view_room_ids(house, panorama, camera) -> list[int]:
     """Per view, the id of the room most of its floor pixels lie in (the robot's room without floor)."""
-    from pixnav_cli.planner.panorama import floor_points
-
     x, y, yaw0 = panorama.pose
     here = house.room_at(x, y) or house.rooms[0]
     out = []
@@ -72,8 +78,6 @@ def view_room_ids(house, panorama, camera) -> list[int]:
 
 def score_graph(graph, truth_room: str, view_rooms: list[int], room_types: dict[int, str]) -> dict:
     """Localization, clustering and grouping scores of one predicted RoomGraph against the truth."""
-    from pixnav_cli.planner.priors import canonical_room
-
     current = next((r for r in graph.rooms if r.id == graph.current_room), None)
     located = current is not None and canonical_room(current.room_type) == truth_room
     true_counts = Counter(room_types[i] for i in set(view_rooms))
@@ -96,72 +100,87 @@ def score_graph(graph, truth_room: str, view_rooms: list[int], room_types: dict[
 
 
 def _cluster(name: str, summary, pcfg, session):
-    from pixnav_cli.planner.planners import LLMPlanner, PriorPlanner
-
     if name == "geometric":  # the prior planner's cluster stage: runs of adjacent views of one room type
         return PriorPlanner(pcfg, session).cluster(summary)
     return LLMPlanner(pcfg, session).cluster(summary)
 
 
-def evaluate_planner(cfg: PixnavConfig, baselines: list[str] | None = None, *, transport=None,
-                     progress: Callable[[int, int], None] | None = None) -> dict:
-    """Score each baseline's cluster stage on `objectnav.planner_panoramas` panoramas; returns the report."""
-    from pixnav_cli.errors import LLMError
-    from pixnav_cli.planner.panorama import capture_panorama
-    from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
-    from pixnav_cli.planner.pipeline import build_session
-    from pixnav_cli.planner.priors import canonical_room
-    from pixnav_cli.planner.session import LLMSession
-
-    baselines = list(dict.fromkeys(baselines or cfg.objectnav.planner_baselines))
-    n = cfg.objectnav.planner_panoramas
-    pcfg = cfg.planner.model_copy(update={"type": "llm" if "llm" in baselines else "prior"})
-    worlds = HouseCache(cfg)
-    order = sorted(range(n), key=lambda k: (panorama_pose(cfg, k)[0], k))
-    rows: list[dict] = []
-    session: LLMSession | None = None
-    t0 = time.perf_counter()
+def _score_baseline(name: str, summary, pcfg, session, truth_room: str, view_rooms: list[int],
+                    types: dict[int, str]) -> dict:
+    """One baseline's cluster stage on one summary, scored, with its model calls, tokens and latency."""
+    since = len(session.exchanges)
     try:
-        for done, k in enumerate(order, 1):
-            house_index, seed = panorama_pose(cfg, k)
-            world = worlds.get(house_index)
-            rng = np.random.default_rng(seed)
-            xy = world.navgrid.sample(rng)
-            world.reset(AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), 0.0))
-            pano = capture_panorama(world, cfg.planner.num_views, cfg.planner.view_spacing_deg)
-            if session is None:
-                session = build_session(pcfg, pano, transport=transport)
-            house = world.house
-            here = house.room_at(float(xy[0]), float(xy[1])) or house.rooms[0]
-            view_rooms = view_room_ids(house, pano, cfg.camera)
-            types = {r.id: canonical_room(r.type) for r in house.rooms}
-            since = len(session.exchanges)
-            summary = summarize(perceive(pano, pcfg, session), pano, pcfg, session)
-            view_ok = [canonical_room(v.room_type) == types[view_rooms[v.id]] for v in summary.views]
-            row = {"index": k, "house_index": house_index, "pose": [float(xy[0]), float(xy[1]), pano.pose[2]],
-                   "robot_room": types[here.id], "view_rooms": view_rooms, "view_type_accuracy": float(np.mean(view_ok)),
-                   "perception_calls": len(session.exchanges) - since, "baselines": {}}
-            for name in baselines:
-                since = len(session.exchanges)
-                try:
-                    graph = _cluster(name, summary, pcfg, session)
-                    scored = score_graph(graph, types[here.id], view_rooms, types)
-                except LLMError as exc:
-                    scored = {"localized": False, "clustered": False, "rand_index": 0.0, "room_count_error": None,
-                              "error": str(exc)}
-                new = session.exchanges[since:]
-                scored.update(calls=len(new), tokens=sum(e.reply.prompt_tokens + e.reply.completion_tokens
-                                                         for e in new if not e.reply.cached),
-                              latency_s=round(sum(e.reply.latency_s for e in new if not e.reply.cached), 4))
-                row["baselines"][name] = scored
-            rows.append(row)
-            if progress is not None:
-                progress(done, n)
-    finally:
-        worlds.close()
-    rows.sort(key=lambda r: r["index"])
-    return build_planner_report(cfg, baselines, rows, resolve_perception(pcfg, pano.source) if rows else cfg.planner.perception,
-                                time.perf_counter() - t0)
+        graph = _cluster(name, summary, pcfg, session)
+        scored = score_graph(graph, truth_room, view_rooms, types)
+    except LLMError as exc:
+        scored = {"localized": False, "clustered": False, "rand_index": 0.0, "room_count_error": None,
+                  "error": str(exc)}
+    new = session.exchanges[since:]
+    scored.update(calls=len(new), tokens=sum(e.reply.prompt_tokens + e.reply.completion_tokens
+                                             for e in new if not e.reply.cached),
+                  latency_s=round(sum(e.reply.latency_s for e in new if not e.reply.cached), 4))
+    return scored
+
+
+def _planner_config(cfg: PixnavConfig, baselines: tuple[str, ...]):
+    return cfg.planner.model_copy(update={"type": "llm" if "llm" in baselines else "prior"})
+
+
+@dataclass(frozen=True)
+class PlannerScoreTask(EpisodeTask):
+    """Panoramas of `objectnav.planner_panoramas`, each scored by every baseline's cluster stage. It runs in
+    one process: the panoramas share one planner session (its reply cache), built at the first."""
+
+    cfg_json: str
+    baselines: tuple[str, ...]
+    transport: Any = None
+
+    def slots(self, cfg: PixnavConfig) -> list[int]:
+        return list(range(cfg.objectnav.planner_panoramas))
+
+    def house(self, cfg: PixnavConfig, k: int) -> int:
+        return panorama_pose(cfg, k)[0]
+
+    def open(self, cfg: PixnavConfig) -> dict:
+        return {"worlds": HouseCache(cfg), "pcfg": _planner_config(cfg, self.baselines), "session": None}
+
+    def run_slot(self, state: dict, k: int, video_dir: Path | None = None) -> dict:
+        """Capture panorama k, perceive and summarize it, and score each baseline on the summary."""
+        cfg, pcfg = state["cfg"], state["pcfg"]
+        house_index, seed = panorama_pose(cfg, k)
+        world = state["worlds"].get(house_index)
+        rng = np.random.default_rng(seed)
+        xy = world.navgrid.sample(rng)
+        world.reset(AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), 0.0))
+        pano = capture_panorama(world, cfg.planner.num_views, cfg.planner.view_spacing_deg)
+        if state["session"] is None:
+            state["session"] = build_session(pcfg, pano, transport=self.transport)
+        session = state["session"]
+        house = world.house
+        here = house.room_at(float(xy[0]), float(xy[1])) or house.rooms[0]
+        view_rooms = view_room_ids(house, pano, cfg.camera)
+        types = {r.id: canonical_room(r.type) for r in house.rooms}
+        since = len(session.exchanges)
+        summary = summarize(perceive(pano, pcfg, session), pano, pcfg, session)
+        view_ok = [canonical_room(v.room_type) == types[view_rooms[v.id]] for v in summary.views]
+        return {"index": k, "house_index": house_index, "pose": [float(xy[0]), float(xy[1]), pano.pose[2]],
+                "robot_room": types[here.id], "view_rooms": view_rooms, "view_type_accuracy": float(np.mean(view_ok)),
+                "perception_calls": len(session.exchanges) - since,
+                "baselines": {name: _score_baseline(name, summary, pcfg, session, types[here.id], view_rooms, types)
+                              for name in self.baselines}}
+
+    def row_order(self, cfg: PixnavConfig) -> Callable[[dict], int]:
+        return lambda r: r["index"]
+
+
+def evaluate_planner(cfg: PixnavConfig, baselines: list[str] | None = None, *, transport=None,
+                     progress: Callable[[EvalProgress], None] | None = None) -> dict:
+    """Score each baseline's cluster stage on `objectnav.planner_panoramas` panoramas; returns the report."""
+    names = tuple(dict.fromkeys(baselines or cfg.objectnav.planner_baselines))
+    rows, elapsed_s = run_task(PlannerScoreTask(cfg.model_dump_json(), names, transport), cfg, 1, progress=progress)
+    # the panoramas come from the simulator
+    perception = resolve_perception(_planner_config(cfg, names), "sim") if rows else cfg.planner.perception
+    return build_planner_report(cfg, list(names), rows, perception, elapsed_s)
 
 
 def _rate(flags: list[bool]) -> dict:
@@ -185,10 +204,7 @@ def build_planner_report(cfg: PixnavConfig, baselines: list[str], rows: list[dic
             "mean_latency_s": float(np.mean([s["latency_s"] for s in scored])) if scored else 0.0,
         }
     return {
-        "format": REPORT_FORMAT,
-        "version": REPORT_VERSION,
-        "pixnav_version": __version__,
-        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **report_header(REPORT_FORMAT, REPORT_VERSION),
         "protocol": {"split": cfg.objectnav.split, "seed": cfg.objectnav.seed, "panoramas": len(rows),
                      "houses": cfg.objectnav.houses, "perception": perception, "views": cfg.planner.num_views,
                      "view_spacing_deg": cfg.planner.view_spacing_deg},

@@ -25,6 +25,7 @@ from pixnav_cli.planner.perception import perceive, resolve_perception, summariz
 from pixnav_cli.planner.planners import PLANNERS
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Panorama, PlanMemory, PlanResult
+from pixnav_cli.sim.semantics import CATEGORIES
 
 #: called after each stage with (stage name, its output), e.g. to print a panel
 StageHook = Callable[[str, Any], None]
@@ -57,8 +58,6 @@ def check_target(target: str, cfg: PlannerConfig, source: str) -> str | None:
     """Refuse, before any work, a target the run's ground-truth stages cannot know (sim captions or
     grounding, the prior planner: they know the simulator's categories only). For a run where only models
     read it, an unknown target is free text: returns a note saying so (None for a known category)."""
-    from pixnav_cli.sim.semantics import CATEGORIES
-
     name = target.strip().lower().replace(" ", "_")
     if not name:
         raise InputError("the target is empty: name an object, for example --target bed")
