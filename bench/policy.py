@@ -25,7 +25,8 @@ import torch
 
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.config.policy import ModelConfig
-from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
+from pixnav_cli.data.store import EpisodeRecord
+from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.policy.dataset import EpisodeDataset, StepBatchSampler, collate_episodes
 from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 from pixnav_cli.policy.runner import PolicyRunner

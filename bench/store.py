@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.store import DATA_FIELDS, EpisodeRecord, TrajectoryStore, TrajectoryWriter
+from pixnav_cli.data.store import DATA_FIELDS, EpisodeRecord, TrajectoryStore
+from pixnav_cli.data.writer import TrajectoryWriter
 
 
 def synthetic_store(path: Path, episodes: int, length: int = 13) -> Path:

@@ -87,7 +87,7 @@ def test_a_second_writer_is_refused_and_a_lapsed_lease_is_taken_over(s3_env):
 
 
 def test_a_writer_that_lost_its_lease_commits_nothing(s3_env):
-    from pixnav_cli.data.store import TrajectoryWriter
+    from pixnav_cli.data.writer import TrajectoryWriter
 
     url = f"s3://{s3_env}/lost.zarr"
     cfg = small_cfg("gen.episodes=2")

@@ -3,7 +3,8 @@ import pytest
 import zarr
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
+from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore
+from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import StoreError
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
+from pixnav_cli.data.store import EpisodeRecord
+from pixnav_cli.data.writer import TrajectoryWriter
 
 
 def synthetic_episode(rng: np.random.Generator, width: int = 160, height: int = 120, min_len: int = 4, max_len: int = 12):

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.data.store import TrajectoryWriter
+from pixnav_cli.data.writer import TrajectoryWriter
 from tests.policy.synthetic import make_store
 from tests.reliability.helpers import SMALL, assert_refused, error_line, pixnav
 

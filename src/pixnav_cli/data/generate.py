@@ -24,7 +24,8 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
 from pixnav_cli.data.location import store_location
 from pixnav_cli.data.relabel import rollout_learner
-from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, TrajectoryWriter
+from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore
+from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import StoreError, check_resume_force
 from pixnav_cli.workers import check_executor, open_pool
 

@@ -1,4 +1,5 @@
 """`TrajectoryStore`: ragged expert (or real-robot) episodes flattened along time in one zarr v3 group.
+Its one writer is `TrajectoryWriter` (`data/writer.py`); chunk codecs and checks are in `data/chunks.py`.
 
 Layout (documented for users in docs/dataset.md; readable with plain `zarr`, no pixnav import):
 
@@ -32,15 +33,22 @@ One writer at a time: `data/lock.py` (a flock) for a directory, a lease for obje
 
 from __future__ import annotations
 
-import datetime as _dt
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
+from pixnav_cli.data.chunks import (
+    blosc_header_problem,
+    chunk_exists,
+    chunk_keys,
+    decode_problem,
+    decode_reason,
+    has_checksum,
+    raw_chunk,
+)
 from pixnav_cli.data.location import StoreLocation, store_location
 from pixnav_cli.errors import StoreError
 
@@ -113,80 +121,6 @@ class EpisodeRecord:
                 raise StoreError(f"episode field {name} has shape {arr.shape}, expected {want}")
         if t == 0:
             raise StoreError("cannot store an empty episode")
-
-
-def _compressors(codec: str) -> list:
-    """The codec chain of an array: the compressor, then a crc32c checksum of every chunk (so damage is
-    caught when the chunk is read, before the decompressor sees it)."""
-    import zarr
-
-    if codec == "zstd":  # plain zstd 3: the size of blosc-zstd 3, twice as fast both ways (docs/dataset.md, "Codecs")
-        chain = [zarr.codecs.ZstdCodec(level=3)]
-    elif codec == "lz4":
-        chain = [zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="noshuffle")]
-    else:
-        chain = []
-    return [*chain, zarr.codecs.Crc32cCodec()]
-
-
-def _intrinsics(cfg: PixnavConfig) -> dict:
-    w, h = cfg.camera.width, cfg.camera.height
-    f = (w / 2.0) / np.tan(np.radians(cfg.camera.hfov_deg) / 2.0)
-    return {"fx": float(f), "fy": float(f), "cx": (w - 1) / 2.0, "cy": (h - 1) / 2.0, "width": w, "height": h}
-
-
-def chunk_keys(arr: Any, start: int, stop: int) -> list[str]:
-    """Keys (relative to the array) of the chunks holding rows start..stop-1 (arrays chunk only rows)."""
-    step = arr.chunks[0]
-    tail = (0,) * (len(arr.shape) - 1)
-    return [arr.metadata.encode_chunk_key((c, *tail)) for c in range(start // step, (stop - 1) // step + 1)]
-
-
-def _has_checksum(arr: Any) -> bool:
-    return any(type(c).__name__ == "Crc32cCodec" for c in arr.compressors)
-
-
-def _exists(arr: Any, key: str) -> bool:
-    from zarr.core.sync import sync
-
-    return bool(sync(arr.store.exists(f"{arr.path}/{key}")))
-
-
-def _get_raw(arr: Any, key: str) -> bytes | None:
-    from zarr.core.buffer import default_buffer_prototype
-    from zarr.core.sync import sync
-
-    buf = sync(arr.store.get(f"{arr.path}/{key}", prototype=default_buffer_prototype()))
-    return None if buf is None else buf.to_bytes()
-
-
-def _blosc_header_problem(arr: Any, raw: bytes) -> str | None:
-    """For a chunk without a checksum: does its blosc header agree with its size? (None when it does.)"""
-    if not any(type(c).__name__ == "BloscCodec" for c in arr.compressors):
-        return None
-    if len(raw) < 16:
-        return f"{len(raw)} bytes, shorter than a blosc header"
-    cbytes = int.from_bytes(raw[12:16], "little")
-    if cbytes != len(raw):
-        return f"{len(raw)} bytes on disk, its header says {cbytes}: truncated or overwritten"
-    return None
-
-
-def _decode_problem(arr: Any, key: str) -> str | None:
-    """Why the chunk `key` of `arr` fails to decode (None if it decodes)."""
-    step = arr.chunks[0]
-    start = int(key.split("/")[1]) * step
-    try:
-        arr[start:min(start + step, arr.shape[0])]
-    except Exception as exc:  # noqa: BLE001 - any decode failure is damage
-        return _decode_reason(exc)
-    return None
-
-
-def _decode_reason(exc: Exception) -> str:
-    if "checksum" in str(exc):
-        return "its crc32c checksum does not match: the file was changed or cut short"
-    return f"it does not decode ({exc.__class__.__name__}: {str(exc)[:60]})"
 
 
 def _metadata_damaged(path: Path, file: str, exc: Exception) -> StoreError:
@@ -340,7 +274,7 @@ class TrajectoryStore:
             # a commit killed before its new chunk reached disk leaves trailing chunks absent: not committed
             keys = chunk_keys(arr, 0, arr.shape[0]) if arr.shape[0] else []
             written = len(keys)
-            while written and not _exists(arr, keys[written - 1]):
+            while written and not chunk_exists(arr, keys[written - 1]):
                 written -= 1
             rows = min(arr.shape[0], written * arr.chunks[0])
             raw = np.zeros(arr.shape[0], np.int64)
@@ -406,8 +340,8 @@ class TrajectoryStore:
         try:
             return np.asarray(arr[start:stop])
         except Exception as exc:  # checksum mismatch, a decompressor's error: the chunk is damaged
-            bad = next((k for k in keys if _decode_problem(arr, k)), keys[0])
-            raise self.damaged(name, bad, _decode_reason(exc)) from None
+            bad = next((k for k in keys if decode_problem(arr, k)), keys[0])
+            raise self.damaged(name, bad, decode_reason(exc)) from None
 
     def check_chunks(self, name: str, arr: Any, keys: list[str]) -> None:
         """Raise StoreError for the first chunk in `keys` that is missing or, without checksums, fails the
@@ -426,12 +360,12 @@ class TrajectoryStore:
         only in a store that did not write every chunk (zarr skips all-fill chunks by default), and never
         for frames or episode ends."""
         strict = bool(self.integrity.get("all_chunks_written")) or name in ALWAYS_WRITTEN
-        if _has_checksum(arr):
-            return "the chunk file is missing" if strict and not _exists(arr, key) else None
-        raw = _get_raw(arr, key)
+        if has_checksum(arr):
+            return "the chunk file is missing" if strict and not chunk_exists(arr, key) else None
+        raw = raw_chunk(arr, key)
         if raw is None:
             return "the chunk file is missing" if strict else None
-        return _blosc_header_problem(arr, raw)
+        return blosc_header_problem(arr, raw)
 
     def scan_chunks(self, episodes: int | None = None) -> list[tuple[str, str, str]]:
         """Every missing or damaged chunk holding the first `episodes` committed episodes (all by default):
@@ -444,7 +378,7 @@ class TrajectoryStore:
             arr = self.array(name)
             rows = n if name.startswith("data/") else e
             for key in chunk_keys(arr, 0, rows) if rows else []:
-                why = self._presence_problem(name, arr, key) or _decode_problem(arr, key)
+                why = self._presence_problem(name, arr, key) or decode_problem(arr, key)
                 if why:
                     found.append((name, key, why))
         return found
@@ -493,165 +427,3 @@ class TrajectoryStore:
                 arr.resize((e, *arr.shape[1:]))
         self._forget()
         return removed
-
-
-class TrajectoryWriter:
-    """Appends episodes to a store. Use :meth:`create` for a new store or :meth:`resume` to continue one.
-
-    Episodes are buffered and flushed in blocks of whole episodes (at least `flush_frames` frames) so
-    that chunks are written mostly whole; call :meth:`flush` / :meth:`close` (or use ``with``).
-    """
-
-    def __init__(self, store: TrajectoryStore, lock, flush_frames: int = 256) -> None:
-        self.store = store
-        self.lock = lock
-        self.flush_frames = flush_frames
-        self._buffer: list[EpisodeRecord] = []
-        cfg = store.config
-        self._hw = (cfg.camera.height, cfg.camera.width)
-        self._camera = {"camera_height_m": cfg.camera.height_m, "camera_hfov_deg": cfg.camera.hfov_deg}
-
-    @classmethod
-    def create(
-        cls,
-        path: str | Path,
-        cfg: PixnavConfig,
-        split: str,
-        *,
-        overwrite: bool = False,
-        extra_attrs: dict | None = None,
-        flush_frames: int = 256,
-    ) -> TrajectoryWriter:
-        loc = store_location(path)
-        loc.check_writable()
-        loc.prepare(overwrite)
-        lock = loc.writer_lock().acquire()  # before looking inside: another writer may be filling the store
-        try:
-            if loc.children():
-                if not overwrite:
-                    raise StoreError(f"{loc.path} already exists: pass --resume to continue it or --force to overwrite it")
-                loc.clear()
-            writer = cls._create_arrays(loc, cfg, split, extra_attrs, flush_frames, lock)
-        except BaseException:
-            lock.release()
-            raise
-        return writer
-
-    @classmethod
-    def _create_arrays(cls, loc: StoreLocation, cfg: PixnavConfig, split: str, extra_attrs: dict | None, flush_frames: int,
-                       lock) -> TrajectoryWriter:
-        import zarr
-
-        root = zarr.open_group(loc.zarr_store(read_only=False), mode="a")  # not "w": that would delete the lock we hold
-        h, w = cfg.camera.height, cfg.camera.width
-        chunk = cfg.gen.chunk_frames
-        comp = _compressors(cfg.gen.codec)
-        for name, (dtype, shape_fn) in DATA_FIELDS.items():
-            tail = shape_fn(h, w)
-            root.create_array(
-                f"data/{name}",
-                shape=(0, *tail),
-                chunks=(chunk if name == "rgb" else 4096, *tail),
-                dtype=dtype,
-                compressors=comp if name == "rgb" else _compressors("zstd"),
-            )
-        for name, (dtype, tail) in META_FIELDS.items():
-            root.create_array(f"meta/{name}", shape=(0, *tail), chunks=(4096, *tail), dtype=dtype,
-                              compressors=_compressors("zstd"))
-        root.create_array("meta/episode_ends", shape=(0,), chunks=(4096,), dtype="int64", compressors=_compressors("zstd"))
-        root.update_attributes(  # one metadata write (attrs.update writes once per key: a reader could see half)
-            {
-                "format": FORMAT_NAME,
-                "version": FORMAT_VERSION,
-                "pixnav_version": __version__,
-                "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-                "split": split,
-                "config": cfg.model_dump(mode="json"),
-                "intrinsics": _intrinsics(cfg),
-                "action_names": ["Stop", "MoveAhead", "TurnLeft", "TurnRight", "LookUp", "LookDown"],
-                "stats": {},
-                "integrity": {"checksums": "crc32c", "all_chunks_written": True},
-                "committed_episodes": 0,
-                **(extra_attrs or {}),
-            }
-        )
-        return cls(TrajectoryStore(loc, root), lock, flush_frames=flush_frames)
-
-    @classmethod
-    def resume(cls, path: str | Path, flush_frames: int = 256) -> TrajectoryWriter:
-        store = TrajectoryStore.open(path)
-        if store.version < FORMAT_VERSION:
-            raise StoreError(f"{store.path} has store version {store.version}, which this pixnav reads but does not extend: "
-                             "generate a new store (pass --force to overwrite it)")
-        loc = store.location
-        loc.check_writable()
-        lock = loc.writer_lock().acquire()
-        try:
-            loc.check_store_writable()
-            store = TrajectoryStore.open(loc, mode="r+")  # reopened under the lock: the last writer is done
-            store.repair()
-        except BaseException:
-            lock.release()
-            raise
-        return cls(store, lock, flush_frames=flush_frames)
-
-    # -- appending ---------------------------------------------------------------------------------
-    def append(self, record: EpisodeRecord) -> None:
-        record.validate(*self._hw)
-        self._buffer.append(record)
-        if sum(r.length for r in self._buffer) >= self.flush_frames:
-            self.flush()
-
-    def flush(self) -> None:
-        if not self._buffer:
-            return
-        root, recs = self.store.root, self._buffer
-        self.lock.check()  # a writer that lost its object-storage lease must not write
-        if self.store.has_leftovers():  # a flush interrupted earlier in this process (Ctrl-C): start clean
-            self.store.repair()
-        every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
-        for name, (dtype, _shape) in DATA_FIELDS.items():
-            arr = root[f"data/{name}"].with_config(every)
-            arr.append(np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in recs]), axis=0)
-        for name, (dtype, tail) in META_FIELDS.items():
-            raw = [getattr(r, name) for r in recs]
-            raw = [self._camera[name] if v is None and name in self._camera else v for v in raw]
-            vals = np.stack([np.asarray(v, dtype=dtype).reshape(tail) for v in raw])
-            root[f"meta/{name}"].with_config(every).append(vals, axis=0)
-        start = self.store.num_frames
-        ends = start + np.cumsum([r.length for r in recs]).astype(np.int64)
-        root["meta/episode_ends"].with_config(every).append(ends, axis=0)
-        self.lock.check()
-        root.attrs["committed_episodes"] = self.store.num_episodes + len(recs)  # the commit record: one atomic write, last
-        self.store._forget()
-        self._buffer = []
-
-    def set_stats(self, stats: dict) -> None:
-        self.store.root.attrs["stats"] = stats
-
-    @property
-    def num_episodes(self) -> int:
-        return self.store.num_episodes + len(self._buffer)
-
-    @property
-    def buffered(self) -> int:
-        """Episodes appended but not yet committed to disk."""
-        return len(self._buffer)
-
-    def close(self) -> None:
-        """Commit what is buffered and give up the writer lock (a writer cannot be reopened)."""
-        try:
-            self.flush()
-        finally:
-            self.lock.release()
-
-    def __enter__(self) -> TrajectoryWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        # On an exception we still commit the whole episodes already buffered: each is complete.
-        self.close()
-
-
-def record_field_names() -> list[str]:
-    return [f.name for f in fields(EpisodeRecord)]

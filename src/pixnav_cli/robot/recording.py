@@ -83,7 +83,8 @@ class DriveRecorder:
     def save(self, goal_pixel: tuple[float, float], run_info: dict, *, goal_point=None, goal_target=None,
              geodesic_m: float = math.nan, scene_seed: int = -1, house_index: int = -1) -> int | None:
         """Append the run as one episode; returns its index in the store (None if no step was taken)."""
-        from pixnav_cli.data.store import EpisodeRecord, TrajectoryWriter
+        from pixnav_cli.data.store import EpisodeRecord
+        from pixnav_cli.data.writer import TrajectoryWriter
 
         if not self.action:
             return None
