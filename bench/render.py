@@ -103,8 +103,9 @@ def field_times(grid: NavGrid, rng, reps: int = 5) -> dict[str, float]:
 
 
 def reference_fps(n: int = 300) -> dict[str, float]:
-    """Frames/s of PERF-NOTES' reference scenes (empty; one 6 m x 6 m floor box) right now, so that the
-    house numbers can be compared across machines and loads (the notes measured ~3,600 and ~1,140)."""
+    """Frames/s of two reference scenes (empty; one 6 m x 6 m floor box) right now, so that the
+    house numbers can be compared across machines and loads (measured on a quiet 2-core VM: ~3,600 and ~1,140;
+    docs/simulator.md, "Renderer cost model")."""
     import pybullet as p
 
     out = {}
@@ -171,9 +172,9 @@ def main() -> None:
     ref = reference_fps()
     scale = 1140.0 / ref["floor 6x6 m"]
     print("reference scenes now: " + ", ".join(f"{k} {v:.0f} frames/s" for k, v in ref.items())
-          + f" (PERF-NOTES: empty ~3600, floor 6x6 m ~1140): this machine runs at 1/{scale:.2f} of the notes' speed, "
+          + f" (reference VM: empty ~3600, floor 6x6 m ~1140): this machine runs at 1/{scale:.2f} of that speed, "
           f"so the houses would render at roughly ~{statistics.mean(all_fps) * scale:.0f} frames/s there "
-          "(rough: the notes' camera for those scenes is not recorded)")
+          "(rough: the reference camera for those scenes is not recorded)")
     keys = sorted({k for f in fields for k in f})
     print("distance field per goal, mean over houses: " + ", ".join(f"{k[:-3]} {statistics.mean(f[k] for f in fields if k in f):.1f} ms" for k in keys))
 
