@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
+
+
+def normalize_name(text: str) -> str:
+    """'Living Room' -> 'living_room', 'TV monitor' -> 'tv_monitor', 'Beds' stays 'beds'."""
+    return "_".join(text.strip().lower().replace("-", " ").replace("_", " ").split())
+
+
+#: a room type or object name, normalised on validation ("Living Room" -> "living_room")
+Name = Annotated[str, AfterValidator(normalize_name)]
 
 
 class ViewTruth(BaseModel):
@@ -58,13 +67,8 @@ class ViewRecord(BaseModel):
 
     id: int
     angle_deg: float
-    room_type: str
+    room_type: Name
     objects: list[str]
-
-    @field_validator("room_type")
-    @classmethod
-    def _norm_room(cls, v: str) -> str:
-        return normalize_name(v)
 
     @field_validator("objects")
     @classmethod
@@ -78,13 +82,8 @@ class Summary(BaseModel):
 
 class RoomNode(BaseModel):
     id: str
-    room_type: str
+    room_type: Name
     view_ids: list[int]
-
-    @field_validator("room_type")
-    @classmethod
-    def _norm(cls, v: str) -> str:
-        return normalize_name(v)
 
 
 class RoomGraph(BaseModel):
@@ -127,14 +126,9 @@ class Decision(BaseModel):
     """Stage 4 output: where to go."""
 
     view_id: int = Field(description="id of the chosen view")
-    goal: str = Field(description="the object or region in that view to go to")
+    goal: Name = Field(description="the object or region in that view to go to")
     target_in_sight: bool = Field(description="true if the target itself is visible in the chosen view")
     reason: str = Field(description="short justification naming the evidence")
-
-    @field_validator("goal")
-    @classmethod
-    def _norm(cls, v: str) -> str:
-        return normalize_name(v)
 
 
 class VisitedRoom(BaseModel):
@@ -201,8 +195,3 @@ class PlanResult(BaseModel):
         if self.goal.source.startswith("floor"):
             return "in sight by the plan, not found by grounding: going to the floor"
         return "in sight"
-
-
-def normalize_name(text: str) -> str:
-    """'Living Room' -> 'living_room', 'TV monitor' -> 'tv_monitor', 'Beds' stays 'beds'."""
-    return "_".join(text.strip().lower().replace("-", " ").replace("_", " ").split())
