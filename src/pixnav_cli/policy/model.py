@@ -27,6 +27,11 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+#: fields of PixNavSizes taken from the `model` section as they are (the sizes come from its preset)
+_SECTION_FIELDS = ("dropout", "max_steps", "goal_delta_px", "use_tracking", "use_distance", "use_fusion", "goal_coords",
+                   "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning")
+
+
 @dataclass
 class PixNavSizes:
     resnet_width: int = 64
@@ -54,22 +59,7 @@ class PixNavSizes:
     @classmethod
     def from_section(cls, section) -> PixNavSizes:
         """Concrete sizes from the `model` config section (preset + overrides)."""
-        return cls(
-            **section.sizes(),
-            dropout=section.dropout,
-            max_steps=section.max_steps,
-            goal_delta_px=section.goal_delta_px,
-            use_tracking=section.use_tracking,
-            use_distance=section.use_distance,
-            use_fusion=section.use_fusion,
-            goal_coords=section.goal_coords,
-            goal_mask=section.goal_mask,
-            goal_sigma_px=section.goal_sigma_px,
-            early_fusion=section.early_fusion,
-            keypoints=section.keypoints,
-            prev_action=section.prev_action,
-            dead_reckoning=section.dead_reckoning,
-        )
+        return cls(**section.sizes(), **{name: getattr(section, name) for name in _SECTION_FIELDS})
 
     def to_dict(self) -> dict:
         return asdict(self)
