@@ -5,12 +5,13 @@ import pytest
 import zarr
 
 from pixnav_cli.actions import Action
-from pixnav_cli.config import load_config
+from pixnav_cli.config import load_config, with_overrides
 from pixnav_cli.data.generate import episode_camera, generate
 from pixnav_cli.data.inspect import verify_store
 from pixnav_cli.data.relabel import executed_actions
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
+from pixnav_cli.policy.checkpoint import save_checkpoint
 
 SMALL = ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=3", "gen.max_geodesic_m=3.5", "gen.workers=1"]
 RANDOM_CAMERA = ["gen.camera_height_range_m=[0.4,1.3]", "gen.camera_hfov_range_deg=[60,100]"]
@@ -76,9 +77,7 @@ def learner(tmp_path_factory):
     """An untrained tiny checkpoint: the learner drives badly, which is what DAgger is for."""
     import torch
 
-    from pixnav_cli.config import with_overrides
-    from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes  # torch
 
     cfg = with_overrides(small_cfg(), **{"model.preset": "tiny", "model.prev_action": True, "model.early_fusion": True})
     torch.manual_seed(0)

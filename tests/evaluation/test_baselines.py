@@ -5,11 +5,13 @@ import pytest
 
 from pixnav_cli import odometry
 from pixnav_cli.actions import Action
+from pixnav_cli.errors import CheckpointError
 from pixnav_cli.evaluation.evaluate import evaluate
 from pixnav_cli.evaluation.protocol import EvalProtocol
 from pixnav_cli.policy.baselines import HeuristicPolicy
 from pixnav_cli.policy.interface import EpisodeStart
-from pixnav_cli.policy.registry import baseline_names, make_policy
+from pixnav_cli.policy.registry import baseline_names, check_policy_name, make_policy
+from pixnav_cli.policy.runner import CheckpointPolicy
 from tests.evaluation.conftest import small_cfg
 
 
@@ -66,3 +68,30 @@ def test_random_is_reproducible_and_registry_lists_baselines():
     a.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
     b.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)
     assert [a.act(None, False).action for _ in range(20)] == [b.act(None, False).action for _ in range(20)]
+
+
+def test_registry_builds_checkpoints_under_the_episode_rules_or_their_own(tiny_checkpoint):
+    """Under an evaluation's rules the protocol owns the step limit and the collision rule; on a robot (no
+    rules) the checkpoint keeps its own runner options."""
+    cfg = small_cfg()
+    protocol = EvalProtocol.from_config(cfg)
+    evaluated = make_policy(str(tiny_checkpoint), cfg, protocol)
+    assert isinstance(evaluated, CheckpointPolicy) and evaluated.uses_frames and not evaluated.privileged
+    options = evaluated.runner.options
+    assert options.step_budget == evaluated.runner.max_steps
+    assert options.forbid_ahead_after_collision == protocol.forbid_ahead_after_collision
+    assert evaluated.describe()["runner_options"] == options.model_dump()
+    robot = make_policy(str(tiny_checkpoint), cfg)
+    assert robot.runner.options == robot.runner.cfg.model.runner
+    frame = np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8)
+    robot.reset(EpisodeStart(frame, (80.0, 100.0), seed=0), None)
+    mask = np.array([True, True, True, True, False, False])
+    decision = robot.act(frame, False, mask)
+    assert mask[decision.action] and decision.note is None
+    assert decision.track is not None and decision.distance is not None  # the tiny preset has both heads
+
+
+def test_unknown_policy_names_fail_as_checkpoints():
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        check_policy_name("heuristik")
+    check_policy_name("heuristic")

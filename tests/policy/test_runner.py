@@ -5,6 +5,7 @@ import torch
 from pixnav_cli import odometry
 from pixnav_cli.actions import Action
 from pixnav_cli.config import with_overrides
+from pixnav_cli.config.policy import RunnerOptions
 from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import save_checkpoint
 from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes, previous_actions
@@ -118,8 +119,6 @@ def test_bad_frames_and_step_before_reset(tiny_cfg):
 
 
 def test_stop_gate_masks_stop_while_the_goal_looks_far(tiny_cfg):
-    from pixnav_cli.config.policy import RunnerOptions
-
     model = make(tiny_cfg)
     with torch.no_grad():  # a model that always wants to Stop
         model.action_head.bias[Action.STOP] = 50.0
@@ -135,8 +134,6 @@ def test_stop_gate_masks_stop_while_the_goal_looks_far(tiny_cfg):
 
 
 def test_reckoning_gate_masks_stop_until_most_of_the_guessed_range_is_walked(tiny_cfg):
-    from pixnav_cli.config.policy import RunnerOptions
-
     model = make(tiny_cfg)
     with torch.no_grad():  # a model that always wants to Stop
         model.action_head.bias[Action.STOP] = 50.0

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.data.inspect import verify_store
 from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.policy.checkpoint import save_checkpoint
 from tests.fakes.rosbridge_server import RosbridgeServer
 from tests.robot.test_camera import write_video
 
@@ -16,8 +18,7 @@ from tests.robot.test_camera import write_video
 def ckpt(tmp_path_factory):
     import torch
 
-    from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes  # torch
 
     cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny"})
     torch.manual_seed(0)
@@ -91,9 +92,7 @@ def test_create3_without_sdk_prints_the_install_line(runner, cli, ckpt, video, m
 def test_sim_drive_with_a_checkpoint_uses_its_camera(runner, cli, tmp_path):
     import torch
 
-    from pixnav_cli.data.inspect import verify_store
-    from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes  # torch
 
     cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny", "camera.hfov_deg": 90.0, "camera.width": 128, "camera.height": 96})
     torch.manual_seed(1)

@@ -12,6 +12,7 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.policy.baselines import ScriptedPolicy
+from pixnav_cli.policy.registry import make_policy
 from pixnav_cli.robot.drive import drive
 from pixnav_cli.robot.recording import DriveRecorder
 from pixnav_cli.robot.safety import FrameSource
@@ -101,6 +102,16 @@ def test_camera_end_stops():
     result = run(robot, ScriptedPolicy([M] * 10), n_frames=4, cam={"replay": False})  # a live camera unplugged
     assert result.reason == "camera_lost" and not result.ok and "lost the camera after 4 frames" in result.message
     assert robot.calls[-2:] == ["stop", "disconnect"]
+
+
+def test_registry_baselines_drive_a_robot_within_its_action_mask():
+    """The policies `pixnav eval` runs drive a robot too: random draws only what the robot can do (no tilt
+    on this one), the heuristic only turns and walks; both are reproducible (the episode seed)."""
+    safety = PixnavConfig().robot.safety.model_copy(update={"max_steps": 15})
+    for name in ("random", "heuristic"):
+        runs = [run(FakeRobot(), make_policy(name, PixnavConfig()), safety=safety) for _ in range(2)]
+        assert runs[0].reason in ("stop", "max_steps") and runs[0].actions == runs[1].actions
+        assert not {int(Action.LOOK_UP), int(Action.LOOK_DOWN)} & set(runs[0].actions)
 
 
 CHILD = """

@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from pixnav_cli.config import PixnavConfig, with_overrides
+from pixnav_cli.data.inspect import verify_store
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.robot.base import make_robot
+from pixnav_cli.sim.camera import unproject
 
 BASE_SETS = ["scene.split=val", "scene.seed=0", "scene.max_rooms=4"]
 SETS = [*BASE_SETS, "robot.backend={type: sim, start_seed: 1}"]
@@ -19,8 +21,6 @@ def sim_cfg(start_seed: int = 1):
 
 
 def _straight_floor_goal(start_seed: int):
-    from pixnav_cli.sim.camera import unproject
-
     cfg = sim_cfg(start_seed)
     with make_robot(cfg) as robot:
         robot.observe()
@@ -79,11 +79,15 @@ def test_drive_expert_reaches_pixel_goal_and_records(runner, cli, tmp_path, goal
     assert ep.goal_pixel.tolist() == [x, y] and np.isfinite(ep.goal_point).all()
     assert np.isfinite(ep.pose).all() and ep.track_visible[0] and ep.house_index == 0
     assert ep.distance.tolist() == list(range(out["steps"] - 1, -1, -1))  # hindsight labels, as in gen
-    from pixnav_cli.data.inspect import verify_store
-
     report = verify_store(store)
     assert report.ok, report.violations  # a sim drive is a valid training episode (true track labels)
-    assert len(store.attrs["drive_runs"][0]["predicted_distance"]) == out["steps"]
+    run = store.attrs["drive_runs"][0]
+    assert len(run["predicted_distance"]) == out["steps"]
+    # the expert reports what a learned policy predicts: the goal's true pixel (at the start, the pixel
+    # itself) and the steps still to go (geodesic / forward step)
+    assert run["predicted_track"][0] == pytest.approx([x, y], abs=0.01)
+    assert run["predicted_distance"][0] == pytest.approx(geo / PixnavConfig().actions.forward_m, abs=0.01)
+    assert all(d is not None for d in run["predicted_distance"])
     assert "step   1" in res.stderr
 
 

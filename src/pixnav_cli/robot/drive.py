@@ -130,12 +130,7 @@ def drive(
             limits.t0 = time.monotonic()
             while True:
                 pose = robot.odometry()
-                decision = policy.act(rgb, collided, mask)
-                action = Action(int(decision.action))
-                if not mask[int(action)]:
-                    raise RobotError(f"the policy chose {action.name}, which this robot cannot do: mask it (the runner takes action_mask)")
-                track = (math.nan, math.nan) if decision.track is None else tuple(float(v) for v in decision.track)
-                distance = math.nan if decision.distance is None else float(decision.distance)
+                action, track, distance = _decide(policy, rgb, collided, mask)
                 result.steps += 1
                 result.actions.append(int(action))
                 if recorder is not None:
@@ -153,23 +148,13 @@ def drive(
                     result.collisions += int(res.bumped)
                 reason = limits.check(result.steps)
                 if reason is not None:
-                    result.reason = reason
-                    result.message = (
-                        f"reached robot.safety.max_steps={safety.max_steps}" if reason == "max_steps"
-                        else f"reached robot.safety.max_duration_s={safety.max_duration_s:g}"
-                    )
+                    result.reason, result.message = reason, _limit_message(reason, safety)
                     break
                 rgb = frames.read()
     except KeyboardInterrupt:
         result.reason, result.message = "interrupted", "interrupted (Ctrl-C or SIGTERM): the robot was stopped"
-    except CameraStalled as exc:
-        result.reason, result.message = "camera_stalled", str(exc)
-    except CameraEnded as exc:
-        result.reason, result.message = "camera_ended", str(exc)
-    except CameraLost as exc:
-        result.reason, result.message = "camera_lost", str(exc)
-    except RobotError as exc:
-        result.reason, result.message = "robot_error", str(exc)
+    except RobotError as exc:  # the camera's faults are RobotErrors too
+        result.reason, result.message = next(r for cls, r in _FAULTS if isinstance(exc, cls)), str(exc)
     except Exception as exc:
         result.reason, result.message = "error", f"{exc.__class__.__name__}: {exc}"
         stopper.stop()
@@ -183,3 +168,26 @@ def drive(
         except Exception:
             result.final_pose = None
     return result
+
+
+#: how a fault ends a run: the reason of the first class that matches
+_FAULTS = ((CameraStalled, "camera_stalled"), (CameraEnded, "camera_ended"), (CameraLost, "camera_lost"),
+           (RobotError, "robot_error"))
+
+
+def _decide(policy: PixelGoalPolicy, rgb: np.ndarray, collided: bool, mask: np.ndarray) -> tuple[Action, tuple[float, float], float]:
+    """The policy's action, which must be one the robot can do, and its predicted track and distance (nan
+    where it predicts none, for the status line and the recording)."""
+    decision = policy.act(rgb, collided, mask)
+    action = Action(int(decision.action))
+    if not mask[int(action)]:
+        raise RobotError(f"the policy chose {action.name}, which this robot cannot do: mask it (the runner takes action_mask)")
+    track = (math.nan, math.nan) if decision.track is None else tuple(float(v) for v in decision.track)
+    distance = math.nan if decision.distance is None else float(decision.distance)
+    return action, track, distance
+
+
+def _limit_message(reason: str, safety: Any) -> str:
+    if reason == "max_steps":
+        return f"reached robot.safety.max_steps={safety.max_steps}"
+    return f"reached robot.safety.max_duration_s={safety.max_duration_s:g}"

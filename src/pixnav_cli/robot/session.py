@@ -64,12 +64,7 @@ def run_drive(
     or a PixelGoalPolicy) to `goal_pixel` in the first frame, or (with `target`) to the pixel the planner
     picks from a panorama taken by turning in place."""
     if isinstance(policy, str):
-        policy = make_policy(policy, cfg, device=device)
-        if isinstance(policy, CheckpointPolicy):
-            cfg, notes = align_to_policy(cfg, policy.runner.cfg)
-            for note in notes:
-                on_note(note)
-            policy.camera = cfg.camera  # this robot's calibration places the goal (models with model.dead_reckoning)
+        cfg, policy = _policy_by_name(cfg, policy, device, on_note)
     _check_before_connecting(cfg, policy, goal_pixel)
     if target is not None:
         note = check_target(target, cfg.planner, "images")  # the robot's panorama is images, even in the sim
@@ -99,16 +94,7 @@ def run_drive(
                         robot.stop()
                         return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped")
                     first = frames.read()
-                if goal_pixel is None and pick is not None:
-                    goal_pixel = pick(first)
-                if goal_pixel is None or first_frame_path:
-                    frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
-                    on_note(f"first frame saved to {frame_file}")
-                if goal_pixel is None:
-                    raise InputError(f"no goal: pick a pixel on {frame_file} ({first.shape[1]}x{first.shape[0]}) and pass --pixel X,Y")
-                x, y = goal_pixel
-                if not (0 <= x <= first.shape[1] - 1 and 0 <= y <= first.shape[0] - 1):
-                    raise InputError(f"--pixel {x:g},{y:g} is outside the {first.shape[1]}x{first.shape[0]} frame: pick one inside it")
+                goal_pixel = _goal_in(first, goal_pixel, pick, first_frame_path, on_note)
                 truth = SimGoalTruth(robot, cfg, goal_pixel) if getattr(robot, "world", None) is not None else None
                 oracle = sim_oracle(robot, cfg, goal_pixel) if policy.privileged else None
                 split = cfg.scene.split if truth is not None else "real"  # sim: the house split, so `data show` can rebuild it
@@ -125,6 +111,34 @@ def run_drive(
                 return result
             finally:
                 frames.close()
+
+
+def _policy_by_name(cfg: Any, name: str, device: str, on_note: Callable[[str], None]) -> tuple[Any, PixelGoalPolicy]:
+    """`make_policy(name)`; a checkpoint's camera and action sizes replace the run's (a note says what changed)."""
+    policy = make_policy(name, cfg, device=device)
+    if isinstance(policy, CheckpointPolicy):
+        cfg, notes = align_to_policy(cfg, policy.runner.cfg)
+        for note in notes:
+            on_note(note)
+        policy.camera = cfg.camera  # this robot's calibration places the goal (models with model.dead_reckoning)
+    return cfg, policy
+
+
+def _goal_in(first: np.ndarray, goal_pixel: tuple[float, float] | None, pick: Callable | None,
+             first_frame_path: str | Path | None, on_note: Callable[[str], None]) -> tuple[float, float]:
+    """The goal pixel in the first frame: the given one, else a picked one; the frame is saved when asked for
+    or when there is no goal (so one can be picked on it)."""
+    if goal_pixel is None and pick is not None:
+        goal_pixel = pick(first)
+    if goal_pixel is None or first_frame_path:
+        frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
+        on_note(f"first frame saved to {frame_file}")
+    if goal_pixel is None:
+        raise InputError(f"no goal: pick a pixel on {frame_file} ({first.shape[1]}x{first.shape[0]}) and pass --pixel X,Y")
+    x, y = goal_pixel
+    if not (0 <= x <= first.shape[1] - 1 and 0 <= y <= first.shape[0] - 1):
+        raise InputError(f"--pixel {x:g},{y:g} is outside the {first.shape[1]}x{first.shape[0]} frame: pick one inside it")
+    return goal_pixel
 
 
 def _check_before_connecting(cfg: Any, policy: PixelGoalPolicy, goal_pixel: tuple[float, float] | None) -> None:
