@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from pixnav_cli.actions import NUM_ACTIONS, Action
-from pixnav_cli.errors import ConfigError
+from pixnav_cli.errors import ConfigError, RobotError
 
 if TYPE_CHECKING:
     from pixnav_cli.config import PixnavConfig
@@ -83,6 +83,16 @@ class Robot(ABC):
     def disconnect(self) -> None:
         """Close the connection (after a stop)."""
 
+    def _stop_or_refuse(self, action: Action, name: str) -> ActResult | None:
+        """The start of `act` on a base that only drives: Stop is carried out here (-> its result), an action
+        outside `capabilities.actions` is refused; None: go on and move."""
+        if action == Action.STOP:
+            self.stop()
+            return ActResult(action, pose=self.odometry())
+        if action not in self.capabilities.actions:
+            raise RobotError(f"{name} has no camera tilt: {action.name} is not possible (it should have been masked)")
+        return None
+
     def observe(self) -> np.ndarray | None:
         """The robot's own camera frame (H, W, 3) uint8 when `capabilities.camera`, else None."""
         return None
@@ -118,8 +128,6 @@ class OfflineRobot(Robot):
         pass
 
     def act(self, action: Action) -> ActResult:
-        from pixnav_cli.errors import RobotError
-
         raise RobotError("a dry run never moves the robot: drop --dry-run to drive it")
 
     def stop(self) -> None:

@@ -165,11 +165,8 @@ class Create3Robot(Robot):
     # -- actions -----------------------------------------------------------------------------------
     def act(self, action: Action) -> ActResult:
         action = Action(action)
-        if action == Action.STOP:
-            self.stop()
-            return ActResult(action, pose=self.odometry())
-        if action not in BASE_ACTIONS:
-            raise RobotError(f"the Create 3 has no camera tilt: {action.name} is not possible (it should have been masked)")
+        if (done := self._stop_or_refuse(action, "the Create 3")) is not None:
+            return done
         if getattr(self._robot, "_disable_motors", False):
             raise RobotError("the Create 3 SDK disabled the motors after a wheel stall: free the wheels, then rerun")
         self._hazard = None

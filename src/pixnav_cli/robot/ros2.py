@@ -129,11 +129,8 @@ class Ros2Robot(Robot):
     # -- actions -----------------------------------------------------------------------------------
     def act(self, action: Action) -> ActResult:
         action = Action(action)
-        if action == Action.STOP:
-            self.stop()
-            return ActResult(action, pose=self.odometry())
-        if action not in BASE_ACTIONS:
-            raise RobotError(f"this ROS 2 robot has no camera tilt: {action.name} is not possible (it should have been masked)")
+        if (done := self._stop_or_refuse(action, "this ROS 2 robot")) is not None:
+            return done
         if self.client.closed.is_set():
             raise RobotError(f"lost rosbridge at {self.bcfg.url} ({self.client.close_reason}): check the network, then rerun")
         self._hazard = None
