@@ -45,22 +45,23 @@ def root(
     ctx.obj = GlobalOptions(config_file=config, sets=list(set_), verbose=verbose)
 
 
-app.add_typer(config_cmd.app, name="config", help="Show the resolved configuration")
-app.add_typer(scene_cmd.app, name="scene", help="Look at one procedural house: top-down map, first-person views, house.json")
-app.add_typer(gen.app, name="gen", help="Generate expert pixel-goal trajectories into a zarr store")
-app.add_typer(data.app, name="data", help="Inspect a trajectory store: info, verify, show")
-app.add_typer(train_cmd.app, name="train", help="Train the PixNav policy on a trajectory store")
-app.add_typer(report.app, name="report", help="Evaluation reports as HTML pages; two reports compared episode by episode")
-app.add_typer(runs.app, name="runs", help="Look at training runs: a summary table and a PNG of their curves")
-app.add_typer(eval_cmd.app, name="eval", help="Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)")
-app.add_typer(sweep_cmd.app, name="sweep-camera", help="Evaluate one policy under changed camera heights and FOVs (paper Table 2)")
-
-app.add_typer(plan_cmd.app, name="plan", help="Plan a pixel goal from images or a simulated panorama with a VLM/LLM (or offline priors)")
-app.add_typer(prompts_cmd.app, name="prompts", help="List and show the planner's versioned prompt templates")
-app.add_typer(drive_cmd.app, name="drive", help="Drive a robot (sim, Create 3, ROS 2) to a pixel goal with a policy")
-
-# subcommands register below, one line each
-# (keep this list in the order of the README tour)
+#: the subcommands, in the order of the README tour: (module, name, one-line help)
+COMMANDS = (
+    (config_cmd, "config", "Show the resolved configuration"),
+    (scene_cmd, "scene", "Look at one procedural house: top-down map, first-person views, house.json"),
+    (gen, "gen", "Generate expert pixel-goal trajectories into a zarr store"),
+    (data, "data", "Inspect a trajectory store: info, verify, show"),
+    (train_cmd, "train", "Train the PixNav policy on a trajectory store"),
+    (report, "report", "Evaluation reports as HTML pages; two reports compared episode by episode"),
+    (runs, "runs", "Look at training runs: a summary table and a PNG of their curves"),
+    (eval_cmd, "eval", "Evaluate a policy or baseline on pixel-goal episodes (SR, SPL, DTG)"),
+    (sweep_cmd, "sweep-camera", "Evaluate one policy under changed camera heights and FOVs (paper Table 2)"),
+    (plan_cmd, "plan", "Plan a pixel goal from images or a simulated panorama with a VLM/LLM (or offline priors)"),
+    (prompts_cmd, "prompts", "List and show the planner's versioned prompt templates"),
+    (drive_cmd, "drive", "Drive a robot (sim, Create 3, ROS 2) to a pixel goal with a policy"),
+)
+for _module, _name, _help in COMMANDS:
+    app.add_typer(_module.app, name=_name, help=_help)
 
 
 def main() -> None:
