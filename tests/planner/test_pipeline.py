@@ -162,6 +162,24 @@ def test_target_not_in_sight_goes_to_floor_centre(sim_like_panorama, tmp_path):
     assert np.isfinite(list(result.scores.values())).all()
 
 
+def test_random_is_a_registered_planner(sim_like_panorama):
+    """`random` runs with the prior planner's config: a target in sight is the prior's decision; otherwise
+    a view drawn from the caller's stream (the same stream gives the same views)."""
+    from pixnav_cli.config.planner import PlannerConfig
+    from pixnav_cli.planner.planners import PLANNERS, RandomPlanner
+
+    assert PLANNERS["random"] is RandomPlanner
+    cfg = PlannerConfig(type="prior")
+    seen = plan("bed", sim_like_panorama, cfg, planner="random", rng=np.random.default_rng(0))
+    assert seen.planner == "random" and seen.config["type"] == "random"
+    assert seen.decision == plan("bed", sim_like_panorama, cfg).decision
+    picks = [[plan("toilet", sim_like_panorama, cfg, planner="random", rng=rng).decision.view_id for _ in range(8)]
+             for rng in (np.random.default_rng(3), np.random.default_rng(3))]
+    assert picks[0] == picks[1] and len(set(picks[0])) > 1
+    last = plan("toilet", sim_like_panorama, cfg, planner="random", rng=np.random.default_rng(3))
+    assert "random exploration" in last.decision.reason and last.scores[last.decision.view_id] == 1.0
+
+
 def test_parallel_perceive_keeps_view_order(tmp_path, sim_like_panorama):
     import base64
 

@@ -18,10 +18,9 @@ from pixnav_cli.evaluation.harness import (
     EpisodeTask,
     EvalProgress,
     WorldCache,
+    evaluate_task,
     report_header,
     run_block,
-    run_task,
-    worker_count,
 )
 from pixnav_cli.evaluation.metrics import summarize
 from pixnav_cli.evaluation.protocol import EvalProtocol
@@ -31,14 +30,6 @@ from pixnav_cli.policy.registry import make_policy
 
 REPORT_FORMAT = "pixnav-eval"
 REPORT_VERSION = 1
-
-
-def video_slots(cfg: PixnavConfig, max_videos: int) -> set[EpisodeSlot]:
-    """The first episodes of each level, `max_videos` in all (spread over the levels)."""
-    levels = cfg.eval.levels
-    per = -(-max_videos // len(levels)) if max_videos > 0 else 0
-    picked = [EpisodeSlot(level, k) for k in range(min(per, cfg.eval.episodes)) for level in levels]
-    return set(picked[:max_videos])
 
 
 @dataclass(frozen=True)
@@ -79,23 +70,29 @@ class PixelGoalTask(EpisodeTask):
         rank = {level: i for i, level in enumerate(cfg.eval.levels)}
         return lambda r: (rank[r["level"]], r["index"])
 
+    def describe(self, cfg: PixnavConfig) -> dict:
+        return make_policy(self.policy_name, cfg, EvalProtocol.from_config(cfg)).describe()
 
-def evaluate(
-    cfg: PixnavConfig,
-    policy_name: str,
-    *,
-    video_dir: Path | None = None,
-    max_videos: int | None = None,
-    progress: Callable[[EvalProgress], None] | None = None,
-) -> dict:
+    def workers(self, cfg: PixnavConfig) -> int:
+        return cfg.eval.workers
+
+    def video_slots(self, cfg: PixnavConfig, max_videos: int | None) -> set[EpisodeSlot]:
+        """The first episodes of each level, `max_videos` in all (spread over the levels)."""
+        max_videos = cfg.eval.max_videos if max_videos is None else max_videos
+        levels = cfg.eval.levels
+        per = -(-max_videos // len(levels)) if max_videos > 0 else 0
+        picked = [EpisodeSlot(level, k) for k in range(min(per, cfg.eval.episodes)) for level in levels]
+        return set(picked[:max_videos])
+
+    def report(self, cfg: PixnavConfig, info: dict, rows: list[dict], *, elapsed_s: float, workers: int) -> dict:
+        return build_report(cfg, EvalProtocol.from_config(cfg), info, rows, elapsed_s=elapsed_s, workers=workers)
+
+
+def evaluate(cfg: PixnavConfig, policy_name: str, *, video_dir: Path | None = None, max_videos: int | None = None,
+             progress: Callable[[EvalProgress], None] | None = None) -> dict:
     """Evaluate `policy_name` (expert, random, heuristic or a checkpoint) with `cfg.eval`; returns the report."""
-    protocol = EvalProtocol.from_config(cfg)
-    policy_info = make_policy(policy_name, cfg, protocol).describe()  # fails early on a bad checkpoint
-    workers = worker_count(cfg.eval.workers)
-    videos = video_slots(cfg, cfg.eval.max_videos if max_videos is None else max_videos) if video_dir else set()
-    rows, elapsed_s = run_task(PixelGoalTask(cfg.model_dump_json(), policy_name), cfg, workers, executor=cfg.executor,
-                               video_dir=video_dir, videos=videos, progress=progress)
-    return build_report(cfg, protocol, policy_info, rows, elapsed_s=elapsed_s, workers=workers)
+    task = PixelGoalTask(cfg.model_dump_json(), policy_name)
+    return evaluate_task(task, cfg, video_dir=video_dir, max_videos=max_videos, progress=progress)
 
 
 def build_report(cfg: PixnavConfig, protocol: EvalProtocol, policy_info: dict, rows: list[dict], *,

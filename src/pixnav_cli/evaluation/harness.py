@@ -2,8 +2,9 @@
 camera sweep), object navigation (`objectnav.benchmark`) and the planner score (`objectnav.planner_eval`).
 
 An `EpisodeTask` names its slots, the house of each slot's first attempt, the worker state it needs
-(a `WorldCache` and, say, a policy) and how one slot becomes one report row. The harness groups slots by
-that house (a worker rebuilds a house only when it moves to another one), runs the groups with
+(a `WorldCache` and, say, a policy), how one slot becomes one report row, and how the rows become its
+report. `evaluate_task` describes what runs (failing before any work), then `run_task` groups the slots
+by that house (a worker rebuilds a house only when it moves to another one), runs the groups with
 `evaluation.parallel.run_groups` (in process, a spawn pool or Ray), reports progress per row and sorts
 the rows back into report order. Every slot's row depends only on the task and the slot, so the rows are
 identical for any worker count and any scheduling.
@@ -98,6 +99,27 @@ class EpisodeTask(ABC):
     def row_order(self, cfg: PixnavConfig) -> Callable[[dict], Any]:
         """The sort key that puts rows back into report order."""
 
+    @abstractmethod
+    def report(self, cfg: PixnavConfig, info: dict, rows: list[dict], *, elapsed_s: float, workers: int) -> dict:
+        """The results report of the rows (in report order); `info` is `describe`'s."""
+
+    def describe(self, cfg: PixnavConfig) -> dict:
+        """What runs (a policy's or an agent's description), built in the parent before any slot, so a bad
+        checkpoint or a missing endpoint fails before any work."""
+        return {}
+
+    def workers(self, cfg: PixnavConfig) -> int:
+        """The configured worker processes (0: every core)."""
+        return 1
+
+    def executor(self, cfg: PixnavConfig) -> ExecutorConfig | None:
+        """Where groups run (`executor.kind`); None: here."""
+        return cfg.executor
+
+    def video_slots(self, cfg: PixnavConfig, max_videos: int | None) -> set:
+        """The slots that get a video (`max_videos` None: the config's count)."""
+        return set()
+
 
 # -- worker side -------------------------------------------------------------------------------------
 _STATE: dict = {}
@@ -137,12 +159,22 @@ def house_groups(task: EpisodeTask, cfg: PixnavConfig) -> list[list]:
 
 
 # -- parent side -------------------------------------------------------------------------------------
+def evaluate_task(task: EpisodeTask, cfg: PixnavConfig, *, video_dir: Path | None = None,
+                  max_videos: int | None = None, progress: Callable[[EvalProgress], None] | None = None) -> dict:
+    """Describe what runs (failing early), run every slot (videos into `video_dir` when given), and
+    return the task's report."""
+    info = task.describe(cfg)
+    workers = worker_count(task.workers(cfg))
+    videos = task.video_slots(cfg, max_videos) if video_dir is not None else set()
+    rows, elapsed_s = run_task(task, cfg, workers, video_dir=video_dir, videos=videos, progress=progress)
+    return task.report(cfg, info, rows, elapsed_s=elapsed_s, workers=workers)
+
+
 def run_task(
     task: EpisodeTask,
     cfg: PixnavConfig,
     workers: int,
     *,
-    executor: ExecutorConfig | None = None,
     video_dir: Path | None = None,
     videos: set | frozenset = frozenset(),
     progress: Callable[[EvalProgress], None] | None = None,
@@ -162,7 +194,7 @@ def run_task(
     groups = house_groups(task, cfg)
     video_path = Path(video_dir) if video_dir else None
     try:
-        run_groups(_run_group, lambda g: (task, g, video_path, videos), groups, workers, on_rows, executor)
+        run_groups(_run_group, lambda g: (task, g, video_path, videos), groups, workers, on_rows, task.executor(cfg))
     finally:  # the in-process state of a one-worker run: close its pybullet client now
         close_state()
     rows.sort(key=task.row_order(cfg))

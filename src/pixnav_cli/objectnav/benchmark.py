@@ -18,14 +18,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.objectnav import PROTOCOL_SUCCESS_M
-from pixnav_cli.evaluation.harness import (
-    EpisodeTask,
-    EvalProgress,
-    report_header,
-    run_block,
-    run_task,
-    worker_count,
-)
+from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, evaluate_task, report_header, run_block
 from pixnav_cli.evaluation.metrics import bootstrap_interval, spl, summarize
 from pixnav_cli.evaluation.video import VIDEO_SUFFIX
 from pixnav_cli.objectnav.agent import ObjectNavAgent, planner_config
@@ -74,6 +67,21 @@ class ObjectNavTask(EpisodeTask):
     def row_order(self, cfg: PixnavConfig) -> Callable[[dict], int]:
         return lambda r: r["index"]
 
+    def describe(self, cfg: PixnavConfig) -> dict:
+        check_endpoints(cfg)
+        return ObjectNavAgent(cfg, self.policy_name).describe()
+
+    def workers(self, cfg: PixnavConfig) -> int:
+        return cfg.objectnav.workers
+
+    def video_slots(self, cfg: PixnavConfig, max_videos: int | None) -> set[int]:
+        """The first `max_videos` slots."""
+        n_videos = cfg.objectnav.max_videos if max_videos is None else max_videos
+        return set(range(min(n_videos, cfg.objectnav.episodes)))
+
+    def report(self, cfg: PixnavConfig, info: dict, rows: list[dict], *, elapsed_s: float, workers: int) -> dict:
+        return build_report(cfg, info, rows, elapsed_s=elapsed_s, workers=workers)
+
 
 def check_endpoints(cfg: PixnavConfig) -> None:
     """Fail before any episode when the run needs a model endpoint that is not configured (the agent's
@@ -81,23 +89,11 @@ def check_endpoints(cfg: PixnavConfig) -> None:
     check_planner_endpoints(planner_config(cfg), "sim")
 
 
-def evaluate_objectnav(
-    cfg: PixnavConfig,
-    policy_name: str,
-    *,
-    video_dir: Path | None = None,
-    max_videos: int | None = None,
-    progress: Callable[[EvalProgress], None] | None = None,
-) -> dict:
+def evaluate_objectnav(cfg: PixnavConfig, policy_name: str, *, video_dir: Path | None = None,
+                       max_videos: int | None = None, progress: Callable[[EvalProgress], None] | None = None) -> dict:
     """Evaluate the agent (planner `cfg.objectnav.planner`, low-level `policy_name`); returns the report."""
-    check_endpoints(cfg)
-    agent_info = ObjectNavAgent(cfg, policy_name).describe()  # fails early on a bad checkpoint
-    workers = worker_count(cfg.objectnav.workers)
-    n_videos = cfg.objectnav.max_videos if max_videos is None else max_videos
-    videos = set(range(min(n_videos, cfg.objectnav.episodes))) if video_dir is not None else set()
-    rows, elapsed_s = run_task(ObjectNavTask(cfg.model_dump_json(), policy_name), cfg, workers, executor=cfg.executor,
-                               video_dir=video_dir, videos=videos, progress=progress)
-    return build_report(cfg, agent_info, rows, elapsed_s=elapsed_s, workers=workers)
+    task = ObjectNavTask(cfg.model_dump_json(), policy_name)
+    return evaluate_task(task, cfg, video_dir=video_dir, max_videos=max_videos, progress=progress)
 
 
 def rejudge(row: dict, protocol: str) -> dict:

@@ -34,7 +34,7 @@ import numpy as np
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import derive_seed
 from pixnav_cli.errors import LLMError
-from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, report_header, run_task
+from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, evaluate_task, report_header
 from pixnav_cli.evaluation.metrics import wilson_interval
 from pixnav_cli.objectnav.goals import HouseCache
 from pixnav_cli.planner.panorama import capture_panorama, floor_points
@@ -172,15 +172,21 @@ class PlannerScoreTask(EpisodeTask):
     def row_order(self, cfg: PixnavConfig) -> Callable[[dict], int]:
         return lambda r: r["index"]
 
+    def executor(self, cfg: PixnavConfig) -> None:
+        return None  # one process (the shared session), whatever executor.kind says
+
+    def report(self, cfg: PixnavConfig, info: dict, rows: list[dict], *, elapsed_s: float, workers: int) -> dict:
+        # the panoramas come from the simulator
+        perception = resolve_perception(_planner_config(cfg, self.baselines), "sim") if rows else cfg.planner.perception
+        return build_planner_report(cfg, list(self.baselines), rows, perception, elapsed_s)
+
 
 def evaluate_planner(cfg: PixnavConfig, baselines: list[str] | None = None, *, transport=None,
                      progress: Callable[[EvalProgress], None] | None = None) -> dict:
     """Score each baseline's cluster stage on `objectnav.planner_panoramas` panoramas; returns the report."""
-    names = tuple(dict.fromkeys(baselines or cfg.objectnav.planner_baselines))
-    rows, elapsed_s = run_task(PlannerScoreTask(cfg.model_dump_json(), names, transport), cfg, 1, progress=progress)
-    # the panoramas come from the simulator
-    perception = resolve_perception(_planner_config(cfg, names), "sim") if rows else cfg.planner.perception
-    return build_planner_report(cfg, list(names), rows, perception, elapsed_s)
+    task = PlannerScoreTask(cfg.model_dump_json(), tuple(dict.fromkeys(baselines or cfg.objectnav.planner_baselines)),
+                            transport)
+    return evaluate_task(task, cfg, progress=progress)
 
 
 def _rate(flags: list[bool]) -> dict:
