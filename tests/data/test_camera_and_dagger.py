@@ -12,6 +12,7 @@ from pixnav_cli.data.relabel import executed_actions
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.checkpoint import save_checkpoint
+from pixnav_cli.policy.dagger import CHECKPOINT_LEARNER
 
 SMALL = ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=3", "gen.max_geodesic_m=3.5", "gen.workers=1"]
 RANDOM_CAMERA = ["gen.camera_height_range_m=[0.4,1.3]", "gen.camera_hfov_range_deg=[60,100]"]
@@ -89,7 +90,7 @@ def learner(tmp_path_factory):
 def test_dagger_store_labels_the_learners_states_with_the_expert(learner, tmp_path):
     path = tmp_path / "dagger.zarr"
     cfg = small_cfg("gen.episodes=4", f"gen.relabel_with={learner}", "gen.relabel_beta=0.3", "gen.max_steps=24")
-    assert generate(cfg, path).episodes == 4
+    assert generate(cfg, path, learner=CHECKPOINT_LEARNER).episodes == 4
     store = TrajectoryStore.open(path)
     assert store.attrs["relabel"]["beta"] == 0.3 and len(store.attrs["relabel"]["sha256"]) == 64
     rep = verify_store(store)
@@ -102,10 +103,19 @@ def test_dagger_store_labels_the_learners_states_with_the_expert(learner, tmp_pa
         assert np.all(rec.distance >= 0)
     # a resume without the learner (or with another one) is refused
     with pytest.raises(StoreError, match="different config"):
-        generate(small_cfg("gen.episodes=6", "gen.relabel_beta=0.3", "gen.max_steps=24"), path, resume=True)
+        generate(small_cfg("gen.episodes=6", "gen.relabel_beta=0.3", "gen.max_steps=24"), path, resume=True, learner=CHECKPOINT_LEARNER)
 
 
 def test_a_missing_learner_is_refused_before_any_work(tmp_path):
     with pytest.raises(CheckpointError):
-        generate(small_cfg("gen.episodes=2", f"gen.relabel_with={tmp_path / 'none.safetensors'}"), tmp_path / "d.zarr")
+        generate(small_cfg("gen.episodes=2", f"gen.relabel_with={tmp_path / 'none.safetensors'}"), tmp_path / "d.zarr",
+                 learner=CHECKPOINT_LEARNER)
+    assert not (tmp_path / "d.zarr").exists()
+
+
+def test_relabelling_without_a_learner_source_is_refused_before_any_work(tmp_path, learner):
+    """data/ cannot load a checkpoint itself (it sits below policy/): a caller that names a learner in the
+    config but passes no source gets a one-line fix, and no store."""
+    with pytest.raises(ConfigError, match="learner=pixnav_cli.policy.dagger.CHECKPOINT_LEARNER"):
+        generate(small_cfg("gen.episodes=2", f"gen.relabel_with={learner}"), tmp_path / "d.zarr")
     assert not (tmp_path / "d.zarr").exists()

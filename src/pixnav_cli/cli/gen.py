@@ -32,11 +32,12 @@ def gen(
     from pixnav_cli.data.generate import generate
     from pixnav_cli.data.inspect import store_info
     from pixnav_cli.data.store import TrajectoryStore
+    from pixnav_cli.policy.dagger import CHECKPOINT_LEARNER
 
     cfg = resolve_config(ctx, gen__episodes=episodes, scene__split=split, gen__workers=workers, gen__seed=seed, gen__houses=houses,
                          gen__relabel_with=relabel_with, gen__relabel_beta=beta, executor__kind=executor, executor__ray_address=ray_address)
     with gen_progress(console, cfg.gen.episodes) as update:
-        stats = generate(cfg, out_path, resume=resume, force=force, progress=update)
+        stats = generate(cfg, out_path, resume=resume, force=force, progress=update, learner=CHECKPOINT_LEARNER)
     if stats.resumed_from >= cfg.gen.episodes:
         console.print(f"{out_path} already holds {stats.resumed_from} episodes, so --episodes {cfg.gen.episodes} asks for no more: "
                       "nothing generated (raise --episodes to extend it)")

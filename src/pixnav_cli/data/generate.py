@@ -23,10 +23,10 @@ import numpy as np
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
 from pixnav_cli.data.location import store_location
-from pixnav_cli.data.relabel import rollout_learner
+from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore
 from pixnav_cli.data.writer import TrajectoryWriter
-from pixnav_cli.errors import StoreError, check_resume_force
+from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
 from pixnav_cli.workers import check_executor, open_pool
 
 #: config sections and keys that change what the generator makes (a resume must match them)
@@ -52,14 +52,15 @@ def _diff_keys(a: dict, b: dict, prefix: str = "") -> list[str]:
     return keys
 
 
-def relabel_attrs(cfg: PixnavConfig) -> dict | None:
-    """What a DAgger store records about its learner (None for expert data); raises CheckpointError early."""
+def relabel_attrs(cfg: PixnavConfig, learner: LearnerSource | None) -> dict | None:
+    """What a DAgger store records about its learner (None for expert data); a missing checkpoint is
+    refused here, before any work."""
     if not cfg.gen.relabel_with:
         return None
-    from pixnav_cli.policy.checkpoint import checkpoint_hash, resolve_checkpoint
-
-    path = resolve_checkpoint(cfg.gen.relabel_with)
-    return {"checkpoint": str(cfg.gen.relabel_with), "sha256": checkpoint_hash(path), "beta": cfg.gen.relabel_beta}
+    if learner is None:
+        raise ConfigError("gen.relabel_with needs a learner source: pass learner=pixnav_cli.policy.dagger.CHECKPOINT_LEARNER "
+                          "to generate() (the `pixnav gen --relabel-with` command does)")
+    return {"checkpoint": str(cfg.gen.relabel_with), **learner.describe(cfg.gen.relabel_with), "beta": cfg.gen.relabel_beta}
 
 
 def house_index_for_block(cfg: PixnavConfig, block: int) -> int:
@@ -116,16 +117,10 @@ def _world_for(cfg: PixnavConfig, house_index: int):
     return _WORLD_CACHE["world"]
 
 
-def _learner(checkpoint: str):
-    """One PolicyRunner per worker process for DAgger relabelling (one torch thread: workers are processes)."""
-    import torch
-
-    from pixnav_cli.policy.checkpoint import resolve_checkpoint
-    from pixnav_cli.policy.runner import PolicyRunner
-
+def _learner(source: LearnerSource, checkpoint: str):
+    """One learner per worker process for DAgger relabelling, loaded on first use."""
     if _WORLD_CACHE.get("learner_key") != checkpoint:
-        torch.set_num_threads(1)
-        _WORLD_CACHE["learner"] = PolicyRunner.load(resolve_checkpoint(checkpoint))
+        _WORLD_CACHE["learner"] = source.load(checkpoint)
         _WORLD_CACHE["learner_key"] = checkpoint
     return _WORLD_CACHE["learner"]
 
@@ -159,8 +154,9 @@ def episode_camera(cfg: PixnavConfig, index: int):
     return cfg.camera.model_copy(update={"height_m": round(float(height), 3), "hfov_deg": round(float(hfov), 2)})
 
 
-def run_attempt(cfg: PixnavConfig, index: int) -> AttemptResult:
-    """Attempt `index`: sample an episode in its block's house and roll out the expert."""
+def run_attempt(cfg: PixnavConfig, index: int, learner: LearnerSource | None = None) -> AttemptResult:
+    """Attempt `index`: sample an episode in its block's house and roll out the expert (with
+    `gen.relabel_with`: the learner drives and the expert labels)."""
     block = index // cfg.gen.episodes_per_house
     house_index = house_index_for_block(cfg, block)
     camera = episode_camera(cfg, index)
@@ -186,7 +182,7 @@ def run_attempt(cfg: PixnavConfig, index: int) -> AttemptResult:
     try:
         if cfg.gen.relabel_with:
             rng_mix = np.random.default_rng(derive_seed(cfg.gen.seed, index, 3))
-            rec = rollout_learner(world, spec, cfg, _learner(cfg.gen.relabel_with), rng_mix, cfg.gen.relabel_beta,
+            rec = rollout_learner(world, spec, cfg, _learner(learner, cfg.gen.relabel_with), rng_mix, cfg.gen.relabel_beta,
                                   first_obs=first, episode_index=index)
         else:
             rec = rollout_expert(world, spec, cfg, first_obs=first, episode_index=index)
@@ -196,10 +192,10 @@ def run_attempt(cfg: PixnavConfig, index: int) -> AttemptResult:
     return AttemptResult(index, rec, None, world.renders)
 
 
-def _run_block(args: tuple[str, int, int]) -> list[AttemptResult]:
-    cfg_json, start, stop = args
+def _run_block(args: tuple[str, int, int, LearnerSource | None]) -> list[AttemptResult]:
+    cfg_json, start, stop, learner = args
     cfg = PixnavConfig.model_validate_json(cfg_json)
-    return [run_attempt(cfg, i) for i in range(start, stop)]
+    return [run_attempt(cfg, i, learner) for i in range(start, stop)]
 
 
 # -- parent side -------------------------------------------------------------------------------------
@@ -212,8 +208,8 @@ def _blocks(cfg: PixnavConfig, first_attempt: int) -> Iterator[tuple[int, int]]:
         start = stop
 
 
-def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int,
-                     wanted: Callable[[], int] | None = None) -> Iterator[AttemptResult]:
+def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int, wanted: Callable[[], int] | None = None,
+                     learner: LearnerSource | None = None) -> Iterator[AttemptResult]:
     """Attempt results in attempt order; blocks run ahead in a bounded window of workers (or Ray tasks).
     `wanted()` is how many episodes are still needed: blocks are not started beyond that many attempts in
     flight (an attempt yields at most one episode), so the end of a run computes no attempts it throws away."""
@@ -221,7 +217,7 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int,
     if workers <= 1 and cfg.executor.kind == "local":  # in this process, one attempt at a time
         for start, stop in blocks:
             for i in range(start, stop):
-                yield run_attempt(cfg, i)
+                yield run_attempt(cfg, i, learner)
         return
     cfg_json = cfg.model_dump_json()
     with open_pool(cfg.executor, workers) as pool:
@@ -231,7 +227,7 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int,
         def fill() -> None:
             while len(window) < ahead and (wanted is None or sum(n for _, n in window) < wanted()):
                 start, stop = next(blocks)
-                window.append((pool.submit(_run_block, (cfg_json, start, stop)), stop - start))
+                window.append((pool.submit(_run_block, (cfg_json, start, stop, learner)), stop - start))
 
         fill()
         while window:
@@ -256,6 +252,7 @@ def generate(
     resume: bool = False,
     force: bool = False,
     progress: Callable[[GenProgress], None] | None = None,
+    learner: LearnerSource | None = None,
 ) -> GenStats:
     """Generate `cfg.gen.episodes` expert episodes into the store at `out`, a directory or an s3:// URL
     (see module docstring)."""
@@ -263,7 +260,7 @@ def generate(
     out = loc.path
     target = cfg.gen.episodes
     check_resume_force(resume, force)
-    relabel = relabel_attrs(cfg)  # checks the checkpoint before any work starts
+    relabel = relabel_attrs(cfg, learner)  # checks the checkpoint before any work starts
     check_executor(cfg.executor)
     if resume and loc.exists():
         store = TrajectoryStore.open(loc)
@@ -299,7 +296,7 @@ def generate(
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
     try:
-        for res in _ordered_results(cfg, first, workers, wanted=lambda: target - stats.episodes):
+        for res in _ordered_results(cfg, first, workers, wanted=lambda: target - stats.episodes, learner=learner):
             stats.attempts += 1
             stats.renders += res.renders
             if res.record is None:

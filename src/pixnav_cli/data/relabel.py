@@ -18,6 +18,9 @@ pose (`executed_actions`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +29,17 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, EpisodeSpec, episode_record, expert_settings, goal_visibility
 from pixnav_cli.data.expert import ExpertFailure, ShortestPathExpert
 from pixnav_cli.data.store import EpisodeRecord
+
+
+@dataclass(frozen=True)
+class LearnerSource:
+    """How generation gets the learner that `gen.relabel_with` names. The policy layer provides it
+    (`policy.dagger.CHECKPOINT_LEARNER`), so data/ never imports policy/. It travels to worker processes
+    and Ray tasks by pickle, so both callables are module-level functions."""
+
+    load: Callable[[str], Any]  # name or path -> a runner (reset / step / executed), loaded once per process
+    describe: Callable[[str], dict]  # -> what the store records about it ({"sha256": ...}); raises if it is missing
+
 
 #: longest simulated expert continuation when counting steps to Stop
 MAX_TOGO_STEPS = 256
