@@ -18,6 +18,8 @@ setup: $(STAMP)
 
 lint: setup
 	$(BIN)/ruff check src tests bench
+	# the layers of docs/architecture.md and no import circles ([tool.importlinter] in pyproject.toml)
+	$(BIN)/lint-imports --no-cache
 
 # headless Chromium for the HTML report's browser test (Debian's package; skipped where it cannot be had)
 browser:
