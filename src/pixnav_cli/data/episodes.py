@@ -16,7 +16,7 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.expert import ExpertFailure, ExpertSettings, ShortestPathExpert, field_at_many
 from pixnav_cli.data.store import EpisodeRecord
 from pixnav_cli.sim.camera import AgentPose, project
-from pixnav_cli.sim.goals import MAX_GOAL_SNAP_M, in_depth_range, points_under
+from pixnav_cli.sim.pixel_goals import MAX_GOAL_SNAP_M, in_depth_range, points_under
 
 #: goal points higher than this above the floor are not sampled (ceilings, tops of walls), metres
 MAX_GOAL_HEIGHT_M = 1.8

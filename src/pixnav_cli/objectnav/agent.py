@@ -35,7 +35,7 @@ from pixnav_cli.planner.pipeline import plan
 from pixnav_cli.policy.interface import start_episode
 from pixnav_cli.policy.registry import make_policy
 from pixnav_cli.sim.camera import AgentPose
-from pixnav_cli.sim.goals import MAX_GOAL_SNAP_M, pixel_goal
+from pixnav_cli.sim.pixel_goals import MAX_GOAL_SNAP_M, pixel_goal
 
 #: one letter per action in `AgentTrace.phases`
 PHASES = {"level": "L", "panorama": "P", "face": "F", "policy": "N", "stop": "S"}

@@ -21,8 +21,8 @@ from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.policy.interface import Oracle
 from pixnav_cli.robot.base import ALL_ACTIONS, ActResult, Capabilities, Odometry, Robot, register_robot
 from pixnav_cli.sim.camera import AgentPose
-from pixnav_cli.sim.goals import in_depth_range, pixel_goal
 from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.pixel_goals import in_depth_range, pixel_goal
 from pixnav_cli.sim.world import World
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from pixnav_cli.sim.camera import AgentPose, project
-from pixnav_cli.sim.goals import MAX_GOAL_SNAP_M, in_depth_range, pixel_goal, points_under
+from pixnav_cli.sim.pixel_goals import MAX_GOAL_SNAP_M, in_depth_range, pixel_goal, points_under
 
 
 def test_points_under_pixels_project_back_onto_them(world, cfg):
