@@ -27,6 +27,8 @@ from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
+from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.world import World
 from pixnav_cli.workers import check_executor, open_pool
 
 #: config sections and keys that change what the generator makes (a resume must match them)
@@ -104,9 +106,6 @@ _WORLD_CACHE: dict = {}
 
 def _world_for(cfg: PixnavConfig, house_index: int):
     """One World per worker process, rebuilt only when the house changes."""
-    from pixnav_cli.sim.house import generate_house
-    from pixnav_cli.sim.world import World
-
     key = (house_index, cfg.model_dump_json())
     if _WORLD_CACHE.get("key") != key:
         if _WORLD_CACHE.get("world") is not None:

@@ -19,14 +19,17 @@ from typing import Any
 
 import numpy as np
 
+from pixnav_cli.data.episodes import goal_visibility
+from pixnav_cli.data.store import EpisodeRecord
+from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import StoreError
+from pixnav_cli.robot.sim import sim_goal
 
 
 class SimGoalTruth:
     """Ground truth for a pixel goal on the sim robot: the 3D goal point and its projection in each frame."""
 
     def __init__(self, robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> None:
-        from pixnav_cli.robot.sim import sim_goal
 
         self.robot, self.cfg = robot, cfg
         self.point, self.target = sim_goal(robot, cfg, goal_pixel)
@@ -38,8 +41,6 @@ class SimGoalTruth:
 
     def track(self) -> tuple[tuple[float, float], bool]:
         """(goal pixel in the robot's current frame, visible and not occluded)."""
-        from pixnav_cli.data.episodes import goal_visibility
-
         uv, visible = goal_visibility(self.point, self.robot.world.pose, self.robot.last_obs.depth, self.cfg)
         return (float(uv[0]), float(uv[1])), bool(visible)
 
@@ -83,8 +84,6 @@ class DriveRecorder:
     def save(self, goal_pixel: tuple[float, float], run_info: dict, *, goal_point=None, goal_target=None,
              geodesic_m: float = math.nan, scene_seed: int = -1, house_index: int = -1) -> int | None:
         """Append the run as one episode; returns its index in the store (None if no step was taken)."""
-        from pixnav_cli.data.store import EpisodeRecord
-        from pixnav_cli.data.writer import TrajectoryWriter
 
         if not self.action:
             return None
