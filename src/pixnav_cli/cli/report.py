@@ -9,6 +9,7 @@ import typer
 
 from pixnav_cli.cli.common import console, out
 from pixnav_cli.errors import InputError
+from pixnav_cli.paths import make_out_dir
 
 app = typer.Typer()
 
@@ -30,7 +31,6 @@ def html_cmd(
 ) -> None:
     """Write the HTML page of an existing evaluation report (its videos are copied when the report has them)."""
     from pixnav_cli.evaluation.html import write_html_report
-    from pixnav_cli.paths import make_out_dir
 
     data = _load(report)
     make_out_dir(html_dir, "--html")
@@ -45,7 +45,6 @@ def compare_cmd(
 ) -> None:
     """Paired per-episode outcomes of two evaluations on the same episode set."""
     from pixnav_cli.evaluation.html import compare_reports
-    from pixnav_cli.paths import make_out_dir
 
     ra, rb = _load(a), _load(b)
     make_out_dir(html_dir, "--html")

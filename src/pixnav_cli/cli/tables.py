@@ -150,3 +150,18 @@ def planner_table(result: dict) -> Table:
     for label, cell in rows:
         t.add_row(label, *(cell(s) for s in result["summary"].values()))
     return t
+
+
+def runs_table(summaries: list[dict]) -> Table:
+    """`pixnav runs show`: one row per training run (val: the best validation by loss)."""
+    t = Table(title="training runs (val: the best validation by loss)", title_justify="left")
+    cols = [("run", "run", "{}"), ("steps", "steps", "{}"), ("train loss", "train_loss", "{:.3f}"),
+            ("train acc", "train_acc", "{:.3f}"), ("train track px", "train_track_px", "{:.1f}"),
+            ("val step", "val_best_step", "{}"), ("val loss", "val_loss", "{:.3f}"), ("val acc", "val_acc", "{:.3f}"),
+            ("val track px", "val_track_px", "{:.1f}"), ("val t=0 px", "val_track_px_t0", "{:.1f}"),
+            ("frames/s", "frames_per_s", "{:.0f}"), ("data wait", "data_wait_frac", "{:.2f}")]
+    for title, *_ in cols:
+        t.add_column(title, justify="left" if title == "run" else "right")
+    for s in summaries:
+        t.add_row(*[("-" if s[key] is None or s[key] != s[key] else fmt.format(s[key])) for _, key, fmt in cols])
+    return t

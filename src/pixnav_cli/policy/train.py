@@ -51,7 +51,6 @@ class TrainSummary:
 
 def check_store(path: str | Path, cfg: PixnavConfig) -> None:
     """Refuse, before any step, an empty store or one whose camera resolution is not the run's."""
-
     store = TrajectoryStore.open(path)
     if store.num_episodes == 0:
         raise StoreError(f"{path} holds no episodes: generate some with `pixnav gen --out {path}`, or pass another store")

@@ -30,7 +30,6 @@ class SimGoalTruth:
     """Ground truth for a pixel goal on the sim robot: the 3D goal point and its projection in each frame."""
 
     def __init__(self, robot: Any, cfg: Any, goal_pixel: tuple[float, float]) -> None:
-
         self.robot, self.cfg = robot, cfg
         self.point, self.target = sim_goal(robot, cfg, goal_pixel)
         self.start_geodesic_m = self.geodesic_m()
