@@ -29,9 +29,12 @@ from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import EpisodeSpec, derive_seed, goal_visibility
 from pixnav_cli.errors import InputError, LLMError
+from pixnav_cli.evaluation.metrics import path_length, spl
 from pixnav_cli.objectnav.goals import ObjectNavEpisode, Viewpoints
 from pixnav_cli.objectnav.rules import ObjectNavProtocol
-from pixnav_cli.planner.pipeline import plan
+from pixnav_cli.planner.panorama import capture_panorama
+from pixnav_cli.planner.pipeline import build_session, plan
+from pixnav_cli.planner.types import Panorama, PlanMemory, VisitedRoom
 from pixnav_cli.policy.interface import start_episode
 from pixnav_cli.policy.registry import make_policy
 from pixnav_cli.sim.camera import AgentPose
@@ -139,9 +142,6 @@ def turns_per_view(cfg: PixnavConfig) -> int:
 
 def turning_panorama(run: EpisodeRunner):
     """Turn left view by view, keeping `planner.num_views` views; the last view's heading is where it ends."""
-    from pixnav_cli.planner.panorama import capture_panorama
-    from pixnav_cli.planner.types import Panorama
-
     cfg = run.cfg
     per = turns_per_view(cfg)
     start = run.world.pose
@@ -238,9 +238,6 @@ class ObjectNavAgent:
 
     def run(self, world, episode: ObjectNavEpisode, viewpoints: Viewpoints, record_frames: bool = False) -> tuple[dict, AgentTrace]:
         """Run one episode in `world` (holding the episode's house); returns (result row, trace)."""
-        from pixnav_cli.planner.pipeline import build_session
-        from pixnav_cli.planner.types import PlanMemory, VisitedRoom
-
         cfg = self.cfg
         world.reset(episode.start)
         run = EpisodeRunner(world, self.protocol, cfg, record_frames)
@@ -380,8 +377,6 @@ class ObjectNavAgent:
 
     def _row(self, run: EpisodeRunner, episode: ObjectNavEpisode, vp: Viewpoints, stopped: bool, end: str,
              plans: int, session, wall_s: float) -> dict:
-        from pixnav_cli.evaluation.metrics import path_length, spl
-
         t = run.trace
         final = np.array(t.xy[-1])
         dtg = vp.distance(final)
