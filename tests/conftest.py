@@ -19,6 +19,22 @@ def cli():
 
 
 @pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory):
+    """An untrained tiny-preset PixNav checkpoint, weights from torch.manual_seed(0) (enough to exercise the
+    runner end to end; tests/evaluation/test_pinned_results.py pins what it does)."""
+    import torch
+
+    from pixnav_cli.config import load_config, with_overrides
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+
+    torch.manual_seed(0)
+    cfg = with_overrides(load_config(), **{"model.preset": "tiny"})
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
+    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0})
+
+
+@pytest.fixture(scope="session")
 def s3_server():
     """A real S3-compatible server (moto's standalone server) on 127.0.0.1, for the process's lifetime;
     yields its endpoint URL. The test's AWS settings come from `s3_env`."""

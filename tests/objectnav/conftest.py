@@ -5,7 +5,6 @@ import math
 import pytest
 
 from pixnav_cli.config import load_config
-from tests.evaluation.conftest import tiny_checkpoint  # noqa: F401 (one untrained checkpoint for both packages)
 
 #: val house 0 with exactly three rooms: bedroom (0), bathroom (1), living room (2); doorways 0-1 and 0-2,
 #: so from the living room the toilet (in the bathroom) is two rooms away, through the bedroom

@@ -14,16 +14,9 @@ from tests.fakes.rosbridge_server import RosbridgeServer
 from tests.robot.test_camera import write_video
 
 
-@pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    import torch
-
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes  # torch
-
-    cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny"})
-    torch.manual_seed(0)
-    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
-    return str(save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", model, cfg, {"step": 0}))
+@pytest.fixture
+def ckpt(tiny_checkpoint):
+    return str(tiny_checkpoint)
 
 
 @pytest.fixture
