@@ -30,7 +30,7 @@ def drive(
     ctx: typer.Context,
     robot: str | None = typer.Option(None, "--robot", help="sim | create3 | ros2 (default: robot.backend.type, sim)"),
     camera: str | None = typer.Option(None, "--camera", help="sim | oakd | device index | URL | video file (default: sim)"),
-    policy: str = typer.Option("pretrained", "--policy", help="pretrained (the shipped skill), a checkpoint path, or 'expert' (sim only: the shortest-path oracle)"),
+    policy: str = typer.Option("pretrained", "--policy", help="pretrained (the shipped skill), a checkpoint path, heuristic or random (the baselines), or 'expert' (sim only: the shortest-path oracle)"),
     pixel: str | None = typer.Option(None, "--pixel", help="Goal pixel X,Y in the first frame (omit to save the frame and pick one)"),
     target: str | None = typer.Option(None, "--target", help="Object goal, e.g. bed: turn in place, plan a pixel (planner.*), then drive"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Run camera and policy, print the actions, never move"),
