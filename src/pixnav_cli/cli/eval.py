@@ -7,6 +7,7 @@ The library is imported in the command bodies: it loads numpy, scipy and the sim
 
 from __future__ import annotations
 
+import inspect
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -36,8 +37,36 @@ Workers = Annotated[int | None, typer.Option("--workers", "-j", help="Worker pro
 Executor = Annotated[str | None, typer.Option("--executor", help=EXECUTOR_HELP)]
 RayAddress = Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)]
 
+#: the shared flags after --episodes, in help order: parameter -> (annotation, default)
+EPISODE_FLAGS: dict[str, tuple[Any, Any]] = {
+    "level": (Levels, []), "seed": (Seed, None), "houses": (Houses, None), "protocol": (ProtocolName, None),
+    "max_steps": (MaxSteps, None), "workers": (Workers, None), "executor": (Executor, None),
+    "ray_address": (RayAddress, None),
+}
+
+
+def episode_flags(command: Callable) -> Callable:
+    """Give `command` the shared episode-set flags (EPISODE_FLAGS) right after its `episodes` parameter;
+    it receives them in its `**flags`. typer reads the signature, so each flag is written once for both
+    `eval` and `sweep-camera`, and their --help lists it in the same place."""
+    sig = inspect.signature(command, eval_str=True)
+    own = [p.replace(kind=p.KEYWORD_ONLY) for p in sig.parameters.values() if p.kind is not p.VAR_KEYWORD]
+    at = [p.name for p in own].index("episodes") + 1
+    shared = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, (a, d) in EPISODE_FLAGS.items()]
+    command.__signature__ = sig.replace(parameters=[*own[:at], *shared, *own[at:]])
+    command.__annotations__ = {**command.__annotations__, **{n: a for n, (a, _) in EPISODE_FLAGS.items()}}
+    return command
+
+
+def eval_overrides(split: str | None, episodes: int | None, flags: dict[str, Any]) -> dict[str, Any]:
+    """`resolve_config` keywords ('__' for '.') of the pixel-goal episode set, from the shared flags."""
+    return dict(eval__split=split, eval__episodes=episodes, eval__levels=flags["level"] or None, eval__seed=flags["seed"],
+                eval__houses=flags["houses"], eval__protocol=flags["protocol"], eval__max_steps=flags["max_steps"],
+                eval__workers=flags["workers"], executor__kind=flags["executor"], executor__ray_address=flags["ray_address"])
+
 
 @app.callback(invoke_without_command=True)
+@episode_flags
 def eval_cmd(
     ctx: typer.Context,
     policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
@@ -46,19 +75,12 @@ def eval_cmd(
     perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
     split: Split = None,
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level (eval.episodes)"),
-    level: Levels = [],  # noqa: B006 (typer's default, never mutated)
-    seed: Seed = None,
-    houses: Houses = None,
-    protocol: ProtocolName = None,
-    max_steps: MaxSteps = None,
-    workers: Workers = None,
-    executor: Executor = None,
-    ray_address: RayAddress = None,
     report: Path | None = typer.Option(None, "--report", "-o", help="Write the results JSON here"),
     videos: Path | None = typer.Option(None, "--videos", help="Write episode videos (VP9 WebM) into this folder"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (index.html, videos, contact sheets) into this folder"),
     max_videos: int | None = typer.Option(None, "--max-videos", help="How many episode videos (eval.max_videos)"),
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
+    **flags: Any,
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
     if report is not None:  # checked before any episode runs
@@ -72,14 +94,12 @@ def eval_cmd(
         from pixnav_cli.policy.registry import check_policy_name
 
         check_policy_name(policy)
-        cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
-                             eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers,
-                             executor__kind=executor, executor__ray_address=ray_address, eval__max_videos=max_videos)
+        cfg = resolve_config(ctx, **eval_overrides(split, episodes, flags), eval__max_videos=max_videos)
         run_pixelnav(cfg, policy, report, videos, html_dir, as_json)
         return
     cfg = resolve_config(ctx, **task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
-                                           seed=seed, houses=houses, protocol=protocol, max_steps=max_steps,
-                                           workers=workers, max_videos=max_videos))
+                                           seed=flags["seed"], houses=flags["houses"], protocol=flags["protocol"],
+                                           max_steps=flags["max_steps"], workers=flags["workers"], max_videos=max_videos))
     if task == "objectnav":  # docs/objectnav.md
         run_objectnav(cfg, policy, report, videos, html_dir, as_json)
     else:

@@ -6,22 +6,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from pixnav_cli.cli.common import console, out, resolve_config
-from pixnav_cli.cli.eval import (
-    POLICY_HELP,
-    Executor,
-    Houses,
-    Levels,
-    MaxSteps,
-    ProtocolName,
-    RayAddress,
-    Seed,
-    Split,
-    Workers,
-)
+from pixnav_cli.cli.eval import POLICY_HELP, Split, episode_flags, eval_overrides
 from pixnav_cli.cli.progress import eval_progress
 from pixnav_cli.cli.tables import sweep_table
 from pixnav_cli.paths import check_out_file, make_out_dir
@@ -30,6 +20,7 @@ app = typer.Typer()
 
 
 @app.callback(invoke_without_command=True)
+@episode_flags
 def sweep_cmd(
     ctx: typer.Context,
     policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP),
@@ -37,18 +28,11 @@ def sweep_cmd(
     hfov: list[float] = typer.Option([], "--hfov", help="Horizontal FOV to try, degrees, repeatable (default grid: 60 100)"),
     split: Split = None,
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level and camera (eval.episodes)"),
-    level: Levels = [],  # noqa: B006 (typer's default, never mutated)
-    seed: Seed = None,
-    houses: Houses = None,
-    protocol: ProtocolName = None,
-    max_steps: MaxSteps = None,
-    workers: Workers = None,
-    executor: Executor = None,
-    ray_address: RayAddress = None,
     report: Path = typer.Option(Path("sweep.json"), "--report", "-o", help="Write the sweep JSON here"),
     plot: Path = typer.Option(Path("sweep.png"), "--plot", help="Write the sweep plot (PNG) here"),
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (plot, tables, every episode) into this folder"),
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON"),
+    **flags: Any,
 ) -> None:
     """Evaluate one policy under the baseline camera and each height/FOV variation; the model is not retrained."""
     from pixnav_cli.evaluation.harness import write_report
@@ -57,8 +41,7 @@ def sweep_cmd(
     from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
     from pixnav_cli.policy.registry import check_policy_name
 
-    cfg = resolve_config(ctx, eval__split=split, eval__episodes=episodes, eval__levels=level or None, eval__seed=seed,
-                         eval__houses=houses, eval__protocol=protocol, eval__max_steps=max_steps, eval__workers=workers, executor__kind=executor, executor__ray_address=ray_address)
+    cfg = resolve_config(ctx, **eval_overrides(split, episodes, flags))
     check_policy_name(policy)
     cameras = camera_grid(cfg, height, hfov)
     check_out_file(report, "--report")  # checked before the first camera is evaluated
