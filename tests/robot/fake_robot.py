@@ -14,8 +14,10 @@ from pixnav_cli.robot.base import BASE_ACTIONS, ActResult, Capabilities, Robot
 class FakeRobot(Robot):
     type = "fake"
 
-    def __init__(self, marker: Path | None = None, act_s: float = 0.0, fail_on_step: int | None = None) -> None:
+    def __init__(self, marker: Path | None = None, act_s: float = 0.0, fail_on_step: int | None = None,
+                 stop_fails: bool = False) -> None:
         self.marker = Path(marker) if marker else None
+        self.stop_fails = stop_fails  # stop() returns False (the link is down), as the contract says, never raises
         self.act_s = act_s
         self.fail_on_step = fail_on_step
         self.calls: list[str] = []
@@ -46,11 +48,12 @@ class FakeRobot(Robot):
     def odometry(self):
         return (self.pose[0], self.pose[1], self.pose[2], 0.0)
 
-    def stop(self) -> None:
+    def stop(self) -> bool:
         self.calls.append("stop")
         if self.marker is not None:
             with self.marker.open("a") as f:
                 f.write("stop\n")
+        return not self.stop_fails
 
     def disconnect(self) -> None:
         self.calls.append("disconnect")

@@ -3,6 +3,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +162,112 @@ def test_sigint_stops_the_robot(tmp_path):
     assert proc.returncode == 0, err
     assert "RESULT interrupted" in out
     assert marker.read_text().count("stop") >= 2  # the signal handler's Stop, then the loop's and the context's
+
+
+def test_delivered_stops_are_counted_and_reported():
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M, S]))
+    assert result.ok and result.stops_sent == 2  # the policy's Stop, then the loop's exit
+    assert result.as_dict()["stop_undelivered"] == {"count": 0, "final_delivered": True}
+
+
+def test_an_undelivered_stop_is_not_counted_and_fails_the_run():
+    """A robot whose link is down: stop() returns False (the contract). No stop counts as sent, one warning
+    line says so at once (not one per retry), and the run is not ok even though the policy said Stop."""
+    warnings = []
+    robot = FakeRobot(stop_fails=True)
+    result = run(robot, ScriptedPolicy([M, S]), on_warning=warnings.append)
+    assert robot.calls.count("stop") >= 3  # policy Stop, loop exit, context exit: all still sent
+    assert result.reason == "stop" and result.stops_sent == 0 and result.stops_undelivered == 2
+    assert result.as_dict()["stop_undelivered"] == {"count": 2, "final_delivered": False}
+    assert not result.ok and "final Stop could not be delivered" in result.message and "by hand" in result.message
+    assert len(warnings) == 1 and warnings[0].startswith("STOP NOT DELIVERED on the policy's Stop: the fake robot")
+
+
+def test_a_stop_that_raises_counts_as_undelivered_and_the_exception_path_still_stops(capsys):
+    class Boom(FakeRobot):
+        def stop(self):
+            super().stop()
+            raise OSError("socket closed")
+
+    class Crash(ScriptedPolicy):
+        def act(self, rgb, collided, action_mask=None):
+            if self.t == 1:
+                raise ValueError("policy bug")
+            return super().act(rgb, collided, action_mask)
+
+    robot = Boom()
+    with pytest.raises(ValueError, match="policy bug"):
+        with robot:
+            drive(robot, FrameSource(ListCamera(frames(5)), None, 5.0), Crash([M, M, S]), (80.0, 60.0), PixnavConfig().robot.safety)
+    assert robot.calls.count("stop") >= 2  # after the error, and on leaving the loop
+    err = capsys.readouterr().err  # no on_warning given: the library writes the line to stderr itself
+    assert err.count("STOP NOT DELIVERED") == 1 and "after an error" in err
+
+
+class PressWhen:
+    """A key source double for the e-stop: presses `key` from another thread once `ready()` is true (the
+    real reader is tested on a pty in tests/robot/test_keys.py)."""
+
+    def __init__(self, key, ready):
+        self.key, self.ready = key, ready
+
+    def listen(self, on_key):
+        import contextlib
+        import threading
+
+        if self.ready is None:  # pressed as the loop starts
+            on_key(self.key)
+            return contextlib.nullcontext(True)
+
+        def press():
+            while not self.ready():
+                time.sleep(0.005)
+            on_key(self.key)
+
+        threading.Thread(target=press, daemon=True).start()
+        return contextlib.nullcontext(True)
+
+
+class TimedRobot(FakeRobot):
+    """Logs when each action ends and when each stop arrives."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.log = []
+
+    def act(self, action):
+        res = super().act(action)
+        self.log.append(("act_end", time.monotonic()))
+        return res
+
+    def stop(self):
+        self.log.append(("stop", time.monotonic()))
+        return super().stop()
+
+
+def test_estop_key_stops_at_once_mid_action_and_ends_the_run():
+    """The e-stop key pressed while an action is in flight: Stop reaches the robot during the action (not
+    after it), is sent again while the action still runs, and the run ends with `estop`, no further motion."""
+    robot = TimedRobot(act_s=0.5)
+    keys = PressWhen("space", lambda: robot.calls.count("MOVE_AHEAD") == 2)
+    result = run(robot, ScriptedPolicy([M] * 50), keys=keys)
+    assert result.reason == "estop" and result.ok and "e-stop" in result.message and result.steps == 2
+    assert [c for c in robot.calls if c in MOTIONS] == ["MOVE_AHEAD", "MOVE_AHEAD"]
+    second_end = [t for what, t in robot.log if what == "act_end"][1]
+    during = [t for what, t in robot.log if what == "stop" and t < second_end]
+    assert len(during) >= 2  # the key's Stop at once, then resends while the action ran
+    assert second_end - during[0] > 0.2  # it arrived well before the action would have ended by itself
+
+
+def test_estop_key_before_an_action_means_no_motion():
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M] * 50), keys=PressWhen("q", None))
+    assert result.reason == "estop" and result.steps == 0
+    assert [c for c in robot.calls if c in MOTIONS] == []
+
+
+def test_other_keys_do_not_stop():
+    robot = FakeRobot()
+    result = run(robot, ScriptedPolicy([M, M, L, S]), keys=PressWhen("w", None))
+    assert result.reason == "stop" and result.steps == 4

@@ -2,8 +2,13 @@
 
 A robot is driven one discrete PixNav action at a time: `act(action)` blocks until the motion is over
 (or was cut short by a bump, cliff or collision) and reports what happened. `stop()` must be safe to call
-at any time, any number of times, including from a signal handler: the drive loop and the context
-manager call it on every exit path.
+at any time, any number of times, from any thread, including from a signal handler: the drive loop and the
+context manager call it on every exit path.
+
+The stop contract, shared by every backend: `stop()` returns True when the stop was delivered (acknowledged
+by the robot where its protocol has acknowledgements, else written without error) and False when it could
+not be delivered (a dropped link, a closed socket); it never raises. The drive loop counts only delivered
+stops (`stops_sent`) and reports the others (`stop_undelivered`, a warning on stderr).
 """
 
 from __future__ import annotations
@@ -76,8 +81,9 @@ class Robot(ABC):
         """Execute one action and block until it is done. Action.STOP is the same as stop()."""
 
     @abstractmethod
-    def stop(self) -> None:
-        """Halt all motion now. Idempotent and safe from a signal handler; never raises."""
+    def stop(self) -> bool:
+        """Halt all motion now. True: the stop was delivered (acknowledged, or written without error); False:
+        it could not be (the link is down). Idempotent, safe from any thread and a signal handler; never raises."""
 
     @abstractmethod
     def disconnect(self) -> None:
@@ -87,8 +93,8 @@ class Robot(ABC):
         """The start of `act` on a base that only drives: Stop is carried out here (-> its result), an action
         outside `capabilities.actions` is refused; None: go on and move."""
         if action == Action.STOP:
-            self.stop()
-            return ActResult(action, pose=self.odometry())
+            delivered = self.stop()
+            return ActResult(action, pose=self.odometry(), info={"stop_delivered": delivered})
         if action not in self.capabilities.actions:
             raise RobotError(f"{name} has no camera tilt: {action.name} is not possible (it should have been masked)")
         return None
@@ -108,6 +114,8 @@ class Robot(ABC):
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             self.stop()
+        except Exception:  # a backend breaking the never-raises contract must not hide the error that got us here
+            pass
         finally:
             self.disconnect()
 
@@ -130,8 +138,8 @@ class OfflineRobot(Robot):
     def act(self, action: Action) -> ActResult:
         raise RobotError("a dry run never moves the robot: drop --dry-run to drive it")
 
-    def stop(self) -> None:
-        pass  # never connected, never moved
+    def stop(self) -> bool:
+        return True  # never connected, never moved: there is no motion to stop
 
     def disconnect(self) -> None:
         pass

@@ -8,12 +8,18 @@ The same loop drives the simulated robot and a real one (sim-to-real parity). It
 - before the first motion, `confirm()` is asked unless it is None (the CLI's `--yes`);
 - `dry_run` runs camera and policy but never calls `act` (the robot does not move);
 - Stop is sent on every exit: the policy's Stop, max steps, max duration, a stalled or ended camera, a
-  robot error, Ctrl-C/SIGTERM (the handler stops the robot at once), any other exception;
+  robot error, Ctrl-C/SIGTERM/SIGHUP (the handler stops the robot at once), the e-stop key (space or q on
+  the terminal `keys` reads: the key's thread stops the robot at once), any other exception;
+- only delivered stops are counted (`stops_sent`); one the robot did not get is counted apart, reported to
+  `on_warning` at once, and a final stop that did not land fails the run (`stop_undelivered`);
+- a `TeleopPolicy` gets the keys instead: space/q still stop the robot at once, then end the run with the
+  demonstration's Stop;
 - every step is handed to `on_step` (live status) and to the recorder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -26,14 +32,18 @@ from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.errors import RobotError
 from pixnav_cli.policy.interface import EpisodeStart, Oracle, PixelGoalPolicy
 from pixnav_cli.robot.base import Robot
+from pixnav_cli.robot.keys import STOP_KEYS, KeyReader
 from pixnav_cli.robot.safety import (
     CameraEnded,
     CameraLost,
     CameraStalled,
+    EStop,
     FrameSource,
     Limits,
+    StopSender,
     stop_on_signal,
 )
+from pixnav_cli.robot.teleop import TeleopPolicy
 
 
 @dataclass
@@ -54,7 +64,7 @@ class StepInfo:
 
 @dataclass
 class DriveResult:
-    reason: str  # stop | max_steps | max_duration | interrupted | camera_stalled | camera_ended | camera_lost | robot_error | declined | error
+    reason: str  # stop | max_steps | max_duration | estop | interrupted | camera_stalled | camera_ended | camera_lost | robot_error | declined | error
     steps: int
     actions: list[int] = field(default_factory=list)
     collisions: int = 0
@@ -62,13 +72,15 @@ class DriveResult:
     final_pose: tuple | None = None
     message: str = ""
     dry_run: bool = False
-    stops_sent: int = 0
+    stops_sent: int = 0  # delivered stops only
+    stops_undelivered: int = 0  # stops the robot did not get
+    final_stop_delivered: bool = True  # the stop sent on leaving the loop landed
     episode_index: int | None = None
     extra: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
-        return self.reason in ("stop", "max_steps", "max_duration", "declined", "camera_ended")
+        return self.final_stop_delivered and self.reason in ("stop", "max_steps", "max_duration", "estop", "declined", "camera_ended")
 
     def as_dict(self) -> dict:
         return {
@@ -82,20 +94,9 @@ class DriveResult:
             "dry_run": self.dry_run,
             "episode_index": self.episode_index,
             "stops_sent": self.stops_sent,
+            "stop_undelivered": {"count": self.stops_undelivered, "final_delivered": self.final_stop_delivered},
             **self.extra,
         }
-
-
-class _Stopper:
-    """Counts the Stops the loop sends (the robot's own stop may be a no-op)."""
-
-    def __init__(self, robot: Robot) -> None:
-        self.robot = robot
-        self.sent = 0
-
-    def stop(self) -> None:
-        self.sent += 1
-        self.robot.stop()
 
 
 def drive(
@@ -112,14 +113,18 @@ def drive(
     on_step: Callable[[StepInfo], None] | None = None,
     recorder: Any = None,
     first_frame: np.ndarray | None = None,
+    keys: KeyReader | None = None,
+    stopper: StopSender | None = None,
+    on_warning: Callable[[str], None] | None = None,
 ) -> DriveResult:
     """Run one episode on a connected robot. Never raises for the robot's sake: the reason is in the result.
-    `seed` is the episode's (a stochastic policy's stream)."""
-    stopper = _Stopper(robot)
+    `seed` is the episode's (a stochastic policy's stream). `keys` is read from the first motion on (after
+    `confirm`); `stopper` (default: a new one reporting to `on_warning`) counts the stops."""
+    stopper = stopper or StopSender(robot, on_warning)
+    estop = EStop(stopper)
     mask = robot.capabilities.action_mask()
     result = DriveResult(reason="error", steps=0, dry_run=dry_run)
     limits = Limits(safety.max_steps, safety.max_duration_s)
-    collided = False
     try:
         with stop_on_signal(stopper):
             rgb = first_frame if first_frame is not None else frames.read()
@@ -128,46 +133,85 @@ def drive(
                 result.reason, result.message = "declined", "not confirmed: the robot did not move"
                 return result
             limits.t0 = time.monotonic()
-            while True:
-                pose = robot.odometry()
-                action, track, distance = _decide(policy, rgb, collided, mask)
-                result.steps += 1
-                result.actions.append(int(action))
-                if recorder is not None:
-                    recorder.add(rgb, int(action), track, distance, pose, collided)
-                if on_step is not None:
-                    fps = result.steps / max(limits.elapsed_s, 1e-6)
-                    on_step(StepInfo(result.steps, action, track, distance, fps, collided, pose, moved=not dry_run))
-                if action == Action.STOP:
-                    stopper.stop()
-                    result.reason = "stop"
-                    break
-                if not dry_run:
-                    res = robot.act(action)
-                    collided = res.bumped
-                    result.collisions += int(res.bumped)
-                reason = limits.check(result.steps)
-                if reason is not None:
-                    result.reason, result.message = reason, _limit_message(reason, safety)
-                    break
-                rgb = frames.read()
+            with _listening(keys, policy, estop, stopper):
+                _loop(robot, frames, policy, rgb, mask, safety, limits, estop, stopper, result, dry_run, on_step, recorder)
     except KeyboardInterrupt:
         result.reason, result.message = "interrupted", "interrupted (Ctrl-C or SIGTERM): the robot was stopped"
     except RobotError as exc:  # the camera's faults are RobotErrors too
         result.reason, result.message = next(r for cls, r in _FAULTS if isinstance(exc, cls)), str(exc)
     except Exception as exc:
         result.reason, result.message = "error", f"{exc.__class__.__name__}: {exc}"
-        stopper.stop()
+        stopper.stop("after an error")
         raise
     finally:
-        stopper.stop()
+        result.final_stop_delivered = stopper.stop("on leaving the drive loop")
         result.duration_s = limits.elapsed_s
-        result.stops_sent = stopper.sent
+        result.stops_sent, result.stops_undelivered = stopper.sent, stopper.undelivered
+        if not result.final_stop_delivered:
+            result.message = "; ".join(m for m in (result.message, _UNDELIVERED) if m)
         try:
             result.final_pose = robot.odometry()
         except Exception:
             result.final_pose = None
     return result
+
+
+_UNDELIVERED = "the final Stop could not be delivered: the robot may still be moving; stop it by hand (power button) and check the connection"
+
+
+def _listening(keys: KeyReader | None, policy: PixelGoalPolicy, estop: EStop, stopper: StopSender):
+    """Read the terminal's keys while driving: space/q stop the robot at once (the e-stop); a TeleopPolicy
+    also gets every key (its Stop then ends the run)."""
+    if keys is None:
+        return contextlib.nullcontext(False)
+    teleop = policy if isinstance(policy, TeleopPolicy) else None
+
+    def on_key(key: str) -> None:
+        if teleop is None:
+            if key in STOP_KEYS:
+                estop.trigger()
+            return
+        if key in STOP_KEYS:
+            stopper.stop("on the stop key")
+        teleop.on_key(key)
+
+    return keys.listen(on_key)
+
+
+def _loop(robot: Robot, frames: FrameSource, policy: PixelGoalPolicy, rgb: np.ndarray, mask: np.ndarray, safety: Any,
+          limits: Limits, estop: EStop, stopper: StopSender, result: DriveResult, dry_run: bool,
+          on_step: Callable[[StepInfo], None] | None, recorder: Any) -> None:
+    """Steps until the policy's Stop, a limit or the e-stop; fills `result`. Faults raise."""
+    collided = False
+    while True:
+        if estop.pressed.is_set():
+            result.reason, result.message = "estop", "e-stop key pressed: the robot was stopped"
+            return
+        pose = robot.odometry()
+        action, track, distance = _decide(policy, rgb, collided, mask)
+        result.steps += 1
+        result.actions.append(int(action))
+        if recorder is not None:
+            recorder.add(rgb, int(action), track, distance, pose, collided)
+        if on_step is not None:
+            fps = result.steps / max(limits.elapsed_s, 1e-6)
+            on_step(StepInfo(result.steps, action, track, distance, fps, collided, pose, moved=not dry_run))
+        if action == Action.STOP:
+            stopper.stop("on the policy's Stop")
+            result.reason = "stop"
+            return
+        if not dry_run:
+            with estop.acting() as go:
+                if not go:
+                    continue  # pressed between the check above and here: the top of the loop ends the run
+                res = robot.act(action)
+            collided = res.bumped
+            result.collisions += int(res.bumped)
+        reason = limits.check(result.steps)
+        if reason is not None:
+            result.reason, result.message = reason, _limit_message(reason, safety)
+            return
+        rgb = frames.read()
 
 
 #: how a fault ends a run: the reason of the first class that matches

@@ -76,8 +76,8 @@ class SimRobot(Robot):
         action = Action(action)
         t0 = time.monotonic()
         if action == Action.STOP:
-            self.stop()
-            return ActResult(action, pose=self.odometry())
+            delivered = self.stop()
+            return ActResult(action, pose=self.odometry(), info={"stop_delivered": delivered})
         res = self.world.step(action)
         self.steps += 1
         if self.bcfg.realtime:
@@ -85,8 +85,9 @@ class SimRobot(Robot):
         collided = bool(res.collided)
         return ActResult(action, bumped=collided, hazard="collision" if collided else None, pose=self.odometry())
 
-    def stop(self) -> None:
-        self.stops_sent += 1  # the simulated robot never moves between actions
+    def stop(self) -> bool:
+        self.stops_sent += 1  # the simulated robot never moves between actions: a stop always lands
+        return True
 
     def disconnect(self) -> None:
         if self.world is not None:
