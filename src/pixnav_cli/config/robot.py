@@ -28,10 +28,23 @@ class SimRobotConfig(Section):
 
 
 class Create3RobotConfig(Section):
-    type: Literal["create3"] = Field("create3", description="iRobot Create 3 over Bluetooth (irobot-edu-sdk)")
+    type: Literal["create3"] = Field("create3", description="iRobot Create 3 over Bluetooth (irobot-edu-sdk 0.6)")
     name: str | None = Field(None, description="Bluetooth name of the robot (null: the first Create 3 found)")
+    address: str | None = Field(
+        None, description="Bluetooth address of the robot (AA:BB:CC:DD:EE:FF): connect without scanning (null: scan by name)"
+    )
     connect_timeout_s: float = Field(30.0, gt=0.0, le=600.0, description="Give up connecting after this many seconds")
-    command_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="Give up on one move/turn after this many seconds")
+    command_timeout_s: float = Field(
+        15.0,
+        gt=0.0,
+        le=120.0,
+        description="Seconds to wait for the SDK beyond its own move/turn timeout (3 s + |cm|/10, which is "
+        "detected and ends the run) before giving up on a hung call",
+    )
+    min_battery_pct: float = Field(
+        20.0, ge=0.0, le=100.0, description="Refuse to drive when the battery is below this charge, percent (0: skip the check)"
+    )
+    check_dock: bool = Field(True, description="Refuse to drive while the robot sits on its dock (its dock contacts are closed)")
 
 
 class Ros2RobotConfig(Section):
