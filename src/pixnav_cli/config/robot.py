@@ -12,7 +12,7 @@
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pixnav_cli.config.sim import Section
 
@@ -50,24 +50,48 @@ class Create3RobotConfig(Section):
 class Ros2RobotConfig(Section):
     type: Literal["ros2"] = Field("ros2", description="Any ROS 2 robot through a rosbridge v2 websocket")
     url: str = Field("ws://localhost:9090", description="rosbridge websocket URL (ws://HOST:PORT)")
-    mode: Literal["actions", "cmd_vel"] = Field(
-        "actions",
-        description="'actions': drive_distance/rotate_angle action goals (Create 3); 'cmd_vel': timed Twist commands closed on odometry",
+    mode: Literal["cmd_vel", "actions"] = Field(
+        "cmd_vel",
+        description="'cmd_vel': Twist commands closed on odometry, stoppable at any time (the default); 'actions': "
+        "drive_distance/rotate_angle goals (Create 3), only with send_action_goals_in_new_thread: true",
+    )
+    send_action_goals_in_new_thread: bool = Field(
+        False,
+        description="Set true only when rosbridge was launched with send_action_goals_in_new_thread:=true: a stock "
+        "server handles send_action_goal in its only message thread, so a cancel (Stop) waits until the goal ends; "
+        "mode 'actions' is refused without it",
     )
     drive_distance_action: str = Field("/drive_distance", description="DriveDistance action name")
     drive_distance_type: str = Field("irobot_create_msgs/action/DriveDistance", description="DriveDistance action type")
     rotate_angle_action: str = Field("/rotate_angle", description="RotateAngle action name")
     rotate_angle_type: str = Field("irobot_create_msgs/action/RotateAngle", description="RotateAngle action type")
     cmd_vel_topic: str = Field("/cmd_vel", description="geometry_msgs/msg/Twist velocity topic")
-    odom_topic: str = Field("/odom", description="nav_msgs/msg/Odometry topic (empty: no odometry)")
+    odom_topic: str = Field("/odom", description="nav_msgs/msg/Odometry topic (empty: no odometry, timed open-loop motion)")
     hazard_topic: str = Field(
         "/hazard_detection", description="irobot_create_msgs/msg/HazardDetectionVector topic (empty: no bump/cliff feedback)"
     )
     linear_speed_mps: float = Field(0.15, gt=0.0, le=1.0, description="Forward speed, metres per second")
     angular_speed_radps: float = Field(0.8, gt=0.0, le=3.0, description="Turning speed, radians per second")
     cmd_vel_rate_hz: float = Field(20.0, ge=1.0, le=100.0, description="Twist publish rate in cmd_vel mode, Hz")
+    odom_stale_ms: float = Field(
+        500.0, ge=50.0, le=10000.0, description="cmd_vel mode: no odometry for this many ms stops the robot and ends the run"
+    )
+    ping_interval_s: float = Field(0.5, gt=0.0, le=60.0, description="Websocket keepalive: ping rosbridge every this many seconds")
+    ping_timeout_s: float = Field(
+        1.0, gt=0.0, le=60.0, description="Websocket keepalive: no pong within this many seconds is a lost link (the run stops)"
+    )
     connect_timeout_s: float = Field(5.0, gt=0.0, le=120.0, description="Give up connecting to rosbridge after this many seconds")
     action_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="Give up on one action goal after this many seconds")
+
+    @model_validator(mode="after")
+    def _actions_need_a_threaded_server(self) -> "Ros2RobotConfig":
+        if self.mode == "actions" and not self.send_action_goals_in_new_thread:
+            raise ValueError(
+                "mode 'actions' cannot be stopped on a stock rosbridge (a cancel waits until the goal ends): launch it with "
+                "send_action_goals_in_new_thread:=true and set robot.backend.send_action_goals_in_new_thread: true, "
+                "or use mode 'cmd_vel'"
+            )
+        return self
 
 
 RobotBackendConfig = Annotated[
@@ -94,8 +118,20 @@ class OakDCameraConfig(Section):
     fps: float = Field(15.0, gt=0.0, le=60.0, description="Colour camera frame rate, Hz")
 
 
+class RosCameraConfig(Section):
+    type: Literal["ros"] = Field("ros", description="A ROS 2 image topic through rosbridge (--camera ros:/TOPIC)")
+    topic: str = Field("/camera/image_raw/compressed", description="sensor_msgs/msg/CompressedImage or Image topic")
+    msg_type: Literal["auto", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/Image"] = Field(
+        "auto", description="The topic's type ('auto': asked from rosapi's /rosapi/topic_type)"
+    )
+    url: str | None = Field(None, description="rosbridge websocket URL (null: robot.backend.url of a ros2 robot)")
+    hfov_deg: float | None = Field(None, ge=20.0, le=170.0, description="The camera's horizontal FOV, degrees (null: same as camera.hfov_deg)")
+    throttle_rate_ms: int = Field(0, ge=0, le=10000, description="rosbridge sends at most one frame per this many ms (0: every frame)")
+    connect_timeout_s: float = Field(5.0, gt=0.0, le=120.0, description="Give up connecting, or waiting for the first frame, after this many seconds")
+
+
 CameraSourceConfig = Annotated[
-    SimCameraConfig | OpenCVCameraConfig | OakDCameraConfig, Field(discriminator="type")
+    SimCameraConfig | OpenCVCameraConfig | OakDCameraConfig | RosCameraConfig, Field(discriminator="type")
 ]
 
 

@@ -85,10 +85,13 @@ def make_camera(cfg, robot: Robot | None = None) -> Camera:
 
 
 def camera_config_from_source(source: str) -> dict:
-    """`--camera SOURCE` -> a `robot.camera` mapping: 'sim', 'oakd', a device index, a URL or a file."""
+    """`--camera SOURCE` -> a `robot.camera` mapping: 'sim', 'oakd', 'ros:/TOPIC' (a ROS 2 image topic through
+    rosbridge, robot/ros_camera.py), a device index, a URL or a file."""
     text = source.strip()
     if text in ("sim", "oakd"):
         return {"type": text}
+    if text.startswith("ros:"):
+        return {"type": "ros", "topic": text[len("ros:"):]}
     return {"type": "opencv", "source": text}
 
 
