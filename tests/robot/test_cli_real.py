@@ -38,12 +38,15 @@ def test_ros2_drive_with_checkpoint_and_replayed_camera(runner, cli, ckpt, video
                                        "--record", str(tmp_path / "real"), "--json"))
         assert res.exit_code == 0, res.output
         out = json.loads(res.stdout)
-        goals = server.ops("send_action_goal")
-        moved = [a for a in out["actions"] if a != "Stop"]
-        assert len(goals) == len(moved)
+        # the default mode is cmd_vel closed on odometry: a Twist stream per motion, no action goals
+        twists = [m["msg"] for m in server.ops("publish") if m["topic"] == "/cmd_vel"]
+        assert not server.ops("send_action_goal")
+        assert ("MoveAhead" in out["actions"]) == any(t["linear"]["x"] > 0 for t in twists)
+        assert bool({"TurnLeft", "TurnRight"} & set(out["actions"])) == any(t["angular"]["z"] != 0 for t in twists)
         assert set(out["actions"]) <= {"Stop", "MoveAhead", "TurnLeft", "TurnRight"}  # no tilt: looks masked
         last = server.wait_ops("publish", lambda ms: bool(ms) and ms[-1]["msg"]["linear"]["x"] == 0.0)[-1]
-        assert last["topic"] == "/cmd_vel" and last["msg"]["linear"]["x"] == 0.0
+        assert last["topic"] == "/cmd_vel" and last["msg"]["linear"]["x"] == 0.0 and last["msg"]["angular"]["z"] == 0.0
+    assert out["stop_undelivered"] == {"count": 0, "final_delivered": True} and out["stops_sent"] >= 1
     assert out["reason"] in ("stop", "max_steps") and 1 <= out["steps"] <= 4
     store = TrajectoryStore.open(tmp_path / "real")
     ep = store.read_episode(0)

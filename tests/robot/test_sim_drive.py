@@ -140,3 +140,21 @@ def test_ctrl_c_stops_the_sim_robot_via_the_cli(tmp_path, goal_pixel):
     # the interrupted run is still recorded, flagged as truncated
     store = TrajectoryStore.open(tmp_path / "rec")
     assert store.num_episodes == 1 and store.attrs["drive_runs"][0]["reason"] == "interrupted"
+
+
+def test_an_undelivered_stop_is_a_red_line_and_a_failed_run(runner, cli, monkeypatch, goal_pixel):
+    """A robot that cannot be told to stop (stop() -> False): the warning is printed once, at the first
+    failed Stop, the result says how many failed, and the command fails (exit 2) naming the fix."""
+    from pixnav_cli.robot.sim import SimRobot
+
+    monkeypatch.setattr(SimRobot, "stop", lambda self: False)
+    x, y, _ = goal_pixel
+    args = [a for s in SETS for a in ("--set", s)]
+    res = runner.invoke(cli, [*args, "drive", "--policy", "expert", "--pixel", f"{x},{y}", "--max-steps", "2", "--json"])
+    assert res.exit_code == 2, res.output
+    out = json.loads(res.stdout)
+    assert out["reason"] == "max_steps" and out["stops_sent"] == 0
+    assert out["stop_undelivered"] == {"count": 1, "final_delivered": False}
+    assert res.stderr.count("STOP NOT DELIVERED on leaving the drive loop: the sim robot did not get it") == 1
+    assert "error: reached robot.safety.max_steps=2; the final Stop could not be delivered" in res.stderr
+    assert "stop it by hand" in res.stderr

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,17 +25,22 @@ if TYPE_CHECKING:
 
 app = typer.Typer()
 
+#: the keys of `--teleop` (robot.teleop.TELEOP_KEYS; kept here so `--help` imports no library)
+TELEOP_HELP = ("Drive with the keyboard and record it with --record as a demonstration: w/up ahead, a/left turn left, "
+               "d/right turn right, r/f look up/down (where the robot can), space/q stop and end")
+
 
 @app.callback(invoke_without_command=True)
 def drive(
     ctx: typer.Context,
     robot: str | None = typer.Option(None, "--robot", help="sim | create3 | ros2 (default: robot.backend.type, sim)"),
     camera: str | None = typer.Option(None, "--camera", help="sim | oakd | device index | URL | video file (default: sim)"),
-    policy: str = typer.Option("pretrained", "--policy", help="pretrained (the shipped skill), a checkpoint path, heuristic or random (the baselines), or 'expert' (sim only: the shortest-path oracle)"),
-    pixel: str | None = typer.Option(None, "--pixel", help="Goal pixel X,Y in the first frame (omit to save the frame and pick one)"),
+    policy: str | None = typer.Option(None, "--policy", help="pretrained (the shipped skill, the default), a checkpoint path, heuristic or random (the baselines), or 'expert' (sim only: the shortest-path oracle)"),
+    teleop: bool = typer.Option(False, "--teleop", help=TELEOP_HELP),
+    pixel: str | None = typer.Option(None, "--pixel", help="Goal pixel X,Y in the first frame (omit to save the frame and pick one; optional with --teleop)"),
     target: str | None = typer.Option(None, "--target", help="Object goal, e.g. bed: turn in place, plan a pixel (planner.*), then drive"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Run camera and policy, print the actions, never move"),
-    yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask before the first motion"),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask before the first motion (Ctrl-C stops the robot; on a terminal, so do space and q)"),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Stop after N actions (robot.safety.max_steps)"),
     max_duration: float | None = typer.Option(None, "--max-duration", help="Stop after S seconds (robot.safety.max_duration_s)"),
     record: Path | None = typer.Option(None, "--record", help="Append this run to a trajectory store in DIR"),
@@ -42,17 +48,27 @@ def drive(
     device: str = typer.Option("cpu", "--device", help="Torch device for a checkpoint policy"),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON"),
 ) -> None:
-    """Drive toward a pixel goal: live status on stderr, the result on stdout, Stop on every exit."""
+    """Drive toward a pixel goal: live status on stderr, the result on stdout, Stop on every exit. On a
+    terminal, space or q is an e-stop (the robot stops at once, the run ends with reason estop)."""
+    from pixnav_cli.robot.keys import KeyReader
     from pixnav_cli.robot.session import run_drive
 
     cfg = choose_sources(resolve_config(ctx, robot__safety__max_steps=max_steps, robot__safety__max_duration_s=max_duration), robot, camera)
     if pixel and target:
         raise PixnavError("give either --pixel X,Y or --target NAME, not both")
+    if teleop and (policy or target or dry_run):
+        raise PixnavError("--teleop is the policy (the keyboard): drop --policy, --target and --dry-run")
     goal = parse_pixel(pixel) if pixel else None
-    confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else _confirm(cfg)
+    keys = KeyReader(sys.stdin)
+    confirm = None if (yes or dry_run or not cfg.robot.safety.confirm or cfg.robot.backend.type == "sim") else _confirm(cfg, keys.active)
     with LiveStatus(console) as status:
-        result = run_drive(cfg, policy, goal, target=target, dry_run=dry_run, confirm=confirm, on_step=status.update,
-                           on_note=status.note, record=record, first_frame_path=first_frame, device=device, pick=pick_pixel)
+        if teleop:
+            status.note(f"teleop: {TELEOP_HELP}")
+        elif keys.active:
+            status.note("space or q: e-stop")
+        result = run_drive(cfg, policy or "pretrained", goal, teleop=teleop, keys=keys, on_warning=status.warn, target=target,
+                           dry_run=dry_run, confirm=confirm, on_step=status.update, on_note=status.note, record=record,
+                           first_frame_path=first_frame, device=device, pick=None if teleop else pick_pixel)
     if as_json:
         out.print_json(json.dumps(result.as_dict()))
     else:
@@ -63,11 +79,12 @@ def drive(
         raise PixnavError(result.message or f"drive ended: {result.reason}")
 
 
-def _confirm(cfg):
+def _confirm(cfg, keys: bool):
     def ask() -> bool:
         b, where = cfg.robot.backend, getattr(cfg.robot.backend, "url", None) or getattr(cfg.robot.backend, "name", None) or ""
+        how = "Ctrl-C, space or q stops it" if keys else "Ctrl-C stops it"
         try:
-            return typer.confirm(f"Drive the {b.type} robot {where} now (max {cfg.robot.safety.max_steps} steps)? Ctrl-C stops it", err=True)
+            return typer.confirm(f"Drive the {b.type} robot {where} now (max {cfg.robot.safety.max_steps} steps)? {how}", err=True)
         except typer.Abort:
             return False
 
@@ -134,11 +151,16 @@ class LiveStatus:
     def note(self, msg: str) -> None:
         self.console.print(f"[dim]{escape(msg)}[/]" if self.console.is_terminal else escape(msg), highlight=False, soft_wrap=True)
 
+    def warn(self, msg: str) -> None:
+        """One red line (an undelivered stop): printed at once, above the live status."""
+        self.console.print(f"[bold red]{escape(msg)}[/]", highlight=False, soft_wrap=True)
+
     def summary(self, r: DriveResult) -> str:
         pose = "" if r.final_pose is None else f" final pose ({r.final_pose[0]:.2f}, {r.final_pose[1]:.2f}, {math.degrees(r.final_pose[2]):.0f} deg)"
         extra = "".join(f" {k}={v}" for k, v in r.extra.items())
         rec = f" recorded as episode {r.episode_index}" if r.episode_index is not None else ""
-        return f"{r.reason}: {r.steps} steps, {r.collisions} collisions, {r.duration_s:.1f} s{pose}{extra}{rec}"
+        lost = f", {r.stops_undelivered} stops NOT delivered" if r.stops_undelivered else ""
+        return f"{r.reason}: {r.steps} steps, {r.collisions} collisions, {r.duration_s:.1f} s{lost}{pose}{extra}{rec}"
 
 
 def pick_pixel(rgb: Any) -> tuple[float, float] | None:

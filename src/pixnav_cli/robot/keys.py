@@ -82,7 +82,8 @@ class KeyReader:
         finally:
             os.write(wake_w, b"x")
             thread.join(2.0)
-            termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)
+            with contextlib.suppress(termios.error):  # EIO: the terminal is gone, nothing to put back
+                termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)
             os.close(wake_r)
             os.close(wake_w)
 

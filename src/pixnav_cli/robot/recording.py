@@ -5,7 +5,9 @@ robot has none) and whether the previous action bumped. `data/distance` is the h
 left until the run ended), as in generated data. `data/track` is the goal's true projection on the sim
 robot (`SimGoalTruth`, occlusion-checked like `pixnav gen`), and the policy's predicted track on a real
 robot, where no ground truth exists. Real runs have no 3D goal: goal_point / goal_target / geodesic_m
-are NaN. The store is created with split 'real' (or 'sim' for the sim robot); later runs append to it.
+are NaN. A teleoperated run (`pixnav drive --teleop`) is recorded the same way, as a demonstration: the
+actions are the keys pressed; without --pixel its goal_pixel and track are NaN (never visible).
+The store is created with split 'real' (or the house's split on the sim robot); later runs append to it.
 Each run's robot, end reason, goal, and the policy's per-step predicted track and temporal distance are
 kept in the store's `drive_runs` attribute.
 """
@@ -100,8 +102,9 @@ class DriveRecorder:
         t = len(self.action)
         track = np.asarray(self.track, dtype=np.float32)
         visible = np.asarray(self.visible, dtype=bool)
-        if self.truth is None:  # in the first frame the goal is, by definition, the chosen pixel
-            track[0], visible[0] = np.asarray(goal_pixel, dtype=np.float32), True
+        if self.truth is None:  # in the first frame the goal is, by definition, the chosen pixel (if any: a
+            # teleoperated demonstration may have none, then goal_pixel and its track are NaN, never visible)
+            track[0], visible[0] = np.asarray(goal_pixel, dtype=np.float32), all(math.isfinite(v) for v in goal_pixel)
         nan3 = np.full(3, np.nan, dtype=np.float32)
         values = dict(
             rgb=np.stack(self.rgb),
@@ -129,7 +132,7 @@ class DriveRecorder:
             writer.flush()
             attrs = writer.store.root.attrs  # still under the writer lock
             runs = list(attrs.get("drive_runs", []))
-            runs.append({"episode": index, "goal_pixel": list(map(float, goal_pixel)), **run_info,
+            runs.append({"episode": index, "goal_pixel": [_num(v) for v in goal_pixel], **run_info,
                          "predicted_track": [[_num(u), _num(v)] for u, v in self.predicted_track],
                          "predicted_distance": [_num(d) for d in self.distance]})
             attrs["drive_runs"] = runs

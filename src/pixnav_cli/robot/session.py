@@ -1,4 +1,7 @@
-"""One `pixnav drive` run end to end: policy, robot, camera, the drive loop, and the recording."""
+"""One `pixnav drive` run end to end: policy, robot, camera, the drive loop, and the recording.
+
+With `teleop=True` the policy is the keyboard (`robot.teleop.TeleopPolicy`, fed by `keys`), the goal pixel
+is optional (recorded when given) and the run is recorded like any other: a demonstration."""
 
 from __future__ import annotations
 
@@ -17,10 +20,15 @@ from pixnav_cli.policy.runner import CheckpointPolicy
 from pixnav_cli.robot.base import OfflineRobot, make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
+from pixnav_cli.robot.keys import KeyReader
 from pixnav_cli.robot.recording import DriveRecorder, SimGoalTruth
-from pixnav_cli.robot.safety import FrameSource, stop_on_signal
+from pixnav_cli.robot.safety import FrameSource, StopSender, stop_on_signal
 from pixnav_cli.robot.sim import sim_oracle
 from pixnav_cli.robot.target import plan_pixel_goal
+from pixnav_cli.robot.teleop import TeleopPolicy
+
+#: the goal of a teleoperated run without --pixel (none is recorded)
+NO_GOAL = (math.nan, math.nan)
 
 
 def align_to_policy(cfg: Any, policy_cfg: Any) -> tuple[Any, list[str]]:
@@ -46,9 +54,12 @@ def save_frame(rgb: np.ndarray, path: Path) -> Path:
 
 def run_drive(
     cfg: Any,
-    policy: str | PixelGoalPolicy,
+    policy: str | PixelGoalPolicy | None,
     goal_pixel: tuple[float, float] | None,
     *,
+    teleop: bool = False,
+    keys: KeyReader | None = None,
+    on_warning: Callable[[str], None] | None = None,
     target: str | None = None,
     dry_run: bool = False,
     confirm: Callable[[], bool] | None = None,
@@ -62,9 +73,15 @@ def run_drive(
 ) -> DriveResult:
     """Drive `policy` (a name for `policy.registry.make_policy`: 'expert', 'heuristic', a checkpoint path...,
     or a PixelGoalPolicy) to `goal_pixel` in the first frame, or (with `target`) to the pixel the planner
-    picks from a panorama taken by turning in place."""
+    picks from a panorama taken by turning in place. `teleop`: the keyboard drives (`keys` must be a
+    terminal). `keys` also gives the e-stop (space or q); `on_warning` hears of every undelivered stop."""
+    if teleop:
+        policy = TeleopPolicy(on_note=on_note)
     if isinstance(policy, str):
         cfg, policy = _policy_by_name(cfg, policy, device, on_note)
+    teleop = isinstance(policy, TeleopPolicy)
+    if teleop and (keys is None or not keys.active):
+        raise InputError("--teleop reads single keys from the terminal: run it in a terminal, not with stdin from a pipe or a file")
     _check_before_connecting(cfg, policy, goal_pixel)
     if target is not None:
         note = check_target(target, cfg.planner, "images")  # the robot's panorama is images, even in the sim
@@ -73,6 +90,7 @@ def run_drive(
     robot = make_robot(cfg, **(robot_kwargs or {}))
     if dry_run and not robot.capabilities.camera:  # it never moves and gives no frames: it need not be there
         robot = OfflineRobot(robot)
+    stopper = StopSender(robot, on_warning)
     with robot:
         camera = make_camera(cfg, robot)
         with camera:
@@ -88,26 +106,35 @@ def run_drive(
                         return DriveResult(reason="declined", steps=0, message="not confirmed: the robot did not move")
                     confirm = None
                     try:
-                        with stop_on_signal(robot):
+                        with stop_on_signal(stopper):
                             goal_pixel, plan_info = plan_pixel_goal(robot, frames, cfg, target, dry_run=dry_run, on_note=on_note)
                     except KeyboardInterrupt:
-                        robot.stop()
-                        return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped")
+                        delivered = stopper.stop("after an interrupt while planning")
+                        return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped",
+                                           stops_sent=stopper.sent, stops_undelivered=stopper.undelivered,
+                                           final_stop_delivered=delivered)
                     first = frames.read()
-                goal_pixel = _goal_in(first, goal_pixel, pick, first_frame_path, on_note)
-                truth = SimGoalTruth(robot, cfg, goal_pixel) if getattr(robot, "world", None) is not None else None
+                if teleop and goal_pixel is None and not first_frame_path:
+                    goal_pixel = NO_GOAL  # a demonstration without a goal pixel: none is recorded
+                else:
+                    goal_pixel = _goal_in(first, goal_pixel, pick, first_frame_path, on_note)
+                sim = getattr(robot, "world", None) is not None
+                has_goal = all(math.isfinite(v) for v in goal_pixel)
+                truth = SimGoalTruth(robot, cfg, goal_pixel) if sim and has_goal else None
                 oracle = sim_oracle(robot, cfg, goal_pixel) if policy.privileged else None
-                split = cfg.scene.split if truth is not None else "real"  # sim: the house split, so `data show` can rebuild it
+                split = cfg.scene.split if sim else "real"  # sim: the house split, so `data show` can rebuild it
                 recorder = DriveRecorder(record, cfg, split=split, truth=truth) if record else None
                 result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, oracle=oracle, dry_run=dry_run,
-                               confirm=confirm, on_step=on_step, recorder=recorder, first_frame=first)
+                               confirm=confirm, on_step=on_step, recorder=recorder, first_frame=first, keys=keys,
+                               stopper=stopper)
                 if plan_info is not None:
                     result.extra["plan"] = plan_info
                 if truth is not None:
                     result.extra["start_geodesic_m"] = round(truth.start_geodesic_m, 3)
                     result.extra["final_geodesic_m"] = round(truth.geodesic_m(), 3)
                 if recorder is not None and len(recorder):
-                    result.episode_index = recorder.save(goal_pixel, _run_info(result, robot.type), **_goal_meta(truth, robot))
+                    info = {**_run_info(result, robot.type), "policy": policy.name}
+                    result.episode_index = recorder.save(goal_pixel, info, **_goal_meta(truth, robot if sim else None))
                 return result
             finally:
                 frames.close()
@@ -156,10 +183,12 @@ def _run_info(result: DriveResult, robot_type: str) -> dict:
 
 
 def _goal_meta(truth: SimGoalTruth | None, robot: Any) -> dict:
+    """The sim goal's ground truth (when there is a goal) and the house (on the sim robot, `robot` not None)."""
     meta: dict = {}
     if truth is not None:
         g = truth.start_geodesic_m
         meta.update(goal_point=truth.point, goal_target=truth.target, geodesic_m=g if math.isfinite(g) else math.nan)
+    if robot is not None:
         house = robot.house
         meta["scene_seed"] = int(house.seed)
         meta["house_index"] = int(getattr(house, "index", -1))
