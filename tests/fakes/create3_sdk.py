@@ -521,12 +521,6 @@ class Create3(Robot):  # create3.py
         return None
 
 
-def fresh_process() -> None:
-    """The SDK's class-level program state as in a new interpreter (tests share one process)."""
-    Robot.robots.clear()
-    Robot._run = False
-
-
 class FakeSDK:
     """What the backend receives as `sdk=`: `Create3`, and `Bluetooth` that reaches `firmware`."""
 
@@ -550,3 +544,70 @@ class FakeSDK:
     def press_power_button(self) -> None:
         """From the test's thread: the press happens on the SDK's loop, as a BLE notification would."""
         self.robot._loop.call_soon_threadsafe(self.firmware.press_power_button)
+
+
+# -- the real SDK's classes over the same firmware ----------------------------------------------------
+try:  # irobot-edu-sdk installed (`pip install irobot-edu-sdk==0.6.0 --no-deps` is enough: bleak is not imported)
+    from struct import pack, unpack
+
+    from irobot_edu_sdk import robot as _real_robot
+    from irobot_edu_sdk.create3 import Create3 as _RealCreate3
+    from irobot_edu_sdk.packet import Packet as _RealPacket
+except ImportError:  # pragma: no cover - depends on the environment
+    _real_robot = None
+
+_POSE_REPLIES = {(1, 16), (1, 8), (1, 12)}
+
+
+def _to_wire(p: Packet):
+    """A firmware packet as the robot sends it (payload layouts from the protocol notes and robot.py's unpacks)."""
+    d = p.payload
+    if (p.dev, p.cmd) in _POSE_REPLIES:
+        body = pack(">Iiih", 0, int(round(d[0] * 10)), int(round(d[1] * 10)), int(round(d[2] * 10)))
+    elif (p.dev, p.cmd) == (14, 1):
+        body = pack(">IHB", 0, d[0], d[1])
+    elif (p.dev, p.cmd) == (19, 1):
+        body = pack(">IBBBBHHHH", 0, d[0], 0, 0, 0, 0, 0, 0, 0)
+    else:  # events: a timestamp, then the state bytes
+        body = bytes(4) + bytes(d)
+    return _RealPacket(p.dev, p.cmd, p.inc, body, force_crc=True)
+
+
+class WireBluetooth(Bluetooth):
+    """The fake link carrying the real SDK's packets (20 bytes with CRC) to and from the firmware."""
+
+    async def connect(self):
+        await super().connect()
+        self._firmware._notify = lambda p: self._queue.append(_to_wire(p))
+
+    async def write_packet(self, packet):
+        amount = (unpack(">i", packet.payload[0:4])[0],) if (packet.dev, packet.cmd) in ((1, 8), (1, 12)) else ()
+        await super().write_packet(Packet(packet.dev, packet.cmd, packet.inc, amount))
+
+
+class RealSDK(FakeSDK):
+    """irobot-edu-sdk's own Create3 (robot.py, create3.py, completer.py, event.py) over the fake firmware:
+    the same tests run against it, which checks that the fake above behaves like the real SDK."""
+
+    def Bluetooth(self, name: str | None = None, address: str | None = None) -> Bluetooth:  # noqa: N802
+        backend = WireBluetooth(name, address, firmware=self.firmware)
+        self.backends.append(backend)
+        return backend
+
+    def Create3(self, backend):  # noqa: N802
+        self.robot = _RealCreate3(backend)
+        if self.default_timeout is not None:
+            self.robot.DEFAULT_TIMEOUT = self.default_timeout
+        return self.robot
+
+
+def real_sdk_available() -> bool:
+    return _real_robot is not None
+
+
+def fresh_process() -> None:
+    """The SDK's class-level program state as in a new interpreter (tests share one process)."""
+    for base in (Robot, getattr(_real_robot, "Robot", None)):
+        if base is not None:
+            base.robots.clear()
+            base._run = False

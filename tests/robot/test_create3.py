@@ -15,7 +15,7 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.errors import RobotError
 from pixnav_cli.robot.base import make_robot
 from pixnav_cli.robot.create3 import PowerButtonStop
-from tests.fakes.create3_sdk import FakeSDK, Firmware, fresh_process
+from tests.fakes.create3_sdk import FakeSDK, Firmware, RealSDK, fresh_process, real_sdk_available
 
 
 @pytest.fixture(autouse=True)
@@ -24,6 +24,15 @@ def new_interpreter():
     fresh_process()
     yield
     fresh_process()
+
+
+@pytest.fixture(params=["fake", "real"])
+def SDK(request):  # noqa: N802 (stands for the SDK class)
+    """Each test runs on the fake SDK, and on irobot-edu-sdk 0.6's own classes over the same fake robot
+    where the SDK is installed (that run is what shows the fake behaves like the real one)."""
+    if request.param == "real" and not real_sdk_available():
+        pytest.skip("irobot-edu-sdk is not installed (pip install irobot-edu-sdk==0.6.0 --no-deps)")
+    return FakeSDK if request.param == "fake" else RealSDK
 
 
 def make_cfg(**backend):
@@ -45,9 +54,9 @@ def after(fw, what, n=1):
     return fw.received[idx + 1 :]
 
 
-def test_actions_map_to_sdk_motions_and_world_odometry(cfg):
+def test_actions_map_to_sdk_motions_and_world_odometry(cfg, SDK):
     fw = Firmware()
-    sdk = FakeSDK(fw)
+    sdk = SDK(fw)
     with make_robot(cfg, sdk=sdk) as robot:
         assert robot.capabilities.action_mask().tolist() == [True, True, True, True, False, False]
         r1 = robot.act(Action.MOVE_AHEAD)
@@ -65,9 +74,9 @@ def test_actions_map_to_sdk_motions_and_world_odometry(cfg):
     assert ("stop",) in after(fw, ("rotate", 30.0)) and fw.received[-1] == ("disconnect",)
 
 
-def test_stop_resets_the_robot_like_the_sdk_but_not_our_pose(cfg):
+def test_stop_resets_the_robot_like_the_sdk_but_not_our_pose(cfg, SDK):
     fw = Firmware()
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         robot.act(Action.MOVE_AHEAD)
         assert robot.stop() is True
         assert (fw.x, fw.y, fw.heading) == (0.0, 0.0, 90.0)  # "Stop and Reset", as the real robot does
@@ -82,9 +91,9 @@ def test_stop_resets_the_robot_like_the_sdk_but_not_our_pose(cfg):
     assert final == pytest.approx(again.pose, abs=1e-9)
 
 
-def test_bump_stops_at_once_and_the_pose_continues_from_where_it_was_hit(cfg):
+def test_bump_stops_at_once_and_the_pose_continues_from_where_it_was_hit(cfg, SDK):
     fw = Firmware(bump_at={2: 0.5})
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         a = robot.act(Action.MOVE_AHEAD)
         t0 = time.monotonic()
         b = robot.act(Action.MOVE_AHEAD)
@@ -98,17 +107,17 @@ def test_bump_stops_at_once_and_the_pose_continues_from_where_it_was_hit(cfg):
     assert c.pose[0] == pytest.approx(0.625, abs=1e-3) and final[0] == pytest.approx(0.625, abs=1e-3)
 
 
-def test_cliff_stops_and_is_reported(cfg):
+def test_cliff_stops_and_is_reported(cfg, SDK):
     fw = Firmware(cliff_at={1: 0.4})
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         r = robot.act(Action.MOVE_AHEAD)
     assert r.bumped and r.hazard == "cliff" and r.pose[0] == pytest.approx(0.10, abs=1e-3)
     assert after(fw, "move")[0] == ("stop",)
 
 
-def test_wheel_stall_is_reported_then_ends_the_run(cfg):
+def test_wheel_stall_is_reported_then_ends_the_run(cfg, SDK):
     fw = Firmware(stall_at={1: 0.2})
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         r = robot.act(Action.MOVE_AHEAD)
         assert r.bumped and r.hazard == "stall" and r.pose[0] == pytest.approx(0.05, abs=1e-3)
         with pytest.raises(RobotError, match="disabled the motors after a wheel stall: free the wheels"):
@@ -116,9 +125,9 @@ def test_wheel_stall_is_reported_then_ends_the_run(cfg):
     assert len(motions(fw)) == 1  # nothing more was sent (the SDK would drop it silently anyway)
 
 
-def test_a_move_the_sdk_gave_up_on_is_a_fault_not_a_step(cfg):
+def test_a_move_the_sdk_gave_up_on_is_a_fault_not_a_step(cfg, SDK):
     fw = Firmware(lose_reply={1})  # the robot turns, but the reply never arrives
-    with make_robot(cfg, sdk=FakeSDK(fw, default_timeout=1)) as robot:
+    with make_robot(cfg, sdk=SDK(fw, default_timeout=1)) as robot:
         with pytest.raises(RobotError, match=r"did not confirm the turn left within the SDK's 1 s .*dead-reckoned"):
             robot.act(Action.TURN_LEFT)
         assert after(fw, "rotate")[0] == ("stop",)
@@ -126,9 +135,9 @@ def test_a_move_the_sdk_gave_up_on_is_a_fault_not_a_step(cfg):
     assert pose == pytest.approx((0.0, 0.0, math.radians(30), 0.0), abs=1e-3)
 
 
-def test_a_stop_from_another_thread_releases_the_move_at_once(cfg):
+def test_a_stop_from_another_thread_releases_the_move_at_once(cfg, SDK):
     fw = Firmware(move_s=2.0)
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         timer = threading.Timer(0.2, robot.stop)
         timer.start()
         t0 = time.monotonic()
@@ -139,9 +148,9 @@ def test_a_stop_from_another_thread_releases_the_move_at_once(cfg):
     assert 0.0 < r.pose[0] < 0.25  # where the stop caught it, not the origin of the reset frame
 
 
-def test_power_button_is_an_estop_during_a_move(cfg):
+def test_power_button_is_an_estop_during_a_move(cfg, SDK):
     fw = Firmware(button_at={2: 0.5})
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         robot.act(Action.MOVE_AHEAD)
         with pytest.raises(PowerButtonStop, match="power button was pressed"):
             robot.act(Action.MOVE_AHEAD)
@@ -156,9 +165,9 @@ def test_power_button_is_an_estop_during_a_move(cfg):
     assert fw.received[-1] == ("disconnect",) and not fw.connected  # the SDK's cleanup skips that after stop project
 
 
-def test_power_button_between_steps_refuses_the_next_one(cfg):
+def test_power_button_between_steps_refuses_the_next_one(cfg, SDK):
     fw = Firmware()
-    sdk = FakeSDK(fw)
+    sdk = SDK(fw)
     with make_robot(cfg, sdk=sdk) as robot:
         robot.act(Action.MOVE_AHEAD)
         sdk.press_power_button()
@@ -171,38 +180,38 @@ def test_power_button_between_steps_refuses_the_next_one(cfg):
     assert len(motions(fw)) == 1
 
 
-def test_sdk_prints_go_to_stderr(cfg, capsys):
-    with make_robot(cfg, sdk=FakeSDK()) as robot:
+def test_sdk_prints_go_to_stderr(cfg, capsys, SDK):
+    with make_robot(cfg, sdk=SDK()) as robot:
         robot.act(Action.TURN_LEFT)
     out, err = capsys.readouterr()
     assert out == ""
     assert "Run event loop." in err and "Connecting to Create3-FAKE (AA:BB:CC:DD:EE:FF)" in err
 
 
-def test_bluetooth_address_connects_without_scanning(capsys):
+def test_bluetooth_address_connects_without_scanning(capsys, SDK):
     fw = Firmware()
-    sdk = FakeSDK(fw)
+    sdk = SDK(fw)
     with make_robot(make_cfg(name="not-this-one", address=fw.address), sdk=sdk) as robot:
         robot.act(Action.TURN_LEFT)
     assert sdk.backends[0]._address == fw.address
     assert f"Connecting to {fw.address}\n" in capsys.readouterr().err
 
 
-def test_a_robot_by_another_name_times_out_naming_the_fix():
+def test_a_robot_by_another_name_times_out_naming_the_fix(SDK):
     with pytest.raises(RobotError, match=r"no Create 3 named 'nope' answered over Bluetooth within 0.5 s"):
-        make_robot(make_cfg(name="nope", connect_timeout_s=0.5), sdk=FakeSDK()).connect()
+        make_robot(make_cfg(name="nope", connect_timeout_s=0.5), sdk=SDK()).connect()
 
 
-def test_bluetooth_failure_is_reported_at_once():
+def test_bluetooth_failure_is_reported_at_once(SDK):
     t0 = time.monotonic()
     with pytest.raises(RobotError, match="Bluetooth connection to the Create 3 failed .*was not found.*bluetoothctl"):
-        make_robot(make_cfg(address="11:22:33:44:55:66", connect_timeout_s=30), sdk=FakeSDK()).connect()
+        make_robot(make_cfg(address="11:22:33:44:55:66", connect_timeout_s=30), sdk=SDK()).connect()
     assert time.monotonic() - t0 < 10  # not the 30 s connect timeout
 
 
-def test_stop_says_whether_it_was_delivered(cfg):
+def test_stop_says_whether_it_was_delivered(cfg, SDK):
     fw = Firmware()
-    robot = make_robot(cfg, sdk=FakeSDK(fw))
+    robot = make_robot(cfg, sdk=SDK(fw))
     assert robot.stop() is False  # not connected
     with robot:
         assert robot.stop() is True
@@ -212,9 +221,9 @@ def test_stop_says_whether_it_was_delivered(cfg):
         assert fw.names().count("stop") == n
 
 
-def test_a_dropped_link_during_a_move_ends_it_at_once(cfg):
+def test_a_dropped_link_during_a_move_ends_it_at_once(cfg, SDK):
     fw = Firmware(move_s=3.0)
-    with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+    with make_robot(cfg, sdk=SDK(fw)) as robot:
         threading.Timer(0.2, fw.drop_link).start()
         t0 = time.monotonic()
         with pytest.raises(RobotError, match="lost the Bluetooth link to the Create 3"):
@@ -225,45 +234,45 @@ def test_a_dropped_link_during_a_move_ends_it_at_once(cfg):
             robot.act(Action.TURN_LEFT)
 
 
-def test_low_battery_refuses_to_drive():
+def test_low_battery_refuses_to_drive(SDK):
     fw = Firmware(battery_pct=12, battery_mv=13900)
     with pytest.raises(RobotError, match=r"battery is at 12% \(13.9 V\), below robot.backend.min_battery_pct=20: charge it"):
-        make_robot(make_cfg(), sdk=FakeSDK(fw)).connect()
+        make_robot(make_cfg(), sdk=SDK(fw)).connect()
     assert not motions(fw) and fw.received[-1] == ("disconnect",)
-    with make_robot(make_cfg(min_battery_pct=10), sdk=FakeSDK(fw)) as robot:
+    with make_robot(make_cfg(min_battery_pct=10), sdk=SDK(fw)) as robot:
         robot.act(Action.TURN_LEFT)
     assert len(motions(fw)) == 1
 
 
-def test_an_unanswered_battery_query_refuses_naming_the_skip():
+def test_an_unanswered_battery_query_refuses_naming_the_skip(SDK):
     fw = Firmware(answers_battery=False)
     with pytest.raises(RobotError, match="did not report its battery level.*min_battery_pct=0"):
-        make_robot(make_cfg(), sdk=FakeSDK(fw, default_timeout=1)).connect()
-    with make_robot(make_cfg(min_battery_pct=0), sdk=FakeSDK(fw)) as robot:
+        make_robot(make_cfg(), sdk=SDK(fw, default_timeout=1)).connect()
+    with make_robot(make_cfg(min_battery_pct=0), sdk=SDK(fw)) as robot:
         robot.act(Action.TURN_LEFT)
 
 
-def test_docked_robot_refuses_to_drive_and_says_how_to_undock():
+def test_docked_robot_refuses_to_drive_and_says_how_to_undock(SDK):
     fw = Firmware(docked=True)
     with pytest.raises(RobotError, match="is on its dock: lift it off"):
-        make_robot(make_cfg(), sdk=FakeSDK(fw)).connect()
+        make_robot(make_cfg(), sdk=SDK(fw)).connect()
     assert not motions(fw)
-    with make_robot(make_cfg(check_dock=False), sdk=FakeSDK(fw)) as robot:
+    with make_robot(make_cfg(check_dock=False), sdk=SDK(fw)) as robot:
         robot.act(Action.TURN_LEFT)
 
 
-def test_a_second_connect_in_one_process_works(cfg):
+def test_a_second_connect_in_one_process_works(cfg, SDK):
     """The SDK leaves its class-level `_run` set after a normal end (then play() returns at once)."""
     fw = Firmware()
     for _ in range(2):
-        with make_robot(cfg, sdk=FakeSDK(fw)) as robot:
+        with make_robot(cfg, sdk=SDK(fw)) as robot:
             robot.act(Action.TURN_LEFT)
     assert len(motions(fw)) == 2
 
 
-def test_sdk_does_not_steal_sigint(cfg):
+def test_sdk_does_not_steal_sigint(cfg, SDK):
     mine = signal.getsignal(signal.SIGINT)
-    with make_robot(cfg, sdk=FakeSDK()):
+    with make_robot(cfg, sdk=SDK()):
         assert signal.getsignal(signal.SIGINT) is mine
 
 
