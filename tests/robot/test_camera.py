@@ -2,13 +2,16 @@ import numpy as np
 import pytest
 
 from pixnav_cli.config import PixnavConfig, with_overrides
-from pixnav_cli.errors import InputError
+from pixnav_cli.errors import InputError, RobotError
 from pixnav_cli.robot.camera import (
+    IMX378_1080P_WINDOW_PX,
+    IMX378_WIDTH_PX,
     FrameAdapter,
     OpenCVCamera,
     camera_config_from_source,
     frame_adapter,
     make_camera,
+    preview_hfov_deg,
 )
 from pixnav_cli.robot.safety import CameraEnded, FrameSource
 
@@ -81,63 +84,83 @@ def test_wide_aspect_camera_warns_about_the_narrower_view():
     assert "1280x720" in b.warning and "instead of 79.0 deg" in b.warning
 
 
-def _fake_depthai_v2(frames):
-    """A stand-in for the depthai 2.x API surface the oakd backend uses."""
-    import types
-
-    calls = []
-
-    class Node:
-        def __init__(self, kind):
-            self.kind, self.input, self.preview = kind, object(), types.SimpleNamespace(link=lambda inp: calls.append("link"))
-
-        def __getattr__(self, name):  # setPreviewSize, setInterleaved, setColorOrder, setFps, setStreamName
-            return lambda *a: calls.append((name, *a))
-
-    class Pipeline:
-        def create(self, kind):
-            return Node(kind)
-
-    class Frame:
-        def __init__(self, bgr):
-            self.bgr = bgr
-
-        def getCvFrame(self):  # noqa: N802 (depthai's name)
-            return self.bgr
-
-    class Queue:
-        def get(self):
-            return Frame(frames.pop(0))
-
-    class Device:
-        def __init__(self, pipeline):
-            calls.append("device")
-
-        def getOutputQueue(self, name, maxSize, blocking):  # noqa: N802, N803
-            calls.append(("queue", name, maxSize, blocking))
-            return Queue()
-
-        def close(self):
-            calls.append("close")
-
-    node = types.SimpleNamespace(ColorCamera="ColorCamera", XLinkOut="XLinkOut")
-    order = types.SimpleNamespace(BGR="BGR")
-    dai = types.SimpleNamespace(Pipeline=Pipeline, node=node, Device=Device,
-                                ColorCameraProperties=types.SimpleNamespace(ColorOrder=order))
-    return dai, calls
-
-
-def test_oakd_backend_builds_a_preview_pipeline(monkeypatch):
+@pytest.fixture
+def dai(monkeypatch):
     import sys
 
+    from tests.fakes import depthai_v2
+
+    depthai_v2.Device.plugged.clear()
+    monkeypatch.setitem(sys.modules, "depthai", depthai_v2)
+    yield depthai_v2
+    depthai_v2.Device.plugged.clear()
+
+
+def test_preview_hfov_formula():
+    # full sensor width, no crop: the sensor's own FOV
+    assert preview_hfov_deg(69.0, 1.0, (4056, 3040), (4056, 3040), True) == pytest.approx(69.0)
+    # OAK-D 1080p (the 3840 px 4K window of 4056) -> 640x480 keeps 1440 of 1920 px: 52.0 deg
+    frac = IMX378_1080P_WINDOW_PX / IMX378_WIDTH_PX
+    assert preview_hfov_deg(69.0, frac, (1920, 1080), (640, 480), True) == pytest.approx(52.03, abs=0.01)
+    assert preview_hfov_deg(69.0, frac, (1920, 1080), (640, 360), True) == pytest.approx(66.10, abs=0.01)  # 16:9: no crop
+    assert preview_hfov_deg(69.0, frac, (1920, 1080), (640, 480), False) == pytest.approx(66.10, abs=0.01)  # stretched
+
+
+def test_oakd_backend_builds_a_preview_pipeline_and_reports_the_delivered_fov(dai):
     bgr = np.zeros((480, 640, 3), np.uint8)
     bgr[..., 0] = 255  # blue in BGR
-    dai, calls = _fake_depthai_v2([bgr])
-    monkeypatch.setitem(sys.modules, "depthai", dai)
+    oak = dai.FakeOak([bgr]).plug()
     cfg = with_overrides(PixnavConfig(), **{"robot.camera": {"type": "oakd"}})
     with make_camera(cfg) as cam:
         rgb = cam.read()
-        assert frame_adapter(cfg, cam).warning is not None  # 69 deg OAK-D < the policy's 79 deg
+        device = cam._device
+        assert cam.hfov_deg == pytest.approx(52.03, abs=0.01)  # not the sensor's 69 deg
+        adapter = frame_adapter(cfg, cam)
+        assert "52.0 deg is narrower than the policy's 79.0 deg" in adapter.warning
     assert rgb.shape == (480, 640, 3) and rgb[0, 0].tolist() == [0, 0, 255]  # converted to RGB
-    assert ("setPreviewSize", 640, 480) in calls and ("setFps", 15.0) in calls and ("queue", "rgb", 1, False) in calls
-    assert calls[-1] == "close"
+    camnode = next(n for n in device.pipeline.nodes if isinstance(n, dai.ColorCamera))
+    assert camnode.preview_size == (640, 480) and camnode.fps == 15.0 and camnode.keep_aspect
+    assert camnode.resolution == dai.ColorCameraProperties.SensorResolution.THE_1080_P and not camnode.interleaved
+    xout = next(n for n in device.pipeline.nodes if isinstance(n, dai.XLinkOut))
+    assert camnode.preview.links == [xout.input] and xout.stream_name == "rgb"
+    assert device.queue_args == ("rgb", 1, False) and device.closed and oak.frames == []
+    # a calibrated value in the config wins
+    cfg = with_overrides(PixnavConfig(), **{"robot.camera": {"type": "oakd", "hfov_deg": 55.5}})
+    dai.FakeOak([bgr]).plug()
+    with make_camera(cfg) as cam:
+        assert cam.hfov_deg == 55.5
+
+
+def test_unplugged_oakd_is_camera_lost_and_stops_the_robot(dai):
+    """The device goes away mid-run: depthai's queue raises XLinkReadError; the run ends camera_lost (not a
+    generic error), with a message naming the cable, and the robot gets Stop."""
+    from pixnav_cli.actions import Action
+    from pixnav_cli.policy.baselines import ScriptedPolicy
+    from pixnav_cli.robot.drive import drive
+    from tests.robot.fake_robot import FakeRobot
+
+    frames = [np.zeros((480, 640, 3), np.uint8) for _ in range(3)]
+    oak = dai.FakeOak(frames).plug()
+    cfg = with_overrides(PixnavConfig(), **{"robot.camera": {"type": "oakd"}})
+
+    class UnplugAfter3(FakeRobot):
+        def act(self, action):
+            res = super().act(action)
+            if self.calls.count("MOVE_AHEAD") == 3:
+                oak.unplug()
+            return res
+
+    robot = UnplugAfter3()
+    with robot, make_camera(cfg) as cam:
+        src = FrameSource(cam, frame_adapter(cfg, cam), stall_s=5.0)
+        result = drive(robot, src, ScriptedPolicy([Action.MOVE_AHEAD] * 10), (80.0, 60.0), cfg.robot.safety)
+        src.close()
+    assert result.reason == "camera_lost" and not result.ok
+    assert "lost the OAK-D after 3 frames" in result.message and "X_LINK_ERROR" in result.message and "USB cable" in result.message
+    assert robot.calls.count("MOVE_AHEAD") == 3 and "stop" in robot.calls[robot.calls.index("MOVE_AHEAD") + 3:]
+
+
+def test_no_oakd_plugged_in_names_the_fix(dai):
+    cfg = with_overrides(PixnavConfig(), **{"robot.camera": {"type": "oakd"}})
+    with pytest.raises(RobotError, match=r"cannot start the OAK-D \(No available devices\): check the USB cable"):
+        make_camera(cfg).open()

@@ -112,7 +112,15 @@ class OpenCVCameraConfig(Section):
 
 class OakDCameraConfig(Section):
     type: Literal["oakd"] = Field("oakd", description="Luxonis OAK-D colour camera through depthai")
-    hfov_deg: float | None = Field(69.0, ge=20.0, le=170.0, description="The colour camera's horizontal FOV at the preview size, degrees")
+    hfov_deg: float | None = Field(
+        None, ge=20.0, le=170.0,
+        description="Horizontal FOV of the delivered preview, degrees (null: computed from sensor_hfov_deg and the crop the "
+        "depthai 2.x pipeline makes, 52.0 deg for the 640x480 preview of an OAK-D; set it to a calibrated value to override)",
+    )
+    sensor_hfov_deg: float = Field(
+        69.0, ge=20.0, le=170.0,
+        description="Horizontal FOV of the colour sensor's full 4056 px width (IMX378: 69 deg on the OAK-D), degrees",
+    )
     preview_width: int = Field(640, ge=64, le=1920, description="Preview width requested from the device, pixels")
     preview_height: int = Field(480, ge=48, le=1080, description="Preview height requested from the device, pixels")
     fps: float = Field(15.0, gt=0.0, le=60.0, description="Colour camera frame rate, Hz")

@@ -5,7 +5,8 @@ video file). Backends sit in a registry keyed by `robot.camera.type`:
 
 - `sim`: the simulated robot's own render (already at the policy's resolution and field of view);
 - `opencv`: `cv2.VideoCapture` on a device index, a stream URL, or a video file (replayed frame by frame);
-- `oakd`: the OAK-D colour camera through `depthai` (optional extra `oakd`).
+- `oakd`: the OAK-D colour camera through `depthai` (optional extra `oakd`); its field of view is that of the
+  preview it delivers (`preview_hfov_deg`), not the sensor's.
 
 `FrameAdapter` centre-crops a wider camera to the policy's horizontal FOV, crops to the policy's aspect
 ratio and resizes to `camera.width x camera.height`. A narrower camera cannot be widened: the adapter
@@ -27,6 +28,18 @@ from pixnav_cli.errors import ConfigError, InputError, RobotError, missing_extra
 
 if TYPE_CHECKING:
     from pixnav_cli.robot.base import Robot
+
+
+class CameraStalled(RobotError):
+    """No new frame within robot.safety.frame_stall_s."""
+
+
+class CameraEnded(RobotError):
+    """A replayed video file ran out of frames (a normal end)."""
+
+
+class CameraLost(RobotError):
+    """A live camera stopped giving frames (unplugged, stream closed)."""
 
 
 class Camera(ABC):
@@ -187,56 +200,117 @@ class OpenCVCamera(Camera):
             self._cap = None
 
 
+#: the OAK-D colour sensor (Sony IMX378): its full width, and the width of the 4K window (3840x2160, centred)
+#: that depthai 2.x's THE_1080_P mode scales by 1/2 (`video` and `preview` are cropped from that window;
+#: Luxonis' ColorCamera docs, "isp -> video -> preview"; the 69 deg spec HFOV is for the full 4056 px)
+IMX378_WIDTH_PX = 4056
+IMX378_1080P_WINDOW_PX = 3840
+
+
+def preview_hfov_deg(sensor_hfov_deg: float, window_frac: float, video_size: tuple[int, int],
+                     preview_size: tuple[int, int], keep_aspect: bool) -> float:
+    """Horizontal FOV of a depthai 2.x ColorCamera preview, degrees.
+
+    The preview is the `video` frame (a `window_frac` part of the sensor's full width) downscaled to the
+    preview size; with keep-aspect-ratio on (depthai's default) the video frame is first centre-cropped to the
+    preview's aspect ratio. With `f` the fraction of the full sensor width the preview keeps,
+
+        f = window_frac * min(1, video_h * preview_w / preview_h / video_w)     (keep_aspect; else window_frac)
+        hfov = 2 * atan(f * tan(sensor_hfov / 2))
+
+    (a pinhole: a centred crop keeping fraction f of the width spans tan(hfov/2) scaled by f). For the OAK-D's
+    640x480 preview at 1080p: f = 3840/4056 * 1440/1920 = 0.710, hfov = 52.0 deg, not the sensor's 69 deg.
+    """
+    (vw, vh), (pw, ph) = video_size, preview_size
+    f = window_frac * (min(1.0, vh * pw / ph / vw) if keep_aspect else 1.0)
+    return math.degrees(2 * math.atan(f * math.tan(math.radians(sensor_hfov_deg) / 2)))
+
+
 @register_camera("oakd")
 class OakDCamera(Camera):
-    """OAK-D colour preview through depthai (v2 ColorCamera/XLinkOut API, or the v3 Camera node)."""
+    """OAK-D colour preview through depthai (v2 ColorCamera/XLinkOut API, or the v3 Camera node).
+
+    `hfov_deg` (unless set in the config) is the FOV of what the preview delivers, computed from the pipeline
+    (`preview_hfov_deg`) on depthai 2.x; on 3.x, whose sensor-mode choice is not modelled here, it is the
+    sensor's `sensor_hfov_deg`. A device that goes away mid-run (unplugged, USB reset) raises CameraLost."""
 
     def __init__(self, cfg, camera_cfg) -> None:
         super().__init__(cfg, camera_cfg)
         self._pipeline: Any = None
         self._device: Any = None
         self._queue: Any = None
+        self.delivered_hfov_deg: float | None = None
+        self.frames_read = 0
+
+    @property
+    def hfov_deg(self) -> float:
+        if self.ccfg.hfov_deg is not None:
+            return float(self.ccfg.hfov_deg)
+        return self.delivered_hfov_deg if self.delivered_hfov_deg is not None else float(self.ccfg.sensor_hfov_deg)
 
     def open(self) -> None:
         try:
             import depthai as dai
         except ImportError:
             raise missing_extra("depthai", "oakd") from None
-        c = self.ccfg
-        size = (c.preview_width, c.preview_height)
         try:
             if hasattr(dai.node, "XLinkOut"):  # depthai 2.x
-                pipeline = dai.Pipeline()
-                cam = pipeline.create(dai.node.ColorCamera)
-                cam.setPreviewSize(*size)
-                cam.setInterleaved(False)
-                cam.setColorOrder(dai.ColorCameraProperties.ColorOrder.BGR)
-                cam.setFps(c.fps)
-                xout = pipeline.create(dai.node.XLinkOut)
-                xout.setStreamName("rgb")
-                cam.preview.link(xout.input)
-                self._device = dai.Device(pipeline)
-                self._queue = self._device.getOutputQueue(name="rgb", maxSize=1, blocking=False)
+                self._open_v2(dai)
             else:  # depthai 3.x
-                pipeline = dai.Pipeline()
-                cam = pipeline.create(dai.node.Camera).build()
-                self._queue = cam.requestOutput(size, fps=c.fps).createOutputQueue(maxSize=1, blocking=False)
-                pipeline.start()
-                self._pipeline = pipeline
+                self._open_v3(dai)
         except RuntimeError as exc:
             raise RobotError(f"cannot start the OAK-D ({exc}): check the USB cable (USB3 port) and that no other program holds it") from None
+
+    def _open_v2(self, dai: Any) -> None:
+        c = self.ccfg
+        pipeline = dai.Pipeline()
+        cam = pipeline.create(dai.node.ColorCamera)
+        cam.setResolution(dai.ColorCameraProperties.SensorResolution.THE_1080_P)  # the mode the FOV below models
+        cam.setPreviewSize(c.preview_width, c.preview_height)
+        cam.setPreviewKeepAspectRatio(True)  # square pixels: crop to the preview's aspect, never stretch
+        cam.setInterleaved(False)
+        cam.setColorOrder(dai.ColorCameraProperties.ColorOrder.BGR)
+        cam.setFps(c.fps)
+        self.delivered_hfov_deg = preview_hfov_deg(c.sensor_hfov_deg, IMX378_1080P_WINDOW_PX / IMX378_WIDTH_PX,
+                                                   tuple(cam.getVideoSize()), tuple(cam.getPreviewSize()),
+                                                   bool(cam.getPreviewKeepAspectRatio()))
+        xout = pipeline.create(dai.node.XLinkOut)
+        xout.setStreamName("rgb")
+        cam.preview.link(xout.input)
+        self._device = dai.Device(pipeline)
+        self._queue = self._device.getOutputQueue(name="rgb", maxSize=1, blocking=False)
+
+    def _open_v3(self, dai: Any) -> None:
+        c = self.ccfg
+        pipeline = dai.Pipeline()
+        cam = pipeline.create(dai.node.Camera).build()
+        self._queue = cam.requestOutput((c.preview_width, c.preview_height), fps=c.fps).createOutputQueue(maxSize=1, blocking=False)
+        pipeline.start()
+        self._pipeline = pipeline
 
     def read(self) -> np.ndarray | None:
         import cv2
 
-        frame = self._queue.get()  # blocks until the next frame; the drive loop's watchdog bounds the wait
-        return None if frame is None else cv2.cvtColor(frame.getCvFrame(), cv2.COLOR_BGR2RGB)
+        try:
+            frame = self._queue.get()  # blocks until the next frame; the drive loop's watchdog bounds the wait
+        except RuntimeError as exc:  # depthai raises XLinkReadError / a RuntimeError once the device is gone
+            raise CameraLost(
+                f"lost the OAK-D after {self.frames_read} frames ({exc}): the robot was stopped; check the USB cable "
+                "(a USB3 port, a cable that carries data) and rerun"
+            ) from None
+        if frame is None:
+            return None  # a live camera with no frame: FrameSource reports camera_lost
+        self.frames_read += 1
+        return cv2.cvtColor(frame.getCvFrame(), cv2.COLOR_BGR2RGB)
 
     def close(self) -> None:
-        if self._pipeline is not None:
-            self._pipeline.stop()
-        if self._device is not None:
-            self._device.close()
+        try:
+            if self._pipeline is not None:
+                self._pipeline.stop()
+            if self._device is not None:
+                self._device.close()
+        except RuntimeError:  # closing a device that was unplugged: nothing left to release
+            pass
 
 
 class FrameAdapter:

@@ -20,23 +20,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixnav_cli.errors import RobotError
+from pixnav_cli.robot.camera import Camera, CameraEnded, CameraLost, CameraStalled, FrameAdapter
 
 if TYPE_CHECKING:
     from pixnav_cli.robot.base import Robot
-    from pixnav_cli.robot.camera import Camera, FrameAdapter
 
-
-class CameraStalled(RobotError):
-    """No new frame within robot.safety.frame_stall_s."""
-
-
-class CameraEnded(RobotError):
-    """A replayed video file ran out of frames (a normal end)."""
-
-
-class CameraLost(RobotError):
-    """A live camera stopped giving frames (unplugged, stream closed)."""
+__all__ = ["CameraEnded", "CameraLost", "CameraStalled", "EStop", "FrameSource", "Limits", "StopSender", "stop_on_signal"]
 
 
 class FrameSource:
