@@ -8,14 +8,15 @@ from pathlib import Path
 
 from pixnav_cli.actions import Action
 from pixnav_cli.errors import RobotError
-from pixnav_cli.robot.base import BASE_ACTIONS, ActResult, Capabilities, Robot
+from pixnav_cli.robot.base import BASE_ACTIONS, ActResult, Capabilities, Robot, RobotEStop
 
 
 class FakeRobot(Robot):
     type = "fake"
 
     def __init__(self, marker: Path | None = None, act_s: float = 0.0, fail_on_step: int | None = None,
-                 stop_fails: bool = False) -> None:
+                 stop_fails: bool = False, estop_on_step: int | None = None) -> None:
+        self.estop_on_step = estop_on_step  # act() raises RobotEStop on this motion, like the Create 3's power button
         self.marker = Path(marker) if marker else None
         self.stop_fails = stop_fails  # stop() returns False (the link is down), as the contract says, never raises
         self.act_s = act_s
@@ -34,6 +35,8 @@ class FakeRobot(Robot):
         self.calls.append(Action(action).name)
         if self.fail_on_step is not None and sum(c in ("MOVE_AHEAD", "TURN_LEFT", "TURN_RIGHT") for c in self.calls) == self.fail_on_step:
             raise RobotError("lost connection to the fake robot: plug it back in")
+        if self.estop_on_step is not None and sum(c in ("MOVE_AHEAD", "TURN_LEFT", "TURN_RIGHT") for c in self.calls) == self.estop_on_step:
+            raise RobotEStop("the fake robot's e-stop button was pressed: release it to drive again")
         if self.act_s:
             time.sleep(self.act_s)
         if action == Action.MOVE_AHEAD:

@@ -267,6 +267,16 @@ def test_estop_key_before_an_action_means_no_motion():
     assert [c for c in robot.calls if c in MOTIONS] == []
 
 
+def test_the_robots_own_estop_ends_the_run_as_estop_and_still_sends_stop():
+    """A backend's e-stop (the Create 3's power button raises PowerButtonStop, a RobotEStop) ends the run
+    as `estop`, not as a robot error, and Stop still goes out on leaving the loop."""
+    robot = FakeRobot(estop_on_step=2)
+    result = run(robot, ScriptedPolicy([M] * 10))
+    assert result.reason == "estop" and "e-stop button" in result.message
+    last_motion = max(i for i, c in enumerate(robot.calls) if c == "MOVE_AHEAD")
+    assert robot.calls.count("MOVE_AHEAD") == 2 and "stop" in robot.calls[last_motion + 1:]
+
+
 def test_other_keys_do_not_stop():
     robot = FakeRobot()
     result = run(robot, ScriptedPolicy([M, M, L, S]), keys=PressWhen("w", None))

@@ -48,6 +48,12 @@ class Capabilities:
         return mask
 
 
+
+class RobotEStop(RobotError):
+    """The robot's own emergency stop ended the run (the Create 3's power button): the drive loop reports it
+    as `estop`, like the terminal's e-stop key, after the robot has been told to stop."""
+
+
 @dataclass
 class ActResult:
     """The outcome of one action."""

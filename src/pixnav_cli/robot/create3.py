@@ -41,7 +41,15 @@ from typing import Any
 
 from pixnav_cli.actions import Action
 from pixnav_cli.errors import RobotError, missing_extra
-from pixnav_cli.robot.base import BASE_ACTIONS, ActResult, Capabilities, Odometry, Robot, register_robot
+from pixnav_cli.robot.base import (
+    BASE_ACTIONS,
+    ActResult,
+    Capabilities,
+    Odometry,
+    Robot,
+    RobotEStop,
+    register_robot,
+)
 
 #: signals the SDK's Robot constructor takes over (it makes SIGINT call sys.exit(0)); we restore ours
 _SDK_SIGNALS = [s for s in ("SIGINT", "SIGTERM", "SIGTSTP", "SIGQUIT", "SIGHUP") if hasattr(signal, s)]
@@ -53,7 +61,7 @@ LINK_POLL_S = 0.05
 Pose2D = tuple[float, float, float]  # x_m, y_m, yaw_rad
 
 
-class PowerButtonStop(RobotError):
+class PowerButtonStop(RobotEStop):
     """The Create 3's power button was pressed (the SDK's "stop project"): the run ends as an e-stop."""
 
 

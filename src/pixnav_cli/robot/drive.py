@@ -31,7 +31,7 @@ import numpy as np
 from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.errors import RobotError
 from pixnav_cli.policy.interface import EpisodeStart, Oracle, PixelGoalPolicy
-from pixnav_cli.robot.base import Robot
+from pixnav_cli.robot.base import Robot, RobotEStop
 from pixnav_cli.robot.keys import STOP_KEYS, KeyReader
 from pixnav_cli.robot.safety import (
     CameraEnded,
@@ -216,7 +216,7 @@ def _loop(robot: Robot, frames: FrameSource, policy: PixelGoalPolicy, rgb: np.nd
 
 #: how a fault ends a run: the reason of the first class that matches
 _FAULTS = ((CameraStalled, "camera_stalled"), (CameraEnded, "camera_ended"), (CameraLost, "camera_lost"),
-           (RobotError, "robot_error"))
+           (RobotEStop, "estop"), (RobotError, "robot_error"))
 
 
 def _decide(policy: PixelGoalPolicy, rgb: np.ndarray, collided: bool, mask: np.ndarray) -> tuple[Action, tuple[float, float], float]:
