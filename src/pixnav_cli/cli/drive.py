@@ -34,7 +34,7 @@ TELEOP_HELP = ("Drive with the keyboard and record it with --record as a demonst
 def drive(
     ctx: typer.Context,
     robot: str | None = typer.Option(None, "--robot", help="sim | create3 | ros2 (default: robot.backend.type, sim)"),
-    camera: str | None = typer.Option(None, "--camera", help="sim | oakd | device index | URL | video file (default: sim)"),
+    camera: str | None = typer.Option(None, "--camera", help="sim | oakd | ros:/TOPIC (a ROS image topic over rosbridge) | device index | URL | video file (default: sim)"),
     policy: str | None = typer.Option(None, "--policy", help="pretrained (the shipped skill, the default), a checkpoint path, heuristic or random (the baselines), or 'expert' (sim only: the shortest-path oracle)"),
     teleop: bool = typer.Option(False, "--teleop", help=TELEOP_HELP),
     pixel: str | None = typer.Option(None, "--pixel", help="Goal pixel X,Y in the first frame (omit to save the frame and pick one; optional with --teleop)"),
