@@ -244,12 +244,14 @@ def test_silent_network_loss_is_noticed_by_the_keepalive():
         # no odometry: only the keepalive can notice (the open-loop step would take 5 s)
         robot = make_robot(_cfg(link.url, odom_topic="", linear_speed_mps=0.05))
         robot.connect()
+        cut_at = time.monotonic() + 0.3
         threading.Timer(0.3, link.cut).start()
-        t0 = time.monotonic()
         with pytest.raises(RobotError, match="lost rosbridge"):
             robot.act(Action.MOVE_AHEAD)
-        took = time.monotonic() - t0
-        assert took < 3.5  # ping every 0.5 s, 1 s for the pong
+        noticed_after = time.monotonic() - cut_at
+        # defaults: a ping every 0.25 s, 0.5 s for its pong, 0.25 s for a close frame: about 1 s (the bound
+        # leaves room for a loaded CI machine; a 40 s websockets default would fail it by far)
+        assert noticed_after < 2.5
         assert robot.stop() is False  # the link is gone: the stop cannot be delivered
         robot.disconnect()
         link.close()

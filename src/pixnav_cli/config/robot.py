@@ -76,9 +76,10 @@ class Ros2RobotConfig(Section):
     odom_stale_ms: float = Field(
         500.0, ge=50.0, le=10000.0, description="cmd_vel mode: no odometry for this many ms stops the robot and ends the run"
     )
-    ping_interval_s: float = Field(0.5, gt=0.0, le=60.0, description="Websocket keepalive: ping rosbridge every this many seconds")
+    ping_interval_s: float = Field(0.25, gt=0.0, le=60.0, description="Websocket keepalive: ping rosbridge every this many seconds "
+                                   "(with ping_timeout_s: a silent link is noticed within about 1 s)")
     ping_timeout_s: float = Field(
-        1.0, gt=0.0, le=60.0, description="Websocket keepalive: no pong within this many seconds is a lost link (the run stops)"
+        0.5, gt=0.0, le=60.0, description="Websocket keepalive: no pong within this many seconds is a lost link (the run stops)"
     )
     connect_timeout_s: float = Field(5.0, gt=0.0, le=120.0, description="Give up connecting to rosbridge after this many seconds")
     action_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="Give up on one action goal after this many seconds")

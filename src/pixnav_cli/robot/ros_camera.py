@@ -78,7 +78,7 @@ class RosImageCamera(Camera):
     def __init__(self, cfg, camera_cfg) -> None:
         super().__init__(cfg, camera_cfg)
         b = cfg.robot.backend
-        keepalive = (b.ping_interval_s, b.ping_timeout_s) if b.type == "ros2" else (0.5, 1.0)
+        keepalive = (b.ping_interval_s, b.ping_timeout_s) if b.type == "ros2" else (0.25, 0.5)
         self.client = RosbridgeClient(rosbridge_url(cfg, camera_cfg), camera_cfg.connect_timeout_s, *keepalive)
         self.msg_type = ""
         self._cond = threading.Condition()

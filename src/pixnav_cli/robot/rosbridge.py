@@ -65,7 +65,7 @@ class _Outgoing:
 
 class RosbridgeClient:
     def __init__(
-        self, url: str, connect_timeout_s: float = 5.0, ping_interval_s: float | None = 0.5, ping_timeout_s: float | None = 1.0
+        self, url: str, connect_timeout_s: float = 5.0, ping_interval_s: float | None = 0.25, ping_timeout_s: float | None = 0.5
     ) -> None:
         self.url = url
         self.connect_timeout_s = connect_timeout_s
