@@ -1,5 +1,7 @@
 """Shared fixtures."""
 
+import builtins
+
 import pytest
 from typer.testing import CliRunner
 
@@ -9,6 +11,23 @@ from tests.procs import free_port, stop
 @pytest.fixture
 def runner() -> CliRunner:
     return CliRunner()
+
+
+@pytest.fixture
+def hide_module(monkeypatch):
+    """`hide_module("irobot_edu_sdk")`: importing that package (or a submodule) raises ImportError from now
+    on in this test, as on a machine without the extra, even when it is installed and already imported."""
+    real_import = builtins.__import__
+
+    def hide(prefix: str) -> None:
+        def importer(name, *args, **kwargs):
+            if name.startswith(prefix):
+                raise ImportError(name)
+            return real_import(name, *args, **kwargs)
+
+        monkeypatch.setattr(builtins, "__import__", importer)
+
+    return hide
 
 
 @pytest.fixture

@@ -70,17 +70,8 @@ def test_confirmation_declined_sends_no_motion(runner, cli, ckpt, video):
         assert "Drive the ros2 robot" in res.stderr
 
 
-def test_create3_without_sdk_prints_the_install_line(runner, cli, ckpt, video, monkeypatch):
-    import builtins
-
-    real_import = builtins.__import__
-
-    def no_sdk(name, *a, **k):
-        if name.startswith("irobot_edu_sdk"):
-            raise ImportError(name)
-        return real_import(name, *a, **k)
-
-    monkeypatch.setattr(builtins, "__import__", no_sdk)
+def test_create3_without_sdk_prints_the_install_line(runner, cli, ckpt, video, hide_module):
+    hide_module("irobot_edu_sdk")
     res = runner.invoke(cli, ["drive", "--robot", "create3", "--camera", str(video), "--policy", ckpt, "--pixel", "1,1", "--yes"])
     assert res.exit_code == 2 and "pip install 'pixnav-cli[create3]'" in res.stderr
 

@@ -2,7 +2,6 @@
 
 What the robot received is read from the fake firmware (`fw.received`), poses are in the world frame."""
 
-import builtins
 import math
 import signal
 import threading
@@ -276,14 +275,7 @@ def test_sdk_does_not_steal_sigint(cfg, SDK):
         assert signal.getsignal(signal.SIGINT) is mine
 
 
-def test_missing_sdk_names_the_extra(cfg, monkeypatch):
-    real_import = builtins.__import__
-
-    def no_sdk(name, *a, **k):
-        if name.startswith("irobot_edu_sdk"):
-            raise ImportError(name)
-        return real_import(name, *a, **k)
-
-    monkeypatch.setattr(builtins, "__import__", no_sdk)
+def test_missing_sdk_names_the_extra(cfg, hide_module):
+    hide_module("irobot_edu_sdk")
     with pytest.raises(Exception, match=r"pip install 'pixnav-cli\[create3\]'"):
         make_robot(cfg).connect()
