@@ -330,3 +330,19 @@ def test_pressed_bumper_does_not_stop_a_turn_but_a_cliff_does():
     robot._hazard, robot._action = None, Action.MOVE_AHEAD
     robot._on_hazards({"detections": [{"type": 5}, {"type": 1}]})  # proximity is ignored, the bump is not
     assert robot._hazard == "bump"
+
+
+def test_an_action_that_times_out_is_canceled():
+    """No result within action_timeout_s: the goal may still be running on the robot, so the stop that
+    follows must cancel it (a zero Twist alone does not end a drive_distance goal)."""
+    with RosbridgeServer(goal_s=5.0, send_action_goals_in_new_thread=True) as server:
+        with make_robot(_actions(server.url, action_timeout_s=0.5)) as robot:
+            with pytest.raises(RobotError, match="no answer from action /drive_distance"):
+                robot.act(Action.MOVE_AHEAD)
+            goal_id = server.ops("send_action_goal")[0]["id"]
+            cancels = server.wait_ops("cancel_action_goal", lambda ms: bool(ms), timeout_s=2.0)
+            assert cancels and all(c["id"] == goal_id for c in cancels)
+            time.sleep(0.1)
+            x = server.base.x
+            time.sleep(0.3)
+            assert server.base.x == x < 0.25  # the goal ended where it was canceled

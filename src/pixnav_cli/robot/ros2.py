@@ -271,11 +271,12 @@ class Ros2Robot(Robot):
         self._goal = (name, pending)
         try:
             reply = self._wait_goal(name, pending)
+            if reply is None:
+                self.stop()  # while self._goal is set: the stop cancels the goal, not only a zero Twist
         finally:
             self._goal = None
             self.client.forget(pending)
         if reply is None:
-            self.stop()
             self._check_link()
             raise RobotError(self.client.no_answer(f"action {name}", b.action_timeout_s))
         status = int(reply.get("status", -1))
