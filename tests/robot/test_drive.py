@@ -164,6 +164,35 @@ def test_sigint_stops_the_robot(tmp_path):
     assert marker.read_text().count("stop") >= 2  # the signal handler's Stop, then the loop's and the context's
 
 
+
+@pytest.mark.parametrize("sig", [signal.SIGTSTP, signal.SIGQUIT])
+def test_ctrl_z_and_ctrl_backslash_stop_the_robot(tmp_path, sig):
+    """Ctrl-Z's default suspends the process (the robot keeps its last command: a cmd_vel robot drives on)
+    and Ctrl-\\'s kills it without a Stop: both end the run like Ctrl-C, with Stop sent."""
+    marker, ready = tmp_path / "stops.txt", tmp_path / "ready"
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(marker), str(ready)], cwd=root,
+                            env={**os.environ, "PYTHONPATH": str(root)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(600):
+            if ready.exists() or proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        assert ready.exists(), proc.stderr.read() if proc.poll() is not None else "child never got going"
+        proc.send_signal(sig)
+        try:
+            out, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGCONT)
+            pytest.fail(f"{sig.name} left the drive process suspended (the robot would still be moving)")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0 and "RESULT interrupted" in out, (proc.returncode, err)
+    assert marker.read_text().count("stop") >= 2
+
 def test_delivered_stops_are_counted_and_reported():
     robot = FakeRobot()
     result = run(robot, ScriptedPolicy([M, S]))

@@ -8,7 +8,7 @@ The same loop drives the simulated robot and a real one (sim-to-real parity). It
 - before the first motion, `confirm()` is asked unless it is None (the CLI's `--yes`);
 - `dry_run` runs camera and policy but never calls `act` (the robot does not move);
 - Stop is sent on every exit: the policy's Stop, max steps, max duration, a stalled or ended camera, a
-  robot error, Ctrl-C/SIGTERM/SIGHUP (the handler stops the robot at once), the e-stop key (space or q on
+  robot error, Ctrl-C/SIGTERM/SIGHUP/Ctrl-Z/Ctrl-\\ (the handler stops the robot at once), the e-stop key (space or q on
   the terminal `keys` reads: the key's thread stops the robot at once), any other exception;
 - only delivered stops are counted (`stops_sent`); one the robot did not get is counted apart, reported to
   `on_warning` at once, and a final stop that did not land fails the run (`stop_undelivered`);

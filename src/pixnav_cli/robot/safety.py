@@ -157,13 +157,15 @@ class Limits:
 
 
 #: Ctrl-C, `kill`, and the terminal going away (a dropped ssh session sends SIGHUP, whose default kills
-#: the process without a Stop)
-STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+#: the process without a Stop); Ctrl-Z (SIGTSTP, whose default suspends the process while the robot runs
+#: its last command) and Ctrl-\ (SIGQUIT, whose default kills it without a Stop) end the run the same way
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGTSTP", "SIGQUIT")
+                     if hasattr(signal, name))
 
 
 @contextmanager
 def stop_on_signal(robot: Robot | StopSender, signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[list[int]]:
-    """While active, SIGINT/SIGTERM/SIGHUP send Stop to the robot at once, then raise KeyboardInterrupt to unwind.
+    """While active, SIGINT/SIGTERM/SIGHUP/SIGTSTP/SIGQUIT send Stop to the robot at once, then raise KeyboardInterrupt to unwind.
 
     Yields the list of signals received. Outside the main thread (where handlers cannot be installed) it
     does nothing; the drive loop's own finally still sends Stop.
