@@ -77,3 +77,34 @@ def test_not_a_terminal_does_nothing():
     finally:
         os.close(r)
         os.close(w)
+
+
+def test_restores_the_terminal_when_a_signal_cuts_the_wait_for_the_reader(pty_pair):
+    """The reader thread may still be busy in a callback (the e-stop key sending Stop over a slow link)
+    when listening ends; a second Ctrl-C during that wait must not leave the terminal in cbreak mode."""
+    import signal
+    import threading
+
+    master, slave = pty_pair
+    before = termios.tcgetattr(slave)
+    busy, release = threading.Event(), threading.Event()
+
+    def on_key(_key):
+        busy.set()
+        release.wait(5.0)
+
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with KeyReader(slave).listen(on_key):
+                os.write(master, b" ")
+                assert busy.wait(5.0)
+                signal.setitimer(signal.ITIMER_REAL, 0.2)  # arrives while the listener waits for the reader
+        assert termios.tcgetattr(slave) == before
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+        release.set()

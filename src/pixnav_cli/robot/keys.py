@@ -81,9 +81,9 @@ class KeyReader:
             yield True
         finally:
             os.write(wake_w, b"x")
-            thread.join(2.0)
             with contextlib.suppress(termios.error):  # EIO: the terminal is gone, nothing to put back
-                termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)
+                termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)  # before the join: a second Ctrl-C may cut it short
+            thread.join(2.0)
             os.close(wake_r)
             os.close(wake_w)
 
