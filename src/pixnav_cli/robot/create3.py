@@ -65,6 +65,12 @@ class PowerButtonStop(RobotEStop):
     """The Create 3's power button was pressed (the SDK's "stop project"): the run ends as an e-stop."""
 
 
+def _sdk_xyh(pose: Any) -> tuple[float, float, float]:
+    """The values of an SDK pose, read at once: `get_position()` and `move()` return the robot's one mutable
+    pose object, which a later answer (in another reset's frame) overwrites."""
+    return (float(pose.x), float(pose.y), float(pose.heading))
+
+
 def load_sdk() -> Any:
     """The real SDK as an object with `Create3`, `Bluetooth` (tests inject a fake with the same shape)."""
     try:
@@ -370,17 +376,18 @@ class Create3Robot(Robot):
             except Exception:
                 pose = None
             if pose is not None:
-                here = await self._to_world(probe_gen, pose)
+                here = await self._to_world(probe_gen, _sdk_xyh(pose))
         if here is None:  # no answer: the last pose read (the robot stood there, or started its motion there)
             here = self._pose or (0.0, 0.0, 0.0, 0.0)
         self._origins[gen] = here[:3]
         self._pose = here
         self._origin_known.set()
 
-    async def _to_world(self, gen: int, pose: Any) -> Odometry:
+    async def _to_world(self, gen: int, xyh: tuple[float, float, float]) -> Odometry:
+        """The SDK's (x, y, heading) of reset generation `gen` in the world frame (waits for that origin)."""
         while gen not in self._origins:  # that generation's rebase is still waiting for its probe
             await self._origin_known.wait()
-        x, y, yaw = compose(self._origins[gen], sdk_pose_to_odometry(pose.x, pose.y, pose.heading))
+        x, y, yaw = compose(self._origins[gen], sdk_pose_to_odometry(*xyh))
         return (x, y, yaw, 0.0)
 
     async def _read_pose(self) -> Odometry | None:
@@ -388,7 +395,7 @@ class Create3Robot(Robot):
         pose = await self._robot.get_position()
         if pose is None:
             return None
-        world = await self._to_world(gen, pose)
+        world = await self._to_world(gen, _sdk_xyh(pose))
         if gen == self._gen:
             self._pose = world
         return world
