@@ -105,14 +105,10 @@ def run_drive(
                     if confirm is not None and not dry_run and not confirm():
                         return DriveResult(reason="declined", steps=0, message="not confirmed: the robot did not move")
                     confirm = None
-                    try:
-                        with stop_on_signal(stopper):
-                            goal_pixel, plan_info = plan_pixel_goal(robot, frames, cfg, target, dry_run=dry_run, on_note=on_note)
-                    except KeyboardInterrupt:
-                        delivered = stopper.stop("after an interrupt while planning")
-                        return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped",
-                                           stops_sent=stopper.sent, stops_undelivered=stopper.undelivered,
-                                           final_stop_delivered=delivered)
+                    planned = _plan_target(robot, frames, cfg, target, dry_run, on_note, stopper)
+                    if isinstance(planned, DriveResult):
+                        return planned
+                    goal_pixel, plan_info = planned
                     first = frames.read()
                 if teleop and goal_pixel is None and not first_frame_path:
                     goal_pixel = NO_GOAL  # a demonstration without a goal pixel: none is recorded
@@ -127,17 +123,36 @@ def run_drive(
                 result = drive(robot, frames, policy, goal_pixel, cfg.robot.safety, oracle=oracle, dry_run=dry_run,
                                confirm=confirm, on_step=on_step, recorder=recorder, first_frame=first, keys=keys,
                                stopper=stopper)
-                if plan_info is not None:
-                    result.extra["plan"] = plan_info
-                if truth is not None:
-                    result.extra["start_geodesic_m"] = round(truth.start_geodesic_m, 3)
-                    result.extra["final_geodesic_m"] = round(truth.geodesic_m(), 3)
-                if recorder is not None and len(recorder):
-                    info = {**_run_info(result, robot.type), "policy": policy.name}
-                    result.episode_index = recorder.save(goal_pixel, info, **_goal_meta(truth, robot if sim else None))
+                _complete(result, robot, policy, goal_pixel, plan_info, truth, recorder, sim)
                 return result
             finally:
                 frames.close()
+
+
+def _plan_target(robot, frames, cfg: Any, target: str, dry_run: bool, on_note: Callable[[str], None],
+                 stopper: StopSender) -> tuple[tuple[float, float], dict] | DriveResult:
+    """`--target`: look around and let the planner pick the pixel goal -> (goal pixel, plan info); Ctrl-C
+    while planning stops the robot and gives the run's result instead."""
+    try:
+        with stop_on_signal(stopper):
+            return plan_pixel_goal(robot, frames, cfg, target, dry_run=dry_run, on_note=on_note)
+    except KeyboardInterrupt:
+        delivered = stopper.stop("after an interrupt while planning")
+        return DriveResult(reason="interrupted", steps=0, message="interrupted while planning: the robot was stopped",
+                           stops_sent=stopper.sent, stops_undelivered=stopper.undelivered, final_stop_delivered=delivered)
+
+
+def _complete(result: DriveResult, robot, policy: PixelGoalPolicy, goal_pixel: tuple[float, float], plan_info: dict | None,
+              truth: SimGoalTruth | None, recorder: DriveRecorder | None, sim: bool) -> None:
+    """Add the plan and (sim) the geodesic distances to the result, and save the run when recording."""
+    if plan_info is not None:
+        result.extra["plan"] = plan_info
+    if truth is not None:
+        result.extra["start_geodesic_m"] = round(truth.start_geodesic_m, 3)
+        result.extra["final_geodesic_m"] = round(truth.geodesic_m(), 3)
+    if recorder is not None and len(recorder):
+        info = {**_run_info(result, robot.type), "policy": policy.name}
+        result.episode_index = recorder.save(goal_pixel, info, **_goal_meta(truth, robot if sim else None))
 
 
 def _policy_by_name(cfg: Any, name: str, device: str, on_note: Callable[[str], None]) -> tuple[Any, PixelGoalPolicy]:
