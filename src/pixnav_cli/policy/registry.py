@@ -13,7 +13,8 @@ from pixnav_cli.policy.checkpoint import resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, PixelGoalPolicy
 from pixnav_cli.policy.runner import CheckpointPolicy
 
-_REGISTRY: dict[str, type] = {}
+#: the baselines by name (each class carries its own `name`); `register_policy` adds more
+_REGISTRY: dict[str, type] = {cls.name: cls for cls in (ExpertPolicy, RandomPolicy, HeuristicPolicy)}
 
 
 def register_policy(name: str):
@@ -25,10 +26,6 @@ def register_policy(name: str):
         return cls
 
     return deco
-
-
-for _cls in (ExpertPolicy, RandomPolicy, HeuristicPolicy):
-    register_policy(_cls.name)(_cls)
 
 
 def baseline_names() -> list[str]:
