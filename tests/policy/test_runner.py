@@ -151,3 +151,22 @@ def test_reckoning_gate_masks_stop_until_most_of_the_guessed_range_is_walked(tin
     above = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_reckoned_fraction=0.5))
     above.reset(frame, (79.5, 10.0))  # above the horizon: Stop only after walking 1 m
     assert above.reckoner.guessed and above.step(frame).action != Action.STOP
+
+
+def test_stop_ahead_walks_the_given_steps_then_stops_and_a_bump_ends_it_early(tiny_cfg):
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that always wants to Stop
+        model.action_head.bias[Action.STOP] = 50.0
+    goal_rgb, gp, rgb = inputs(6)
+    runner = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_ahead_steps=2))
+    runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    outs = [runner.step(rgb[0, i].numpy()) for i in range(3)]
+    assert [o.action for o in outs] == [Action.MOVE_AHEAD, Action.MOVE_AHEAD, Action.STOP]
+    assert all(o.probs[Action.STOP] > 0.99 for o in outs)  # the model's own belief is reported unchanged
+    runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    first = runner.step(rgb[0, 0].numpy())
+    bumped = runner.step(rgb[0, 1].numpy(), collided=True)  # MoveAhead is masked after a bump: Stop now
+    assert (first.action, bumped.action) == (Action.MOVE_AHEAD, Action.STOP)
+    off = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_ahead_steps=0))
+    off.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    assert off.step(rgb[0, 0].numpy()).action == Action.STOP

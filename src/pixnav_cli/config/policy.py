@@ -43,10 +43,15 @@ class RunnerOptions(Section):
                     "first frame, then the executed actions) is farther than this fraction of its first range; "
                     "for a goal at or above the horizon, until 1 m is walked (null = never)",
     )
+    stop_ahead_steps: int | None = Field(
+        None, ge=0, le=16,
+        description="Not in the paper: when the model first chooses Stop, move ahead up to this many steps "
+                    "(ending early at a bump), then Stop (null or 0 = Stop at once)",
+    )
 
 
 #: RunnerOptions fields that mask Stop (not in the paper): a run's config overrides a checkpoint's when set
-STOP_GATES = ("stop_max_distance", "stop_reckoned_fraction")
+STOP_GATES = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps")
 
 
 class ModelConfig(Section):

@@ -59,9 +59,8 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
     if not path.suffix and len(path.parts) == 1:  # a bare name, e.g. "pretrained"
         if str(path) in PRETRAINED:
             raise CheckpointError(
-                f"this install ships no '{path}' weights (none trained here beats the heuristic baseline at both "
-                "levels: docs/policy.md, model card): pass --policy heuristic, or build the CPU candidate with "
-                "`make pretrained` and pass --policy pretrained-out/ft1"
+                f"this install lacks the '{path}' weights (pixnav_cli/assets/{PRETRAINED[str(path)]} is missing): "
+                "reinstall pixnav, or rebuild them with `make pretrained`"
             )
         raise CheckpointError(
             f"no checkpoint named '{path}' (known names: {', '.join(PRETRAINED)}): train one with "
@@ -156,3 +155,28 @@ def checkpoint_hash(path: str | Path) -> str:
     from safetensors.torch import load_file
 
     return _tensor_hash(load_file(str(resolve_checkpoint(path)), device="cpu"))
+
+
+def export_checkpoint(source: str | Path, out: str | Path, **overrides: Any) -> Path:
+    """Write `source`'s weights as one self-contained file `out` (.safetensors, no sidecar), with dotted
+    config overrides applied (e.g. `**{"model.runner.stop_ahead_steps": 2}`); the meta records where it came
+    from. This is how `make pretrained` packages the shipped skill. The tensors (and so the sha256) are unchanged."""
+    from safetensors.torch import save_file
+
+    from pixnav_cli.config import with_overrides
+
+    src = resolve_checkpoint(source)
+    model, cfg, meta = load_checkpoint(src)
+    cfg = with_overrides(cfg, **overrides)
+    meta = {k: v for k, v in meta.items() if k != "path"}
+    meta["exported_from"] = {"path": str(src), "sha256": checkpoint_hash(src), "overrides": overrides}
+    out = Path(out)
+    if out.suffix != ".safetensors":
+        raise CheckpointError(f"export target {out} must end in .safetensors")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = {"format": FORMAT_NAME, "version": str(FORMAT_VERSION),
+              "config": json.dumps(cfg.model_dump(mode="json")), "meta": json.dumps(meta)}
+    tmp = out.with_name(out.name + ".tmp")
+    save_file(_state_dict(model), str(tmp), metadata=header)
+    tmp.replace(out)
+    return out

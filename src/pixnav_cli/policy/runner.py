@@ -35,6 +35,7 @@ class RunnerOutput:
     track: tuple[float, float] | None  # goal pixel (x, y) in this frame, image convention; None without a tracking head
     distance: float | None  # predicted steps remaining to Stop; None without a distance head
     probs: np.ndarray  # (6,) action probabilities after masking (what `action` was chosen from)
+    choice: int | None = None  # the model's own choice (argmax, then options.stop_ahead_steps), before the step budget
 
 
 class PolicyRunner:
@@ -84,6 +85,7 @@ class PolicyRunner:
         self._caches = [{} for _ in self.model.blocks]
         self._last: RunnerOutput | None = None
         self._prev = START_ACTION  # the previous action, for models with model.prev_action
+        self._ahead_left: int | None = None  # steps left of the approach after a Stop (options.stop_ahead_steps)
         cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
         self.reckoner = odometry.DeadReckoner(goal, guessed, acts.forward_m, acts.turn_deg)
@@ -97,7 +99,7 @@ class PolicyRunner:
             raise InputError("PolicyRunner.step before reset: call runner.reset(first_rgb, goal_pixel) first")
         if self.t >= self.max_steps:  # the history is full: the episode is over
             last = self._last
-            return RunnerOutput(int(Action.STOP), last.track, last.distance, last.probs)
+            return RunnerOutput(int(Action.STOP), last.track, last.distance, last.probs, int(Action.STOP))
         if self.t > 0:  # the action executed before this step, as odometry knows it
             self.reckoner.integrate(self._prev, collided)
         out = self._forward(self._frame(rgb))
@@ -115,12 +117,22 @@ class PolicyRunner:
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
-        action = int(np.argmax(probs))
-        if self.t >= min(self.options.step_budget, self.max_steps):
-            action = int(Action.STOP)
-        self._last = RunnerOutput(action, out["track"], out["distance"], probs)
+        choice = self._approach(int(np.argmax(probs)), allowed)
+        action = int(Action.STOP) if self.t >= min(self.options.step_budget, self.max_steps) else choice
+        self._last = RunnerOutput(action, out["track"], out["distance"], probs, choice)
         self._prev = action
         return self._last
+
+    def _approach(self, action: int, allowed: np.ndarray) -> int:
+        """Not in the paper: after the model's first Stop, MoveAhead up to `stop_ahead_steps` times, then Stop."""
+        if self._ahead_left is None:
+            if action != Action.STOP or not self.options.stop_ahead_steps:
+                return action
+            self._ahead_left = self.options.stop_ahead_steps
+        if self._ahead_left == 0 or not allowed[Action.MOVE_AHEAD]:  # done, or a bump ends the approach
+            return int(Action.STOP)
+        self._ahead_left -= 1
+        return int(Action.MOVE_AHEAD)
 
     def _far_by_reckoning(self) -> bool:
         frac = self.options.stop_reckoned_fraction
@@ -209,5 +221,5 @@ class CheckpointPolicy:
         if self.rules is None:  # a robot: the runner's own step budget
             action = out.action
         else:  # the runner's step budget is not the protocol's: take the model's choice (after masking)
-            action = int(Action.STOP) if full else int(np.argmax(out.probs))
+            action = int(Action.STOP) if full else out.choice
         return PolicyDecision(Action(action), out.track, out.distance)
