@@ -73,3 +73,13 @@ def test_an_unknown_policy_is_refused_before_any_house_is_built(cli, runner, tmp
                               "--report", str(tmp_path / "s.json"), "--plot", str(tmp_path / "s.png")])
     assert res.exit_code == 2 and "no checkpoint named 'no-such-weights'" in res.output
     assert "cameras:" not in res.output and not (tmp_path / "s.json").exists()
+
+
+def test_sweep_camera_without_a_policy_flag_runs_the_shipped_skill(runner, cli, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # as typed: the report and plot land in the working directory
+    result = runner.invoke(cli, ["sweep-camera", "--height", "0.48", "--episodes", "1", "--level", "1-3",
+                                 "--houses", "1", "--max-steps", "6"])
+    assert result.exit_code == 0, result.output
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["policy"]["name"] == "pretrained" and data["policy"]["kind"] == "checkpoint"
+    assert data["policy"]["runner_options"]["stop_ahead_steps"] == 2 and (tmp_path / "sweep.png").is_file()

@@ -6,7 +6,15 @@ from safetensors.torch import save_file
 
 from pixnav_cli.config import with_overrides
 from pixnav_cli.errors import CheckpointError
-from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint, save_checkpoint
+from pixnav_cli.policy import checkpoint as ckpt_mod
+from pixnav_cli.policy.checkpoint import (
+    checkpoint_hash,
+    export_checkpoint,
+    load_checkpoint,
+    read_header,
+    resolve_checkpoint,
+    save_checkpoint,
+)
 from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
 
 
@@ -62,3 +70,29 @@ def test_foreign_and_corrupt_files_are_refused(tmp_path):
     with pytest.raises(CheckpointError, match="not a readable safetensors"):
         load_checkpoint(tmp_path / "junk.safetensors")
 
+
+
+def test_export_writes_one_file_with_the_same_weights_and_the_overrides(tiny_cfg, tmp_path):
+    torch.manual_seed(1)
+    model = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model))
+    src = save_checkpoint(tmp_path / "run" / "best", model, tiny_cfg, {"step": 7})
+    out = export_checkpoint(tmp_path / "run", tmp_path / "ship" / "skill.safetensors", **{"model.runner.stop_ahead_steps": 2})
+    assert sorted(p.name for p in out.parent.iterdir()) == ["skill.safetensors"]  # no sidecar, no temp file
+    assert checkpoint_hash(out) == checkpoint_hash(src)
+    cfg, meta = read_header(out)
+    assert cfg.model.runner.stop_ahead_steps == 2 and meta["step"] == 7
+    assert meta["exported_from"] == {"path": str(src), "sha256": checkpoint_hash(src),
+                                     "overrides": {"model.runner.stop_ahead_steps": 2}}
+    with pytest.raises(CheckpointError, match="must end in .safetensors"):
+        export_checkpoint(src, tmp_path / "skill.bin")
+
+
+def test_the_shipped_pretrained_skill_loads_and_a_missing_one_names_the_fix(monkeypatch, tmp_path):
+    path = resolve_checkpoint("pretrained")
+    assert path.name == "pretrained.safetensors" and path.parent.name == "assets"
+    assert path.stat().st_size < 20 * 2**20  # the package limit for shipped weights
+    model, cfg, meta = load_checkpoint("pretrained")
+    assert cfg.model.runner.stop_ahead_steps == 2 and meta["exported_from"]["sha256"] == checkpoint_hash(path)
+    monkeypatch.setattr(ckpt_mod, "pretrained_path", lambda name: None)  # an install without the file
+    with pytest.raises(CheckpointError, match="make pretrained"):
+        resolve_checkpoint("pretrained")
