@@ -4,6 +4,7 @@ committed episode changed."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -112,13 +113,20 @@ def test_a_killed_writer_leaves_no_lock(tmp_path):
 
 def test_ctrl_c_with_workers_exits_130_and_keeps_what_was_committed(tmp_path, reference):
     out = tmp_path / "c.zarr"
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}  # a hang below dumps every thread's stack on SIGABRT
     proc = subprocess.Popen(gen_cmd(out, 500, "--workers", "2", sets=(*CHUNKS, "gen.flush_frames=1")),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 120
     while time.time() < deadline and _committed(out) < 2:
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 130
+    try:
+        _, err = proc.communicate(timeout=30)  # read stderr while waiting: a full pipe must not block it
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)
+        _, err = proc.communicate(timeout=30)
+        pytest.fail(f"gen did not exit within 30 s of Ctrl-C; its stacks:\n{err[-6000:]}")
+    assert proc.returncode == 130, err[-2000:]
     assert not _held(out)
     got, ref = snapshot(out), snapshot(reference)
     e = min(len(got["meta/episode_ends"]), EPISODES)
