@@ -114,8 +114,14 @@ def test_a_killed_writer_leaves_no_lock(tmp_path):
 def test_ctrl_c_with_workers_exits_130_and_keeps_what_was_committed(tmp_path, reference):
     out = tmp_path / "c.zarr"
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}  # a hang below dumps every thread's stack on SIGABRT
-    proc = subprocess.Popen(gen_cmd(out, 500, "--workers", "2", sets=(*CHUNKS, "gen.flush_frames=1")),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    # An ignored SIGINT stays ignored across exec, and a shell ignores it for `make test &`: hand the child a
+    # default disposition (exec resets a handled signal to default), as a terminal's Ctrl-C would find it.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(gen_cmd(out, 500, "--workers", "2", sets=(*CHUNKS, "gen.flush_frames=1")),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     deadline = time.time() + 120
     while time.time() < deadline and _committed(out) < 2:
         time.sleep(0.05)
