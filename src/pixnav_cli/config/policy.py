@@ -50,8 +50,8 @@ class RunnerOptions(Section):
     )
 
 
-#: RunnerOptions fields that mask Stop (not in the paper): a run's config overrides a checkpoint's when set
-STOP_GATES = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps")
+#: RunnerOptions fields about Stop (not in the paper): a run's config overrides a checkpoint's when set
+STOP_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps")
 
 
 class ModelConfig(Section):

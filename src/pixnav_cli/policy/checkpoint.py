@@ -87,22 +87,27 @@ def _tensor_hash(tensors: dict) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(stem: str | Path, model, cfg: PixnavConfig, meta: dict[str, Any] | None = None) -> Path:
-    """Write STEM.safetensors and STEM.json atomically (temp file + rename); returns the .safetensors path."""
+def _write_weights(path: Path, tensors: dict, cfg: PixnavConfig, meta: dict[str, Any]) -> Path:
+    """`path` (.safetensors) with the checkpoint header, atomically (temp file + rename)."""
     from safetensors.torch import save_file
 
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"format": FORMAT_NAME, "version": str(FORMAT_VERSION),
+              "config": json.dumps(cfg.model_dump(mode="json")), "meta": json.dumps(meta)}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(tensors, str(tmp), metadata=header)
+    tmp.replace(path)
+    return path
+
+
+def save_checkpoint(stem: str | Path, model, cfg: PixnavConfig, meta: dict[str, Any] | None = None) -> Path:
+    """Write STEM.safetensors and STEM.json atomically (temp file + rename); returns the .safetensors path."""
     stem = stem_of(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
     tensors = _state_dict(model)
     meta = dict(meta or {})
-    config_json = json.dumps(cfg.model_dump(mode="json"))
-    header = {"format": FORMAT_NAME, "version": str(FORMAT_VERSION), "config": config_json, "meta": json.dumps(meta)}
-    weights = stem.with_name(stem.name + ".safetensors")
-    tmp = weights.with_name(weights.name + ".tmp")
-    save_file(tensors, str(tmp), metadata=header)
-    tmp.replace(weights)
+    weights = _write_weights(stem.with_name(stem.name + ".safetensors"), tensors, cfg, meta)
     info = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "sha256": _tensor_hash(tensors), "meta": meta,
-            "config": json.loads(config_json)}
+            "config": cfg.model_dump(mode="json")}
     sidecar = stem.with_name(stem.name + ".json")
     sidecar.with_name(sidecar.name + ".tmp").write_text(json.dumps(info, indent=2))
     sidecar.with_name(sidecar.name + ".tmp").replace(sidecar)
@@ -161,22 +166,14 @@ def export_checkpoint(source: str | Path, out: str | Path, **overrides: Any) -> 
     """Write `source`'s weights as one self-contained file `out` (.safetensors, no sidecar), with dotted
     config overrides applied (e.g. `**{"model.runner.stop_ahead_steps": 2}`); the meta records where it came
     from. This is how `make pretrained` packages the shipped skill. The tensors (and so the sha256) are unchanged."""
-    from safetensors.torch import save_file
-
     from pixnav_cli.config import with_overrides
 
-    src = resolve_checkpoint(source)
-    model, cfg, meta = load_checkpoint(src)
-    cfg = with_overrides(cfg, **overrides)
-    meta = {k: v for k, v in meta.items() if k != "path"}
-    meta["exported_from"] = {"path": str(src), "sha256": checkpoint_hash(src), "overrides": overrides}
     out = Path(out)
     if out.suffix != ".safetensors":
         raise CheckpointError(f"export target {out} must end in .safetensors")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    header = {"format": FORMAT_NAME, "version": str(FORMAT_VERSION),
-              "config": json.dumps(cfg.model_dump(mode="json")), "meta": json.dumps(meta)}
-    tmp = out.with_name(out.name + ".tmp")
-    save_file(_state_dict(model), str(tmp), metadata=header)
-    tmp.replace(out)
-    return out
+    src = resolve_checkpoint(source)
+    model, cfg, meta = load_checkpoint(src)  # loading checks the weights against their config
+    tensors = _state_dict(model)
+    meta = {k: v for k, v in meta.items() if k != "path"}
+    meta["exported_from"] = {"path": str(src), "sha256": _tensor_hash(tensors), "overrides": overrides}
+    return _write_weights(out, tensors, with_overrides(cfg, **overrides), meta)

@@ -22,7 +22,7 @@ import numpy as np
 from pixnav_cli import odometry
 from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.config.policy import STOP_GATES, RunnerOptions
+from pixnav_cli.config.policy import STOP_OPTIONS, RunnerOptions
 from pixnav_cli.config.sim import CameraConfig
 from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
@@ -178,7 +178,7 @@ class CheckpointPolicy:
 
     Under episode rules (an evaluation's protocol) the rules' collision rule goes to the runner and the
     episode loop, not the runner, applies step limits and forced stops (so `max_steps` means the same for
-    every policy); each Stop gate is the checkpoint's unless this run's config sets one; torch runs one
+    every policy); each Stop option is the checkpoint's unless this run's config sets one; torch runs one
     thread (one per worker: identical numbers for any --workers). Without rules (a robot) the checkpoint's
     own runner options hold, its step budget included."""
 
@@ -196,9 +196,9 @@ class CheckpointPolicy:
         self.runner = PolicyRunner.load(self.path, device=device)
         if rules is not None:
             mine, theirs = cfg.model.runner, self.runner.cfg.model.runner
-            gates = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in STOP_GATES}
+            stops = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in STOP_OPTIONS}
             self.runner.options = RunnerOptions(forbid_ahead_after_collision=rules.forbid_ahead_after_collision,
-                                                step_budget=self.runner.max_steps, **gates)
+                                                step_budget=self.runner.max_steps, **stops)
         self.camera = cfg.camera  # this run's camera (a sweep or a robot changes it), not the checkpoint's
 
     @cached_property
