@@ -106,6 +106,7 @@ def ray_cluster(tmp_path_factory):
     """A real single-node Ray cluster on 127.0.0.1 with 2 CPUs (`ray start --head --block`), stopped at the
     end of the session; yields its address (HOST:PORT)."""
     import os
+    import secrets
     import shutil
     import signal
     import socket
@@ -119,6 +120,12 @@ def ray_cluster(tmp_path_factory):
     port = free_port()
     address = f"127.0.0.1:{port}"
     log = tmp_path_factory.mktemp("ray") / "head.log"
+    # Ray >= 2.61 turns token authentication on by default: the head and this process (the driver, and the
+    # pixnav processes the tests start) share one throwaway token through the environment, never ~/.ray
+    token = secrets.token_hex(32)
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")}
+    os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+    os.environ["RAY_AUTH_TOKEN"] = token
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     env.pop("RAY_ADDRESS", None)
     with open(log, "w") as fh:
@@ -143,6 +150,11 @@ def ray_cluster(tmp_path_factory):
             proc.wait(30)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
         # ray start records the cluster for later ray.init() calls without an address; it is gone now
         current = Path("/tmp/ray/ray_current_cluster")
         try:

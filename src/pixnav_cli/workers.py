@@ -217,6 +217,9 @@ class RayPool:
                          configure_logging=True)
             except (ConnectionError, ValueError, RuntimeError) as exc:
                 where = address or "a local cluster"
+                if "token" in str(exc).lower():  # Ray >= 2.61 clusters require a token by default
+                    raise WorkerError(f"the Ray cluster at {where} needs its authentication token: run `ray get-auth-token` "
+                                      "on its head node and put the token in ~/.ray/auth_token here (or set RAY_AUTH_TOKEN)") from None
                 raise WorkerError(f"cannot join the Ray cluster at {where} ({str(exc).splitlines()[0][:120]}): start one "
                                   "with `ray start --head`, or check --ray-address") from None
         self._task = ray.remote(num_cpus=cpus_per_task, max_retries=max_retries, retry_exceptions=False)(_ray_call)

@@ -88,6 +88,21 @@ def test_resume_after_killing_the_ray_driver(ray_cluster, local8, tmp_path):
     assert_same_store(local8, path)
 
 
+def test_joining_without_the_clusters_token_is_one_line_naming_the_fix(ray_cluster, tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH_TOKEN")}
+    env["HOME"] = str(tmp_path)  # no ~/.ray/auth_token either
+    cmd = [sys.executable, "-m", "pixnav_cli", *sum((["--set", s] for s in SMALL), []), "gen", "--episodes", "2",
+           "--out", str(tmp_path / "never.zarr"), "--executor", "ray", "--ray-address", ray_cluster]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    import ray
+
+    if tuple(int(p) for p in ray.__version__.split(".")[:2]) < (2, 61):
+        pytest.skip(f"ray {ray.__version__} has no token authentication")
+    assert res.returncode == 2, res.stderr
+    assert "ray get-auth-token" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "never.zarr").exists()
+
+
 def test_eval_and_sweep_on_ray_equal_local(ray_cluster, tiny_checkpoint):
     cfg = eval_cfg(**{"eval.episodes": 2, "eval.max_steps": 8, "eval.houses": 2, "eval.workers": 2})
     for policy in ("heuristic", str(tiny_checkpoint)):

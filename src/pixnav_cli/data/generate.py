@@ -15,6 +15,7 @@ import os
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -208,18 +209,19 @@ def _blocks(cfg: PixnavConfig, first_attempt: int) -> Iterator[tuple[int, int]]:
 
 
 def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int, wanted: Callable[[], int] | None = None,
-                     learner: LearnerSource | None = None) -> Iterator[AttemptResult]:
-    """Attempt results in attempt order; blocks run ahead in a bounded window of workers (or Ray tasks).
-    `wanted()` is how many episodes are still needed: blocks are not started beyond that many attempts in
-    flight (an attempt yields at most one episode), so the end of a run computes no attempts it throws away."""
+                     learner: LearnerSource | None = None, ray_pool=None) -> Iterator[AttemptResult]:
+    """Attempt results in attempt order; blocks run ahead in a bounded window of workers (or of Ray tasks
+    on `ray_pool`, already joined). `wanted()` is how many episodes are still needed: blocks are not started
+    beyond that many attempts in flight (an attempt yields at most one episode), so the end of a run
+    computes no attempts it throws away."""
     blocks = _blocks(cfg, first_attempt)
-    if workers <= 1 and cfg.executor.kind == "local":  # in this process, one attempt at a time
+    if workers <= 1 and ray_pool is None:  # in this process, one attempt at a time
         for start, stop in blocks:
             for i in range(start, stop):
                 yield run_attempt(cfg, i, learner)
         return
     cfg_json = cfg.model_dump_json()
-    with open_pool(cfg.executor, workers) as pool:
+    with nullcontext(ray_pool) if ray_pool is not None else open_pool(cfg.executor, workers) as pool:
         ahead = 2 * (cfg.gen.workers or pool.cpus)  # on Ray, gen.workers: 0 means the cluster's CPUs
         window: list[tuple[int, int]] = []  # (task id, attempts in it)
 
@@ -256,11 +258,19 @@ def generate(
     """Generate `cfg.gen.episodes` expert episodes into the store at `out`, a directory or an s3:// URL
     (see module docstring)."""
     loc = store_location(out)
-    out = loc.path
     target = cfg.gen.episodes
     check_resume_force(resume, force)
     relabel = relabel_attrs(cfg, learner)  # checks the checkpoint before any work starts
     check_executor(cfg.executor)
+    # a Ray cluster is joined before the store is touched: a cluster that cannot be joined leaves nothing behind
+    with open_pool(cfg.executor, 0) if cfg.executor.kind == "ray" else nullcontext() as ray_pool:
+        return _generate(cfg, loc, target, resume=resume, force=force, progress=progress, learner=learner,
+                         relabel=relabel, ray_pool=ray_pool)
+
+
+def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool, progress, learner, relabel,
+              ray_pool) -> GenStats:
+    out = loc.path
     if resume and loc.exists():
         store = TrajectoryStore.open(loc)
         stored = generation_fingerprint(store.config)
@@ -295,7 +305,8 @@ def generate(
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
     try:
-        for res in _ordered_results(cfg, first, workers, wanted=lambda: target - stats.episodes, learner=learner):
+        for res in _ordered_results(cfg, first, workers, wanted=lambda: target - stats.episodes, learner=learner,
+                                    ray_pool=ray_pool):
             stats.attempts += 1
             stats.renders += res.renders
             if res.record is None:
