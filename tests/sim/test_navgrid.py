@@ -113,3 +113,23 @@ def test_batched_queries_equal_one_at_a_time(grid):
 
     batched = grid.segments_free(a, ends)
     assert list(batched) == [reference(b) for b in ends] and batched.any() and not batched.all()
+
+
+def test_a_bounded_field_is_exact_up_to_its_limit_and_never_serves_a_farther_request(grid):
+    rng = np.random.default_rng(3)
+    start = grid.sample(rng)
+    limit = 3.0
+    bounded = grid.distance_field(start, limit_m=limit).copy()
+    grid._fields.clear()
+    full = grid.distance_field(start)
+    near = full <= limit
+    assert near.any() and np.isfinite(full[~near]).any()  # the house reaches past the limit
+    assert np.array_equal(bounded[near], full[near])  # bit for bit, not approximately
+    assert np.all(bounded[~near] > limit)  # farther cells read inf (or their exact value just past the limit)
+    grid._fields.clear()
+    grid.distance_field(start, limit_m=limit)  # cached bounded: an unbounded request must not get it
+    assert np.array_equal(grid.distance_field(start), full)
+    assert np.array_equal(grid.distance_field(start, limit_m=1.0), full)  # the cached unbounded one serves a nearer limit
+    far = grid.sample(rng)  # a path to `start` needs predecessors, which the cached field lacks: it is recomputed
+    path = grid.shortest_path(far, start)
+    assert len(path) >= 2 and np.allclose(path[0], far) and np.allclose(path[-1], start)

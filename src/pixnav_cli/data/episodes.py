@@ -101,7 +101,8 @@ def sample_goal(rng: np.random.Generator, obs, cfg: PixnavConfig, pose: AgentPos
     objects_only = rng.random() < OBJECT_PIXEL_SHARE
     pix, pts = _goal_candidates(rng, obs, cfg, pose, 4 * tries, objects_only)
     start = np.array([pose.x, pose.y])
-    from_start = grid.distance_field(start)  # one Dijkstra for all candidates (geodesics are symmetric)
+    # one Dijkstra for all candidates (geodesics are symmetric), stopped at the range's end
+    from_start = grid.distance_field(start, limit_m=hi)
     snapped, found = grid.nearest_navigable_many(pts[:, :2], max_dist_m=MAX_GOAL_SNAP_M)
     keep = np.flatnonzero(found).tolist()
     if not keep:

@@ -39,7 +39,7 @@ class NavGrid:
         self.largest = labels == int(np.argmax(sizes)) if n else np.zeros_like(free)
         self._graph = None
         self._index = None
-        self._fields: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._fields: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray | None, float]] = OrderedDict()
 
     # ------------------------------------------------------------------------------------- building
     @classmethod
@@ -178,22 +178,29 @@ class NavGrid:
             b = self.free[np.clip(ys + sy, 0, H - 1), np.clip(xs + dx, 0, W - 1)]
         return a & b
 
-    def _field(self, goal_cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """(distance (H, W) metres, predecessor (H, W) flat cell index or -1) from a navigable cell."""
-        if goal_cell in self._fields:
+    def _field(self, goal_cell: tuple[int, int], limit_m: float = np.inf, parents: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """(distance (H, W) metres, predecessor (H, W) flat cell index or -1, or None unless `parents`) from a
+        navigable cell. Dijkstra stops at `limit_m`: cells farther read inf; every value up to it is exact
+        (the same as an unbounded run: a longer path cannot improve a shorter one)."""
+        hit = self._fields.get(goal_cell)
+        if hit is not None and hit[2] >= limit_m and (hit[1] is not None or not parents):
             self._fields.move_to_end(goal_cell)
-            return self._fields[goal_cell]
+            return hit[0], hit[1]
         if self._graph is None:
             self._build_graph()
         src = self._index[goal_cell]
-        dist, pred = dijkstra(self._graph, directed=False, indices=src, return_predecessors=True)
+        out = dijkstra(self._graph, directed=False, indices=src, return_predecessors=parents, limit=limit_m)
+        dist, pred = out if parents else (out, None)
         H, W = self.free.shape
         field = np.full((H, W), np.inf)
         field[self._cells[:, 0], self._cells[:, 1]] = dist
-        parent = np.full((H, W), -1, np.int64)
-        ok = pred >= 0
-        parent[self._cells[ok, 0], self._cells[ok, 1]] = self._cells[pred[ok], 0] * W + self._cells[pred[ok], 1]
-        self._fields[goal_cell] = (field, parent)
+        parent = None
+        if parents:
+            parent = np.full((H, W), -1, np.int64)
+            ok = pred >= 0
+            parent[self._cells[ok, 0], self._cells[ok, 1]] = self._cells[pred[ok], 0] * W + self._cells[pred[ok], 1]
+        self._fields[goal_cell] = (field, parent, limit_m)
+        self._fields.move_to_end(goal_cell)
         if len(self._fields) > _CACHE:
             self._fields.popitem(last=False)
         return field, parent
@@ -205,16 +212,18 @@ class NavGrid:
         ij = self.to_cell(p)
         return p, (int(ij[0]), int(ij[1])), float(np.linalg.norm(np.asarray(xy, float) - p))
 
-    def distance_field(self, goal_xy) -> np.ndarray:
+    def distance_field(self, goal_xy, limit_m: float | None = None) -> np.ndarray:
         """(H, W) geodesic distance in metres from every cell centre to goal_xy; inf where unreachable.
 
         A goal off the navigable area is first moved to its nearest navigable cell (that offset is added).
-        The last few fields are cached, so repeated calls for one goal are cheap; do not modify the result."""
+        With `limit_m`, Dijkstra stops there (faster on a large house): every value up to `limit_m` is exact,
+        cells farther may read inf. The last few fields are cached, so repeated calls for one goal are cheap;
+        do not modify the result."""
         s = self._snap(goal_xy)
         if s is None:
             return np.full(self.free.shape, np.inf)
         goal, cell, off = s
-        field, _ = self._field(cell)
+        field, _ = self._field(cell, np.inf if limit_m is None else float(limit_m))
         center = self.to_world(cell)
         return field + off + float(np.linalg.norm(goal - center))
 
@@ -243,7 +252,7 @@ class NavGrid:
         (pa, ca, _), (pb, cb, _) = sa, sb
         if ca == cb:
             return np.stack([pa, pb])
-        field, parent = self._field(cb)
+        field, parent = self._field(cb, parents=True)
         if not np.isfinite(field[ca]):
             return np.zeros((0, 2))
         W = self.free.shape[1]
