@@ -3,8 +3,9 @@
 From the camera calibration and the goal pixel in the first frame, `goal_guess` places the goal on the
 floor plane (the pixel's ray meets a flat floor; a fixed range for pixels at or above the horizon).
 `DeadReckoner` then integrates the executed actions (a MoveAhead that collided is taken not to have
-moved) and says where that guess lies from the robot now. The heuristic policy walks by it; with
-`model.dead_reckoning` (not in the paper) the learned policy sees the same vector on every token.
+moved) and says where that guess lies from the robot now. `GuessWalker` walks to it: the heuristic policy,
+and what a learned model hands over to when it is lost (`model.runner.handover_after`, not in the paper);
+with `model.dead_reckoning` (not in the paper) the learned policy sees the same vector on every token.
 """
 
 from __future__ import annotations
@@ -19,6 +20,12 @@ from pixnav_cli.actions import Action
 DEFAULT_RANGE_M = 3.0
 #: the farthest floor-plane guess, metres
 MAX_RANGE_M = 6.0
+#: the goal guess counts as reached this close, metres (the heuristic's Stop)
+ARRIVE_M = 0.6
+#: a bump while facing the goal guess counts as arrival once this share of its range is left
+ARRIVE_FRACTION = 0.5
+#: most turns of one sidestep after a bump
+SIDESTEP_MAX_TURNS = 5
 #: walked toward a fixed-range guess before one may take it as reached, metres
 GUESSED_ARRIVE_WALK_M = 1.0
 #: features per step (see DeadReckoner.features) and the metres that scale them to about [-1, 1]
@@ -70,6 +77,56 @@ class DeadReckoner:
         s = FEATURE_SCALE_M
         c, n = math.cos(bearing), math.sin(bearing)
         return np.array([dist * c / s, dist * n / s, dist / s, c, n, float(self.guessed)], np.float32)
+
+
+class GuessWalker:
+    """Walks to the goal guess by dead reckoning alone: the heuristic policy's decisions, which a learned
+    model's runner can also hand over to (`model.runner.handover_after`).
+
+    It turns toward the guess and walks; it stops when the guess is within ARRIVE_M, or on a bump while
+    facing the guess with at most ARRIVE_FRACTION of its range left (for a fixed-range guess: after walking
+    GUESSED_ARRIVE_WALK_M), because goals lie on surfaces. Other bumps make it sidestep: turns toward the
+    guess's side, one more for each bump that did not get it free (up to SIDESTEP_MAX_TURNS), then two
+    steps ahead. Three free steps ahead in a row reset the bump count. Call `observe` with each executed
+    action, then `decide`."""
+
+    FREE_MOVES_RESET = 3
+
+    def __init__(self, goal: np.ndarray, guessed: bool, forward_m: float, turn_deg: float):
+        self.reckoner = DeadReckoner(goal, guessed, forward_m, turn_deg)
+        self.range0 = float(np.hypot(*goal))
+        self.bumps, self.free_moves = 0, 0
+        self.arrived = False
+        self.queue: list[Action] = []
+
+    def observe(self, action: int, collided: bool) -> None:
+        """Account for the executed `action` and whether it collided."""
+        self.reckoner.integrate(action, collided)
+        self.arrived = False
+        if action != Action.MOVE_AHEAD:
+            return
+        if not collided:
+            self.free_moves += 1
+            if self.free_moves >= self.FREE_MOVES_RESET:
+                self.bumps = 0
+            return
+        dist, bearing = self.reckoner.to_goal()
+        near = dist <= ARRIVE_FRACTION * self.range0 or (self.reckoner.guessed and self.range0 - dist >= GUESSED_ARRIVE_WALK_M)
+        self.arrived = abs(bearing) <= self.reckoner.turn and near
+        if not self.arrived:  # sidestep, wider after each bump that did not get it free
+            self.bumps, self.free_moves = self.bumps + 1, 0
+            side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
+            self.queue = [side] * min(1 + self.bumps, SIDESTEP_MAX_TURNS) + [Action.MOVE_AHEAD, Action.MOVE_AHEAD]
+
+    def decide(self) -> Action:
+        dist, bearing = self.reckoner.to_goal()
+        if dist <= ARRIVE_M or self.arrived:
+            return Action.STOP
+        if self.queue:
+            return self.queue.pop(0)
+        if abs(bearing) > self.reckoner.turn / 2:
+            return Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+        return Action.MOVE_AHEAD
 
 
 def episode_features(goal_pixel, width: int, height: int, camera_height_m: float, hfov_deg: float, forward_m: float,

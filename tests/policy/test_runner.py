@@ -170,3 +170,38 @@ def test_stop_ahead_walks_the_given_steps_then_stops_and_a_bump_ends_it_early(ti
     off = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_ahead_steps=0))
     off.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
     assert off.step(rgb[0, 0].numpy()).action == Action.STOP
+
+
+
+
+def test_handover_walks_by_the_goal_guess_once_the_model_moved_nowhere_for_the_given_actions(tiny_cfg):
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that dithers on the spot: it has lost the goal
+        model.action_head.bias[Action.TURN_LEFT] = 50.0
+    frame = np.zeros((120, 160, 3), np.uint8)
+    goal = (79.5, 100.0)  # straight ahead on the floor, about 2 m
+    runner = PolicyRunner(model, tiny_cfg, options=RunnerOptions(handover_after=3))
+    runner.reset(frame, goal)
+    acts = []
+    while not acts or acts[-1] != Action.STOP:
+        assert len(acts) < 30, acts
+        acts.append(runner.step(frame).action)
+        runner.executed(acts[-1])
+    assert acts[:3] == [Action.TURN_LEFT] * 3 and runner.handed_over_at == 4  # three actions of its own
+    # then the heuristic's walk: back toward the guess (90 deg right of it now), ahead, Stop within 0.6 m
+    assert acts[3:6] == [Action.TURN_RIGHT] * 3 and set(acts[6:-1]) == {Action.MOVE_AHEAD}
+    assert runner.reckoner.to_goal()[0] <= 0.6
+    assert runner.step(frame).probs[Action.TURN_LEFT] > 0.99  # the model's own belief is reported unchanged
+    with torch.no_grad():  # a model that walks freely is never handed over
+        model.action_head.bias[Action.TURN_LEFT] = 0.0
+        model.action_head.bias[Action.MOVE_AHEAD] = 50.0
+    runner.reset(frame, goal)
+    assert all(runner.step(frame).action == Action.MOVE_AHEAD for _ in range(6)) and runner.handed_over_at is None
+    runner.reset(frame, goal)  # ... but one that keeps bumping is, and the walk sidesteps
+    acts = [runner.step(frame, collided=i > 0).action for i in range(4)]
+    assert runner.handed_over_at is not None and acts[3] in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    off = PolicyRunner(model, tiny_cfg)
+    off.reset(frame, goal)
+    for i in range(8):
+        off.step(frame, collided=i > 0)
+    assert off.handed_over_at is None

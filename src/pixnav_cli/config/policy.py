@@ -48,10 +48,16 @@ class RunnerOptions(Section):
         description="Not in the paper: when the model first chooses Stop, move ahead up to this many steps "
                     "(ending early at a bump), then Stop (null or 0 = Stop at once)",
     )
+    handover_after: int | None = Field(
+        None, ge=2, le=64,
+        description="Not in the paper: when the last this many actions moved the robot nowhere (no MoveAhead that "
+                    "did not bump: the model is lost, dithers or keeps bumping), hand the rest of the episode to the "
+                    "heuristic's walk to the dead-reckoned goal guess (odometry.GuessWalker) (null = never)",
+    )
 
 
-#: RunnerOptions fields about Stop (not in the paper): a run's config overrides a checkpoint's when set
-STOP_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps")
+#: RunnerOptions fields not in the paper (about Stop and handing over): a run's config overrides a checkpoint's when set
+RUN_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after")
 
 
 class ModelConfig(Section):

@@ -94,12 +94,6 @@ class RandomPolicy:
         return PolicyDecision(Action(int(choices[self.rng.integers(len(choices))])))
 
 
-#: the heuristic stops when its dead-reckoned goal is this close, metres
-HEURISTIC_STOP_M = 0.6
-#: a collision while facing the goal guess counts as arrival once this share of its range is left
-HEURISTIC_ARRIVE_FRACTION = 0.5
-
-
 class HeuristicPolicy:
     """Bearing-and-range dead reckoning from the goal pixel alone: the no-learning reference.
 
@@ -128,46 +122,19 @@ class HeuristicPolicy:
 
     def describe(self) -> dict:
         return {"name": self.name, "kind": "baseline", "privileged": False, "uses": "first RGB frame size + goal pixel + camera calibration + own actions",
-                "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": HEURISTIC_STOP_M}
+                "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": odometry.ARRIVE_M}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         h, w = start.first_rgb.shape[:2]
         goal, guessed = odometry.goal_guess(start.goal_pixel, w, h, self.cam.height_m, self.cam.hfov_deg)
-        self.reckoner = odometry.DeadReckoner(goal, guessed, self.fwd, math.degrees(self.turn))
-        self.range0 = float(np.hypot(*goal))
-        self.range_guessed = guessed
-        self.bumps, self.free_moves = 0, 0
+        self.walker = odometry.GuessWalker(goal, guessed, self.fwd, math.degrees(self.turn))
         self.last: Action | None = None
-        self.queue: list[Action] = []
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
         if self.last is not None:
-            self.reckoner.integrate(self.last, collided)
-        dist, bearing = self.reckoner.to_goal()
-        bumped = collided and self.last == Action.MOVE_AHEAD
-        if self.last == Action.MOVE_AHEAD and not collided:
-            self.free_moves += 1
-            if self.free_moves >= 3:
-                self.bumps = 0
-        # goals lie on surfaces: bumping into something while heading for the goal guess means arriving
-        # once most of the guessed range is walked (or, for a guessed range, after a metre)
-        walked = self.range0 - dist
-        near = dist <= HEURISTIC_ARRIVE_FRACTION * self.range0 or (self.range_guessed and walked >= odometry.GUESSED_ARRIVE_WALK_M)
-        arrived = bumped and abs(bearing) <= self.turn and near
-        if bumped and not arrived:  # sidestep, wider after each bump that did not get it free
-            self.bumps, self.free_moves = self.bumps + 1, 0
-            side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
-            self.queue = [side] * min(1 + self.bumps, 5) + [Action.MOVE_AHEAD, Action.MOVE_AHEAD]
-        if dist <= HEURISTIC_STOP_M or arrived:
-            action = Action.STOP
-        elif self.queue:
-            action = self.queue.pop(0)
-        elif abs(bearing) > self.turn / 2:
-            action = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
-        else:
-            action = Action.MOVE_AHEAD
-        self.last = action
-        return PolicyDecision(action)
+            self.walker.observe(self.last, collided)
+        self.last = self.walker.decide()
+        return PolicyDecision(self.last)
 
 
 class ScriptedPolicy:

@@ -175,5 +175,8 @@ def export_checkpoint(source: str | Path, out: str | Path, **overrides: Any) -> 
     model, cfg, meta = load_checkpoint(src)  # loading checks the weights against their config
     tensors = _state_dict(model)
     meta = {k: v for k, v in meta.items() if k != "path"}
-    meta["exported_from"] = {"path": str(src), "sha256": _tensor_hash(tensors), "overrides": overrides}
+    source_record = {"path": str(src), "sha256": _tensor_hash(tensors), "overrides": overrides}
+    if "exported_from" in meta:  # an export of an export: keep the whole lineage
+        source_record["previous"] = meta["exported_from"]
+    meta["exported_from"] = source_record
     return _write_weights(out, tensors, with_overrides(cfg, **overrides), meta)

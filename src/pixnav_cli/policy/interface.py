@@ -28,7 +28,7 @@ class PolicyDecision:
     action: Action
     track: tuple[float, float] | None = None  # predicted goal pixel (x, y) in this frame
     distance: float | None = None  # predicted steps to Stop
-    note: str | None = None  # why the policy gave up, if it did (recorded in the result row)
+    note: str | None = None  # why the policy gave up or handed over, if it did (the last one is recorded in the result row)
 
 
 @dataclass

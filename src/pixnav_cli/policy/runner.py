@@ -22,7 +22,7 @@ import numpy as np
 from pixnav_cli import odometry
 from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.config.policy import STOP_OPTIONS, RunnerOptions
+from pixnav_cli.config.policy import RUN_OPTIONS, RunnerOptions
 from pixnav_cli.config.sim import CameraConfig
 from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
@@ -88,8 +88,11 @@ class PolicyRunner:
         self._ahead_left: int | None = None  # steps left of the approach after a Stop (options.stop_ahead_steps)
         cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
-        self.reckoner = odometry.DeadReckoner(goal, guessed, acts.forward_m, acts.turn_deg)
-        self._range0 = float(np.hypot(*goal))
+        self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg)  # options.handover_after
+        self.reckoner = self.walker.reckoner
+        self._range0 = self.walker.range0
+        self._still = 0  # actions in a row that moved the robot nowhere
+        self.handed_over_at: int | None = None  # the step (1-based) the goal-guess walk took over (options.handover_after)
         self.t = 0
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False) -> RunnerOutput:
@@ -101,7 +104,8 @@ class PolicyRunner:
             last = self._last
             return RunnerOutput(int(Action.STOP), last.track, last.distance, last.probs, int(Action.STOP))
         if self.t > 0:  # the action executed before this step, as odometry knows it
-            self.reckoner.integrate(self._prev, collided)
+            self.walker.observe(self._prev, collided)
+            self._still = 0 if self._prev == Action.MOVE_AHEAD and not collided else self._still + 1
         out = self._forward(self._frame(rgb))
         self.t += 1
         allowed = np.ones(NUM_ACTIONS, dtype=bool) if action_mask is None else np.asarray(action_mask, dtype=bool).copy()
@@ -117,7 +121,7 @@ class PolicyRunner:
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
-        choice = self._approach(int(np.argmax(probs)), allowed)
+        choice = self._handover(self._approach(int(np.argmax(probs)), allowed), allowed)
         action = int(Action.STOP) if self.t >= min(self.options.step_budget, self.max_steps) else choice
         self._last = RunnerOutput(action, out["track"], out["distance"], probs, choice)
         self._prev = action
@@ -133,6 +137,17 @@ class PolicyRunner:
             return int(Action.STOP)
         self._ahead_left -= 1
         return int(Action.MOVE_AHEAD)
+
+    def _handover(self, action: int, allowed: np.ndarray) -> int:
+        """Not in the paper (`handover_after`): once the model has moved nowhere for that many actions, the
+        heuristic's walk to the goal guess decides for the rest of the episode (within the action mask)."""
+        n = self.options.handover_after
+        if self.handed_over_at is None and n and self._ahead_left is None and self._still >= n:
+            self.handed_over_at = self.t
+        if self.handed_over_at is None:
+            return action
+        walk = int(self.walker.decide())
+        return walk if allowed[walk] else action
 
     def _far_by_reckoning(self) -> bool:
         frac = self.options.stop_reckoned_fraction
@@ -178,9 +193,9 @@ class CheckpointPolicy:
 
     Under episode rules (an evaluation's protocol) the rules' collision rule goes to the runner and the
     episode loop, not the runner, applies step limits and forced stops (so `max_steps` means the same for
-    every policy); each Stop option is the checkpoint's unless this run's config sets one; torch runs one
-    thread (one per worker: identical numbers for any --workers). Without rules (a robot) the checkpoint's
-    own runner options hold, its step budget included."""
+    every policy); each option not in the paper (config.policy.RUN_OPTIONS) is the checkpoint's unless this
+    run's config sets it; torch runs one thread (one per worker: identical numbers for any --workers).
+    Without rules (a robot) the checkpoint's own runner options hold, its step budget included."""
 
     privileged: ClassVar[bool] = False
     uses_frames: ClassVar[bool] = True
@@ -196,7 +211,7 @@ class CheckpointPolicy:
         self.runner = PolicyRunner.load(self.path, device=device)
         if rules is not None:
             mine, theirs = cfg.model.runner, self.runner.cfg.model.runner
-            stops = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in STOP_OPTIONS}
+            stops = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in RUN_OPTIONS}
             self.runner.options = RunnerOptions(forbid_ahead_after_collision=rules.forbid_ahead_after_collision,
                                                 step_budget=self.runner.max_steps, **stops)
         self.camera = cfg.camera  # this run's camera (a sweep or a robot changes it), not the checkpoint's
@@ -222,4 +237,7 @@ class CheckpointPolicy:
             action = out.action
         else:  # the runner's step budget is not the protocol's: take the model's choice (after masking)
             action = int(Action.STOP) if full else out.choice
-        return PolicyDecision(Action(action), out.track, out.distance)
+        note = None
+        if self.runner.handed_over_at is not None and self.runner.handed_over_at == self.runner.t:
+            note = f"handed over to the goal-guess walk at step {self.runner.t} (model.runner.handover_after)"
+        return PolicyDecision(Action(action), out.track, out.distance, note=note)
