@@ -1,7 +1,9 @@
 # The recipe of the shipped `pretrained` skill (docs/policy.md, "Model card"): the tiny preset with the
 # named departures from the paper that made it learn on two CPU cores. Used by `make pretrained`, which adds
-# model.dead_reckoning before DAgger round 3 and packages the result with model.runner.stop_ahead_steps: 2
-# (not in the paper: up to two MoveAhead after the model's first Stop; chosen on val, docs/policy.md).
+# model.dead_reckoning before DAgger round 3 and packages the result with two runner options, both not in
+# the paper and chosen on val (docs/policy.md): model.runner.stop_ahead_steps: 2 (up to two MoveAhead after
+# the model's first Stop) and model.runner.handover_after: 8 (after 8 actions that moved the robot nowhere,
+# the heuristic's dead-reckoned walk finishes the episode).
 model:
   preset: tiny
   early_fusion: true      # not in the paper: each observation stacked with the goal frame and mask

@@ -20,6 +20,7 @@ BETA=${BETA:-0.3}                 # chance a DAgger step executes the expert's a
 FT1_STEPS=${FT1_STEPS:-800}       # fine-tuning after round 1
 FT_STEPS=${FT_STEPS:-1000}        # every later fine-tuning
 STOP_AHEAD=${STOP_AHEAD:-2}       # model.runner.stop_ahead_steps of the shipped file (chosen on val)
+HANDOVER=${HANDOVER:-8}           # model.runner.handover_after of the shipped file (chosen on val)
 EVAL_EPISODES=${EVAL_EPISODES:-100}
 WORKERS=${WORKERS:-2}
 SHIP=${SHIP:-$OUT/pretrained.safetensors}
@@ -74,10 +75,11 @@ dagger "$OUT/ft3/best.safetensors" 3000 "$DAGGER3" "$OUT/dagger3.zarr"
 DATA+=(--data "$OUT/dagger3.zarr")
 finetune "$OUT/ft3/best.safetensors" "$OUT/ft4" "$FT_STEPS" --set model.dead_reckoning=true
 
-step "7/8 package: $OUT/ft4/best with model.runner.stop_ahead_steps=$STOP_AHEAD -> $SHIP"
+step "7/8 package: $OUT/ft4/best with model.runner.stop_ahead_steps=$STOP_AHEAD, handover_after=$HANDOVER -> $SHIP"
 $PYTHON -c "import sys; from pixnav_cli.policy.checkpoint import export_checkpoint as e
-print(e(sys.argv[1], sys.argv[2], **{'model.runner.stop_ahead_steps': int(sys.argv[3])}))" \
-  "$OUT/ft4/best.safetensors" "$SHIP" "$STOP_AHEAD"
+print(e(sys.argv[1], sys.argv[2], **{'model.runner.stop_ahead_steps': int(sys.argv[3]),
+                                     'model.runner.handover_after': int(sys.argv[4])}))" \
+  "$OUT/ft4/best.safetensors" "$SHIP" "$STOP_AHEAD" "$HANDOVER"
 
 step "8/8 evaluate on val (strict, $EVAL_EPISODES episodes per level): the packaged skill and the heuristic"
 evaluate() {  # evaluate POLICY REPORT: skipped when the report exists

@@ -83,6 +83,10 @@ def test_export_writes_one_file_with_the_same_weights_and_the_overrides(tiny_cfg
     assert cfg.model.runner.stop_ahead_steps == 2 and meta["step"] == 7
     assert meta["exported_from"] == {"path": str(src), "sha256": checkpoint_hash(src),
                                      "overrides": {"model.runner.stop_ahead_steps": 2}}
+    again = export_checkpoint(out, tmp_path / "ship2" / "skill.safetensors", **{"model.runner.handover_after": 8})
+    cfg, meta = read_header(again)  # an export of an export keeps the earlier overrides and the lineage
+    assert (cfg.model.runner.stop_ahead_steps, cfg.model.runner.handover_after) == (2, 8)
+    assert meta["exported_from"]["path"] == str(out) and meta["exported_from"]["previous"]["path"] == str(src)
     with pytest.raises(CheckpointError, match="must end in .safetensors"):
         export_checkpoint(src, tmp_path / "skill.bin")
 
@@ -92,7 +96,8 @@ def test_the_shipped_pretrained_skill_loads_and_a_missing_one_names_the_fix(monk
     assert path.name == "pretrained.safetensors" and path.parent.name == "assets"
     assert path.stat().st_size < 20 * 2**20  # the package limit for shipped weights
     model, cfg, meta = load_checkpoint("pretrained")
-    assert cfg.model.runner.stop_ahead_steps == 2 and meta["exported_from"]["sha256"] == checkpoint_hash(path)
+    assert (cfg.model.runner.stop_ahead_steps, cfg.model.runner.handover_after) == (2, 8)
+    assert meta["exported_from"]["sha256"] == checkpoint_hash(path)
     monkeypatch.setattr(ckpt_mod, "pretrained_path", lambda name: None)  # an install without the file
     with pytest.raises(CheckpointError, match="make pretrained"):
         resolve_checkpoint("pretrained")
