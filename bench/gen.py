@@ -1,12 +1,14 @@
 """Generation speed against the physical limit (raw rendering), measured on the same houses in one run.
 
-    .venv/bin/python bench/gen.py [--episodes 40] [--ray] [--set key=value ...]
+    .venv/bin/python bench/gen.py [--episodes 40] [--rounds 3] [--ray] [--set key=value ...]
 
-Prints: raw render frames/s on the generator's houses; generation frames/s with 1 worker and the
+Prints: raw render frames/s on the generator's houses, measured right before and right after each
+generation run (its limit is the mean of the two); generation frames/s with 1 worker and the
 ratio to the raw limit; with 2 workers and the speedup over 1; bytes per frame on disk; and the
 projected wall time of `pixnav gen --episodes 100000` on this machine. With --ray: generation on a
 local Ray cluster of this machine's cores against the local executor with as many workers (the
 overhead of the Ray executor; the issue's limit is 10 %), and a check that both stores are identical.
+With --rounds N the whole measurement repeats N times and the medians are printed.
 """
 
 from __future__ import annotations
@@ -98,43 +100,72 @@ def ray_vs_local(cfg, tmp: Path, cores: int, local_fps: float, local_store: Path
           "the store is identical")
 
 
+def one_round(cfg, tmp: Path, blocks: int, cores: int) -> dict:
+    """One measurement: each generation run between two raw-render runs on the same houses, whose mean is
+    its limit (this VM's speed drifts by 20-30 % within minutes; a limit measured once drifts with it)."""
+    houses = min(blocks, 3)
+    raw_a = raw_render_fps(cfg, houses)
+    fps1, s1, out1 = gen_fps(cfg, 1, tmp)
+    raw_b = raw_render_fps(cfg, houses)
+    r = {"raw": (raw_a + raw_b) / 2, "raw_spread": abs(raw_a - raw_b) / max(raw_a, raw_b), "fps1": fps1, "s1": s1,
+         "out1": out1, "fps2": float("nan"), "raw2": float("nan"), "s2": {}, "out2": None}
+    if cores >= 2:
+        raw2_a = raw_render_fps_concurrent(cfg, houses, 2)
+        r["fps2"], r["s2"], r["out2"] = gen_fps(cfg, 2, tmp)
+        raw2_b = raw_render_fps_concurrent(cfg, houses, 2)
+        r["raw2"] = (raw2_a + raw2_b) / 2
+    return r
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--rounds", type=int, default=1, help="repeat the measurement; medians are printed last")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--ray", action="store_true", help="also time the Ray executor on a local cluster")
     args = ap.parse_args()
     cfg = load_config(None, [f"gen.episodes={args.episodes}", *args.set])
     blocks = max(1, math.ceil(args.episodes / cfg.gen.episodes_per_house))
     tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-"))
+    cores = os.cpu_count() or 1
     try:
-        raw = raw_render_fps(cfg, min(blocks, 3))
-        cores = os.cpu_count() or 1
-        raw2 = raw_render_fps_concurrent(cfg, min(blocks, 3), 2) if cores >= 2 else float("nan")
-        fps1, s1, out1 = gen_fps(cfg, 1, tmp)
-        fps2, s2, out2 = gen_fps(cfg, 2, tmp) if cores >= 2 else (float("nan"), {}, None)
-        store = TrajectoryStore.open(out1)
+        rounds = []
+        for i in range(args.rounds):
+            r = one_round(cfg, tmp, blocks, cores)
+            rounds.append(r)
+            print(f"round {i + 1}: raw render {r['raw']:.1f} frames/s (the two runs around gen differ by "
+                  f"{100 * r['raw_spread']:.0f} %); gen 1 worker {r['fps1']:.1f} = {r['fps1'] / r['raw']:.2f} x raw"
+                  + (f"; 2 workers {r['fps2']:.1f} = {r['fps2'] / r['raw2']:.2f} x the 2-process limit ({r['raw2']:.1f})"
+                     if cores >= 2 else ""))
+        med = {k: float(np.median([r[k] for r in rounds])) for k in ("raw", "raw2", "fps1", "fps2")}
+        ratio1 = float(np.median([r["fps1"] / r["raw"] for r in rounds]))
+        ratio2 = float(np.median([r["fps2"] / r["raw2"] for r in rounds]))
+        speedup = float(np.median([r["fps2"] / r["fps1"] for r in rounds]))
+        r = rounds[-1]
+        s1, s2 = r["s1"], r["s2"]
+        store = TrajectoryStore.open(r["out1"])
         bpf = store.disk_bytes() / max(store.num_frames, 1)
         mean_len = store.num_frames / max(store.num_episodes, 1)
         useful = s1["frames"] / max(s1["renders"], 1)
-        print(f"raw render (same houses, rgb+depth, 160x120): {raw:8.1f} frames/s on one core")
+        what = f"median of {len(rounds)} rounds" if len(rounds) > 1 else "one round"
+        print(f"raw render (same houses, rgb+depth, 160x120): {med['raw']:8.1f} frames/s on one core ({what})")
         if cores >= 2:
-            print(f"raw render, 2 processes at once           : {raw2:8.1f} frames/s in total ({raw2 / raw:.2f} x one core)")
-        print(f"gen, 1 worker : {fps1:8.1f} frames/s  = {fps1 / raw:.2f} x raw render limit "
+            print(f"raw render, 2 processes at once           : {med['raw2']:8.1f} frames/s in total ({med['raw2'] / med['raw']:.2f} x one core)")
+        print(f"gen, 1 worker : {med['fps1']:8.1f} frames/s  = {ratio1:.2f} x raw render limit "
               f"({s1['episodes']} episodes, {s1['frames']} frames, {s1['seconds']:.1f} s)")
         print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
         print(f"  discards: {s1['discards']}")
         if s2:
-            print(f"gen, 2 workers: {fps2:8.1f} frames/s  = {fps2 / fps1:.2f} x speedup over 1 worker "
-                  f"= {fps2 / raw2:.2f} x the measured 2-process render limit")
-        best = fps2 if s2 else fps1
+            print(f"gen, 2 workers: {med['fps2']:8.1f} frames/s  = {speedup:.2f} x speedup over 1 worker "
+                  f"= {ratio2:.2f} x the measured 2-process render limit")
+        best = med["fps2"] if s2 else med["fps1"]
         proj = 100_000 * mean_len / best
         print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
               f"mean episode {mean_len:.1f} steps")
         print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
               f"{proj / 3600:.1f} h, {100_000 * mean_len * bpf / 1e9:.1f} GB")
         if args.ray:
-            ray_vs_local(cfg, tmp, cores, fps2 if s2 else fps1, out2 if s2 else out1)
+            ray_vs_local(cfg, tmp, cores, best, r["out2"] if s2 else r["out1"])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
