@@ -97,6 +97,9 @@ def test_restores_the_terminal_when_a_signal_cuts_the_wait_for_the_reader(pty_pa
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGALRM, interrupt)
+    errors, hook = [], threading.excepthook
+    threading.excepthook = errors.append
+    earlier = set(threading.enumerate())  # readers of earlier tests may still be winding down
     try:
         with pytest.raises(KeyboardInterrupt):
             with KeyReader(slave).listen(on_key):
@@ -104,7 +107,13 @@ def test_restores_the_terminal_when_a_signal_cuts_the_wait_for_the_reader(pty_pa
                 assert busy.wait(5.0)
                 signal.setitimer(signal.ITIMER_REAL, 0.2)  # arrives while the listener waits for the reader
         assert termios.tcgetattr(slave) == before
+        reader = next(t for t in threading.enumerate() if t.name == "pixnav-keys" and t not in earlier)
+        os.close(slave)  # the caller closes its terminal while the reader is still in its callback
+        release.set()  # the reader leaves its callback and finds its descriptor closed: it ends quietly
+        reader.join(5.0)
+        assert not reader.is_alive() and errors == []
     finally:
+        threading.excepthook = hook
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
         release.set()

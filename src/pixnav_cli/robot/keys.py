@@ -74,12 +74,14 @@ class KeyReader:
             return
         saved = termios.tcgetattr(self.fd)
         wake_r, wake_w = os.pipe()  # closing the listener wakes the reader's select() at once
-        thread = threading.Thread(target=self._read_loop, args=(on_key, wake_r), name="pixnav-keys", daemon=True)
+        closing = threading.Event()
+        thread = threading.Thread(target=self._read_loop, args=(on_key, wake_r, closing), name="pixnav-keys", daemon=True)
         try:
             tty.setcbreak(self.fd, termios.TCSANOW)
             thread.start()
             yield True
         finally:
+            closing.set()
             os.write(wake_w, b"x")
             with contextlib.suppress(termios.error):  # EIO: the terminal is gone, nothing to put back
                 termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)  # before the join: a second Ctrl-C may cut it short
@@ -87,9 +89,14 @@ class KeyReader:
             os.close(wake_r)
             os.close(wake_w)
 
-    def _read_loop(self, on_key: Callable[[str], None], wake_r: int) -> None:
+    def _read_loop(self, on_key: Callable[[str], None], wake_r: int, closing: threading.Event) -> None:
         while True:
-            ready, _, _ = select.select([self.fd, wake_r], [], [])
+            try:
+                ready, _, _ = select.select([self.fd, wake_r], [], [])
+            except (OSError, ValueError):  # a descriptor was closed under the reader (EBADF)
+                if not closing.is_set():  # the terminal's, while listening: as if it hung up
+                    on_key("eof")
+                return
             if wake_r in ready:
                 return
             try:
