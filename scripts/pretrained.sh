@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the shipped `pretrained` skill from nothing (docs/policy.md, "Model card"): expert data with
 # camera randomisation, behaviour cloning, three DAgger rounds (the dead-reckoning input is added before the
-# third), the evaluation on val, and the packaged file with its Stop-approach runner option.
+# third), the evaluation on val, and the packaged file with its two runner options (Stop approach, handover).
 # Every stage resumes: rerun the same command after an interruption and it continues where it stopped
 # (a store with `gen --resume`, a run with `train --resume`); finished stages are skipped.
 # Sizes can be changed through the environment (the defaults are the shipped run's).
