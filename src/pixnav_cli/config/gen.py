@@ -24,7 +24,9 @@ class GenConfig(Section):
     max_pixel_tries: int = Field(30, ge=1, description="Goal pixels tried per start pose before drawing a new start")
     codec: Literal["zstd", "lz4", "none"] = Field("zstd", description="Compressor for data/rgb")
     flush_frames: int = Field(
-        256, ge=1, description="Commit buffered episodes to disk once they hold this many frames (smaller: less lost on a kill)"
+        2048, ge=1,
+        description="Commit buffered episodes to disk once they hold this many frames (smaller: less lost on a kill; "
+                    "each commit rewrites the partly filled chunk of every array, so 256 cost 7 % of 2-worker speed)",
     )
     chunk_frames: int = Field(64, ge=1, le=4096, description="Frames per data/rgb chunk")
     relabel_with: str | None = Field(
