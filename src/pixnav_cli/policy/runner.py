@@ -90,7 +90,6 @@ class PolicyRunner:
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
         self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg)  # options.handover_after
         self.reckoner = self.walker.reckoner
-        self._range0 = self.walker.range0
         self._still = 0  # actions in a row that moved the robot nowhere
         self.handed_over_at: int | None = None  # the step (1-based) the goal-guess walk took over (options.handover_after)
         self.t = 0
@@ -155,8 +154,8 @@ class PolicyRunner:
             return False
         dist, _ = self.reckoner.to_goal()
         if self.reckoner.guessed:
-            return self._range0 - dist < odometry.GUESSED_ARRIVE_WALK_M
-        return dist > frac * self._range0
+            return self.walker.range0 - dist < odometry.GUESSED_ARRIVE_WALK_M
+        return dist > frac * self.walker.range0
 
     def executed(self, action: int) -> None:
         """Tell the runner which action was actually executed after the last `step`, when it was not the
