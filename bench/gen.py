@@ -4,8 +4,10 @@
 
 Prints: raw render frames/s on the generator's houses, measured right before and right after each
 generation run (its limit is the mean of the two); generation frames/s with 1 worker and the
-ratio to the raw limit; with 2 workers and the speedup over 1; bytes per frame on disk; and the
-projected wall time of `pixnav gen --episodes 100000` on this machine. With --ray: generation on a
+ratio to the raw limit; with 2 workers and the speedup over 1; each also in steady state (between 20 % and
+80 % of the episodes: without the start-up and the last block, which a short run pays in full and a long
+one once); bytes per frame on disk; and the projected wall time of `pixnav gen --episodes 100000` on this
+machine (the start-up once, then the steady 2-worker rate). With --ray: generation on a
 local Ray cluster of this machine's cores against the local executor with as many workers (the
 overhead of the Ray executor; the issue's limit is 10 %), and a check that both stores are identical.
 With --rounds N the whole measurement repeats N times and the medians are printed.
@@ -69,15 +71,28 @@ def raw_render_fps_concurrent(cfg, blocks: int, processes: int) -> float:
         return sum(pool.map(_raw_worker, [(cfg.model_dump_json(), blocks)] * processes))
 
 
+def steady_fps(events: list[tuple[float, int, int]], episodes: int, lo: float = 0.2, hi: float = 0.8) -> float:
+    """Frames/s between the progress events at `lo` and `hi` of the episodes: the rate of a long run, without
+    the start (spawning workers, filling the pipeline with the first blocks) and the end (the last block of
+    one worker while the other has none left), which a short run pays in full and `--episodes 100000` once."""
+    def at(frac: float) -> tuple[float, int]:
+        return next((t, f) for t, f, e in events if e >= frac * episodes)
+
+    (t_a, f_a), (t_b, f_b) = at(lo), at(hi)
+    return (f_b - f_a) / (t_b - t_a) if t_b > t_a else float("nan")
+
+
 def gen_fps(cfg, workers: int, tmp: Path, executor: str = "local") -> tuple[float, dict, Path]:
     out = tmp / f"w{workers}-{executor}.zarr"
     c = cfg.model_copy(deep=True)
     c.gen.workers = workers
     c.executor.kind = executor
+    events: list[tuple[float, int, int]] = []
     t0 = time.perf_counter()
-    stats = generate(c, out, force=True)
+    stats = generate(c, out, force=True, progress=lambda p: events.append((time.perf_counter() - t0, p.frames, p.episodes)))
     dt = time.perf_counter() - t0
-    return stats.frames / dt, stats.to_dict() | {"seconds": dt}, out
+    steady = steady_fps(events, stats.episodes)
+    return stats.frames / dt, stats.to_dict() | {"seconds": dt, "steady_fps": steady, "first_s": events[0][0]}, out
 
 
 def ray_vs_local(cfg, tmp: Path, cores: int, local_fps: float, local_store: Path) -> None:
@@ -108,10 +123,12 @@ def one_round(cfg, tmp: Path, blocks: int, cores: int) -> dict:
     fps1, s1, out1 = gen_fps(cfg, 1, tmp)
     raw_b = raw_render_fps(cfg, houses)
     r = {"raw": (raw_a + raw_b) / 2, "raw_spread": abs(raw_a - raw_b) / max(raw_a, raw_b), "fps1": fps1, "s1": s1,
-         "out1": out1, "fps2": float("nan"), "raw2": float("nan"), "s2": {}, "out2": None}
+         "out1": out1, "st1": s1["steady_fps"], "fps2": float("nan"), "st2": float("nan"), "raw2": float("nan"),
+         "s2": {}, "out2": None}
     if cores >= 2:
         raw2_a = raw_render_fps_concurrent(cfg, houses, 2)
         r["fps2"], r["s2"], r["out2"] = gen_fps(cfg, 2, tmp)
+        r["st2"] = r["s2"]["steady_fps"]
         raw2_b = raw_render_fps_concurrent(cfg, houses, 2)
         r["raw2"] = (raw2_a + raw2_b) / 2
     return r
@@ -134,12 +151,15 @@ def main() -> None:
             r = one_round(cfg, tmp, blocks, cores)
             rounds.append(r)
             print(f"round {i + 1}: raw render {r['raw']:.1f} frames/s (the two runs around gen differ by "
-                  f"{100 * r['raw_spread']:.0f} %); gen 1 worker {r['fps1']:.1f} = {r['fps1'] / r['raw']:.2f} x raw"
-                  + (f"; 2 workers {r['fps2']:.1f} = {r['fps2'] / r['raw2']:.2f} x the 2-process limit ({r['raw2']:.1f})"
-                     if cores >= 2 else ""))
-        med = {k: float(np.median([r[k] for r in rounds])) for k in ("raw", "raw2", "fps1", "fps2")}
+                  f"{100 * r['raw_spread']:.0f} %); gen 1 worker {r['fps1']:.1f} = {r['fps1'] / r['raw']:.2f} x raw "
+                  f"(steady {r['st1'] / r['raw']:.2f})"
+                  + (f"; 2 workers {r['fps2']:.1f} = {r['fps2'] / r['raw2']:.2f} x the 2-process limit ({r['raw2']:.1f}; "
+                     f"steady {r['st2'] / r['raw2']:.2f})" if cores >= 2 else ""))
+        med = {k: float(np.median([r[k] for r in rounds])) for k in ("raw", "raw2", "fps1", "fps2", "st1", "st2")}
         ratio1 = float(np.median([r["fps1"] / r["raw"] for r in rounds]))
         ratio2 = float(np.median([r["fps2"] / r["raw2"] for r in rounds]))
+        steady1 = float(np.median([r["st1"] / r["raw"] for r in rounds]))
+        steady2 = float(np.median([r["st2"] / r["raw2"] for r in rounds]))
         speedup = float(np.median([r["fps2"] / r["fps1"] for r in rounds]))
         r = rounds[-1]
         s1, s2 = r["s1"], r["s2"]
@@ -153,17 +173,21 @@ def main() -> None:
             print(f"raw render, 2 processes at once           : {med['raw2']:8.1f} frames/s in total ({med['raw2'] / med['raw']:.2f} x one core)")
         print(f"gen, 1 worker : {med['fps1']:8.1f} frames/s  = {ratio1:.2f} x raw render limit "
               f"({s1['episodes']} episodes, {s1['frames']} frames, {s1['seconds']:.1f} s)")
+        print(f"  steady state (20-80 % of the episodes): {med['st1']:8.1f} frames/s = {steady1:.2f} x raw render limit")
         print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
         print(f"  discards: {s1['discards']}")
         if s2:
             print(f"gen, 2 workers: {med['fps2']:8.1f} frames/s  = {speedup:.2f} x speedup over 1 worker "
                   f"= {ratio2:.2f} x the measured 2-process render limit")
-        best = med["fps2"] if s2 else med["fps1"]
-        proj = 100_000 * mean_len / best
+            print(f"  steady state (20-80 % of the episodes): {med['st2']:8.1f} frames/s = {steady2:.2f} x the 2-process "
+                  f"limit (the whole run pays {s2['first_s']:.1f} s before its first block is back, and a last block "
+                  "on one worker)")
+        best, first_s = (med["st2"], s2["first_s"]) if s2 else (med["st1"], s1["first_s"])
+        proj = first_s + 100_000 * mean_len / best
         print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
               f"mean episode {mean_len:.1f} steps")
         print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
-              f"{proj / 3600:.1f} h, {100_000 * mean_len * bpf / 1e9:.1f} GB")
+              f"{proj / 3600:.1f} h at the steady rate, {100_000 * mean_len * bpf / 1e9:.1f} GB")
         if args.ray:
             ray_vs_local(cfg, tmp, cores, best, r["out2"] if s2 else r["out1"])
     finally:

@@ -2,6 +2,7 @@
 distance, repeats itself exactly, and turns the short way toward the path."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -91,6 +92,23 @@ def test_deterministic(world, cfg, settings):
         first = _walk(world, _expert(world, cfg, settings, goal_xy), start)[0]
         again = _walk(world, _expert(world, cfg, settings, goal_xy), start)[0]
         assert first == again and len(first) > 5
+
+
+@pytest.mark.parametrize("limit_m", [0.5, 2.0, 6.0])
+def test_a_bounded_goal_field_gives_the_same_actions(world, cfg, settings, limit_m):
+    """field_limit_m stops the goal's Dijkstra early; a lookup past it falls back to the whole field, so the
+    walk is the unbounded expert's, whatever the bound (0.5 m: from the first step; 6 m: hardly ever)."""
+    grid = world.navgrid
+    fell_back = []
+    for i, (start_xy, goal_xy) in enumerate(_pairs(grid, 4, seed=3)):
+        start = AgentPose(float(start_xy[0]), float(start_xy[1]), 0.3 * i, 0.0)
+        grid._fields.clear()  # no cached whole field for this goal: the bounded one is computed
+        bounded = _expert(world, cfg, replace(settings, field_limit_m=limit_m), goal_xy)
+        assert bounded._bounded and np.isinf(bounded.field).sum() > np.isinf(grid.distance_field(goal_xy)).sum()
+        walked = _walk(world, bounded, start)
+        assert walked == _walk(world, _expert(world, cfg, settings, goal_xy), start)
+        fell_back.append(not bounded._bounded)
+    assert all(fell_back) if limit_m < 3.0 else not all(fell_back)  # every start here is 3 m or more away
 
 
 def _open_straight_pair(grid, rng) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,9 @@ from pixnav_cli.sim.pixel_goals import MAX_GOAL_SNAP_M, in_depth_range, points_u
 MAX_GOAL_HEIGHT_M = 1.8
 #: share of goal pixels drawn on objects (the rest: any surface below MAX_GOAL_HEIGHT_M)
 OBJECT_PIXEL_SHARE = 0.5
+#: the goal's Dijkstra field is computed this far past the episode's distance range (metres); farther
+#: lookups fall back to the whole field (ShortestPathExpert), so the margin changes speed, never labels
+GOAL_FIELD_MARGIN_M = 1.0
 
 
 def derive_seed(*parts: int) -> int:
@@ -117,7 +120,9 @@ def sample_goal(rng: np.random.Generator, obs, cfg: PixnavConfig, pose: AgentPos
     k = keep[j]
     best = ((float(pix[k, 0]), float(pix[k, 1])), pts[k], targets[j], float(g[j]))
     if best is not None:
-        g = grid.geodesic(start, best[2])  # the exact value eval and the metrics use
+        # the exact value eval and the metrics use; Dijkstra from the goal stops a little past the range, and
+        # the expert that walks this episode reuses that field (expert_settings)
+        g = grid.geodesic(start, best[2], limit_m=hi + GOAL_FIELD_MARGIN_M)
         if not (math.isfinite(g) and lo <= g <= hi):
             return None
         best = (*best[:3], float(g))
@@ -172,8 +177,11 @@ class Discard(Exception):
         self.reason = reason
 
 
-def expert_settings(cfg: PixnavConfig) -> ExpertSettings:
-    return ExpertSettings(stop_distance_m=cfg.gen.success_distance_m - cfg.gen.stop_margin_m)
+def expert_settings(cfg: PixnavConfig, spec: EpisodeSpec | None = None) -> ExpertSettings:
+    """The expert's settings; with the episode's `spec`, its goal field is bounded a little past the start's
+    distance (the expert walks downhill; a lookup past the bound falls back to the whole field)."""
+    limit = None if spec is None else spec.geodesic_m + GOAL_FIELD_MARGIN_M
+    return ExpertSettings(stop_distance_m=cfg.gen.success_distance_m - cfg.gen.stop_margin_m, field_limit_m=limit)
 
 
 def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, episode_index: int = 0) -> EpisodeRecord:
@@ -182,7 +190,8 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
     Raises Discard('oscillation' | 'stuck' | 'cornered' | 'too_long' | 'collision') for unusable episodes.
     """
     world.reset(spec.start)
-    expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), np.array(spec.goal_point), cfg, expert_settings(cfg))
+    expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), np.array(spec.goal_point), cfg,
+                                expert_settings(cfg, spec))
     max_steps = cfg.gen.max_steps
     rgb, action, track, visible, pose, collided = [], [], [], [], [], []
     bumped = False

@@ -40,6 +40,9 @@ class ExpertSettings:
     max_final_turns: int = 3  # turns allowed after reaching the stop distance (to face the goal)
     stall_steps: int = 16  # steps without geodesic progress before declaring the expert stuck
     view_margin_px: float = 4.0
+    # Dijkstra from the goal stops here (None: the whole house). Every value it reaches is exact; the first
+    # lookup that lands on a navigable cell beyond it switches to the whole field, so decisions never differ
+    field_limit_m: float | None = None
 
 
 def field_at_many(grid, field: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -55,11 +58,6 @@ def field_at_many(grid, field: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def field_at(grid, field: np.ndarray, xy) -> float:
-    """Geodesic distance at one continuous point (see field_at_many)."""
-    return float(field_at_many(grid, field, xy)[0])
-
-
 class ShortestPathExpert:
     """Greedy action-lattice follower of a goal's geodesic distance field. Call :meth:`act` each step."""
 
@@ -69,7 +67,8 @@ class ShortestPathExpert:
         self.goal_point = np.asarray(goal_point, dtype=np.float64)
         self.cfg = cfg
         self.s = settings
-        self.field = grid.distance_field(self.goal_target)
+        self.field = grid.distance_field(self.goal_target, limit_m=settings.field_limit_m)
+        self._bounded = settings.field_limit_m is not None
         self._seen: set[tuple] = set()
         self._best = math.inf
         self._since_best = 0
@@ -77,7 +76,19 @@ class ShortestPathExpert:
 
     def geodesic(self, xy) -> float:
         """Geodesic distance (m) from a point to the goal target; inf if unreachable."""
-        return field_at(self.grid, self.field, xy)
+        return float(self._field_at(xy)[0])
+
+    def _field_at(self, xy) -> np.ndarray:
+        """field_at_many on the goal's field; a bounded field is replaced by the whole one the first time a
+        point on a navigable cell reads inf (it may lie beyond the bound rather than be unreachable)."""
+        vals = field_at_many(self.grid, self.field, xy)
+        if self._bounded:
+            far = ~np.isfinite(vals)
+            if far.any() and self.grid.is_navigable(np.asarray(xy, dtype=np.float64).reshape(-1, 2)[far]).any():
+                self.field = self.grid.distance_field(self.goal_target)
+                self._bounded = False
+                vals = field_at_many(self.grid, self.field, xy)
+        return vals
 
     # -- the decision --------------------------------------------------------------------------------
     def label(self, pose: AgentPose) -> Action:
@@ -87,8 +98,7 @@ class ShortestPathExpert:
         return self.act(pose)
 
     def act(self, pose: AgentPose) -> Action:
-        self._check_progress(pose)
-        g = self.geodesic((pose.x, pose.y))
+        g = self._check_progress(pose)
         if not math.isfinite(g):
             raise ExpertFailure("unreachable")
         if g <= self.s.stop_distance_m:
@@ -106,13 +116,16 @@ class ShortestPathExpert:
         ks = np.arange(-(n // 2) + 1, n // 2 + 1)  # k > 0 turns left (yaw +)
         yaws = pose.yaw + ks * turn
         dests = here + fwd * np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # (K, 2)
-        after = field_at_many(self.grid, self.field, dests)
+        # one lookup for the destinations and the probes around each (K + K * 24 points)
+        probes = (dests[:, None, :] + 0.25 * self._DIRS[None]).reshape(-1, 2)
+        vals = self._field_at(np.concatenate([dests, probes]))
+        after, around = vals[: len(dests)], vals[len(dests):].reshape(len(dests), -1)  # (K,), (K, 24)
         free = self.grid.segments_free(here, dests) & np.isfinite(after)
         if not free.any():
             raise ExpertFailure("cornered")
         # steps to go: the turns now, this move, then the distance left and the turns still needed there
         # to face downhill (without that last term, walking on while facing away looks cheap)
-        cost = np.abs(ks) + 1 + after / fwd + self._turns_needed(dests, yaws, turn) + 1e-3 * np.abs(ks)
+        cost = np.abs(ks) + 1 + after / fwd + self._turns_needed(after, around, yaws, turn) + 1e-3 * np.abs(ks)
         best_k = int(ks[np.argmin(np.where(free, cost, np.inf))])
         if best_k == 0:
             return Action.MOVE_AHEAD
@@ -121,16 +134,13 @@ class ShortestPathExpert:
     _DIRS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 24, endpoint=False)), np.sin(np.linspace(0, 2 * np.pi, 24, endpoint=False))], 1)
     _ANGLES = np.linspace(0, 2 * np.pi, 24, endpoint=False)
 
-    def _turns_needed(self, xy: np.ndarray, yaw: np.ndarray, turn: float) -> np.ndarray:
-        """(K,) whole turns from each `yaw` to the steepest-descent direction of the distance field at `xy` (K, 2)."""
-        k = len(xy)
-        probe = (xy[:, None, :] + 0.25 * self._DIRS[None]).reshape(-1, 2)
-        vals = field_at_many(self.grid, self.field, probe).reshape(k, -1)  # (K, 24)
-        best = self._ANGLES[np.argmin(vals, axis=1)]
+    def _turns_needed(self, here: np.ndarray, around: np.ndarray, yaw: np.ndarray, turn: float) -> np.ndarray:
+        """(K,) whole turns from each `yaw` to the steepest-descent direction of the distance field at K points,
+        given the field there (`here`, (K,)) and 0.25 m away in the 24 directions of `_DIRS` (`around`, (K, 24))."""
+        best = self._ANGLES[np.argmin(around, axis=1)]
         diff = np.abs((best - yaw + math.pi) % (2 * math.pi) - math.pi)
         turns = np.round(diff / turn)
-        here = field_at_many(self.grid, self.field, xy)
-        turns[~np.isfinite(vals).any(axis=1) | (here <= self.s.stop_distance_m)] = 0.0
+        turns[~np.isfinite(around).any(axis=1) | (here <= self.s.stop_distance_m)] = 0.0
         return turns
 
     def _goal_in_image(self, pose: AgentPose) -> tuple[float, float, float]:
@@ -171,7 +181,8 @@ class ShortestPathExpert:
             return look
         return Action.STOP
 
-    def _check_progress(self, pose: AgentPose) -> None:
+    def _check_progress(self, pose: AgentPose) -> float:
+        """Raise on a repeated state or a stall; returns the geodesic distance at `pose`."""
         cell = self.grid.cell_m
         key = (
             round(pose.x / cell),
@@ -189,3 +200,4 @@ class ShortestPathExpert:
             self._since_best += 1
             if self._since_best > self.s.stall_steps:
                 raise ExpertFailure("stuck")
+        return g

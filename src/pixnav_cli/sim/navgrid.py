@@ -161,7 +161,10 @@ class NavGrid:
             cols.append(index[y2[ok], x2[ok]])
             wts.append(np.full(int(ok.sum()), np.hypot(dy, dx) * self.cell_m))
         n = len(ys)
-        self._graph = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+        half = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+        # _MOVES holds one direction of each edge; storing both lets Dijkstra run directed, which spares scipy
+        # a transpose of the graph on every call (about 20 % of a field; the distances are the same)
+        self._graph = (half + half.T).tocsr()
         self._index = index
         self._cells = np.stack([ys, xs], 1)
 
@@ -189,7 +192,7 @@ class NavGrid:
         if self._graph is None:
             self._build_graph()
         src = self._index[goal_cell]
-        out = dijkstra(self._graph, directed=False, indices=src, return_predecessors=parents, limit=limit_m)
+        out = dijkstra(self._graph, directed=True, indices=src, return_predecessors=parents, limit=limit_m)
         dist, pred = out if parents else (out, None)
         H, W = self.free.shape
         field = np.full((H, W), np.inf)
@@ -227,15 +230,16 @@ class NavGrid:
         center = self.to_world(cell)
         return field + off + float(np.linalg.norm(goal - center))
 
-    def geodesic(self, a, b) -> float:
-        """Shortest walkable distance a -> b in metres (inf if unreachable); never below the straight line."""
+    def geodesic(self, a, b, limit_m: float | None = None) -> float:
+        """Shortest walkable distance a -> b in metres (inf if unreachable); never below the straight line.
+        With `limit_m`, Dijkstra from b stops there: a path longer than about that reads inf."""
         sa, sb = self._snap(a), self._snap(b)
         if sa is None or sb is None:
             return float("inf")
         (pa, ca, oa), (pb, cb, ob) = sa, sb
         if ca == cb:
             return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float)))
-        field, _ = self._field(cb)
+        field, _ = self._field(cb, np.inf if limit_m is None else float(limit_m))
         d = field[ca]
         if not np.isfinite(d):
             return float("inf")
