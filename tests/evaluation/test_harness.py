@@ -57,3 +57,15 @@ def test_evaluate_task_runs_every_slot_once_and_sorts_the_rows(tmp_path):
     assert [p.done for p in seen] == list(range(1, 8)) and all(p.total == 7 for p in seen)
     assert seen[-1].successes == 4
     assert harness._STATE == {}  # closed at the end
+
+
+def test_a_report_named_gz_is_gzip_and_reads_back_like_a_plain_one(tmp_path):
+    import gzip
+
+    report = {"protocol": {"name": "strict"}, "episodes": [{"sr": float("nan"), "n": 1}]}
+    plain = harness.write_report(report, tmp_path / "r.json")
+    packed = harness.write_report(report, tmp_path / "r.json.gz")
+    assert gzip.decompress(packed.read_bytes()).decode() == plain.read_text()  # NaN became null in both
+    assert harness.read_report(packed) == harness.read_report(plain) == {"protocol": {"name": "strict"},
+                                                                          "episodes": [{"sr": None, "n": 1}]}
+    assert not list(tmp_path.glob(".*.tmp"))  # nothing half-written left behind

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -15,9 +14,11 @@ app = typer.Typer()
 
 
 def _load(path: Path) -> dict:
+    from pixnav_cli.evaluation.harness import read_report
+
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
+        data = read_report(path)
+    except (OSError, ValueError, EOFError) as exc:
         raise InputError(f"cannot read the report {path} ({exc.__class__.__name__}): pass a JSON written by `pixnav eval --report`") from None
     if not isinstance(data, dict) or "episodes" not in data or "protocol" not in data:
         raise InputError(f"{path} is not a pixel-goal evaluation report: pass a JSON written by `pixnav eval --report`")

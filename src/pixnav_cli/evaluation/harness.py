@@ -12,6 +12,7 @@ identical for any worker count and any scheduling.
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import os
@@ -224,13 +225,24 @@ def run_block(cfg: PixnavConfig, workers: int, episodes: int, elapsed_s: float) 
 
 
 def write_report(report: dict, path: Path) -> Path:
-    """Write a report as JSON atomically (temp file in the same folder, then rename)."""
+    """Write a report as JSON atomically (temp file in the same folder, then rename); gzip-compressed when
+    the name ends in .gz (a 500-episode report is about 1 MB of JSON, 0.2 MB compressed)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(finite_json(report), indent=1, allow_nan=False, default=_json_default))
+    text = json.dumps(finite_json(report), indent=1, allow_nan=False, default=_json_default)
+    if path.suffix == ".gz":
+        tmp.write_bytes(gzip.compress(text.encode(), mtime=0))
+    else:
+        tmp.write_text(text)
     tmp.replace(path)
     return path
+
+
+def read_report(path: Path) -> object:
+    """The JSON of a report written by write_report (gzip-compressed or not, whatever its name)."""
+    raw = Path(path).read_bytes()
+    return json.loads(gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw)
 
 
 def finite_json(obj):
