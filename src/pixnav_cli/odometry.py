@@ -28,6 +28,8 @@ ARRIVE_FRACTION = 0.5
 SIDESTEP_MAX_TURNS = 5
 #: walked toward a fixed-range guess before one may take it as reached, metres
 GUESSED_ARRIVE_WALK_M = 1.0
+#: bumps this close to each other (dead-reckoned) count as the same spot for GuessWalker's bump_stop, metres
+SAME_SPOT_M = 0.3
 #: features per step (see DeadReckoner.features) and the metres that scale them to about [-1, 1]
 FEATURES = 6
 FEATURE_SCALE_M = 5.0
@@ -87,17 +89,22 @@ class GuessWalker:
     facing the guess with at most ARRIVE_FRACTION of its range left (for a fixed-range guess: after walking
     GUESSED_ARRIVE_WALK_M), because goals lie on surfaces. Other bumps make it sidestep: turns toward the
     guess's side, one more for each bump that did not get it free (up to SIDESTEP_MAX_TURNS), then two
-    steps ahead. Three free steps ahead in a row reset the bump count. Call `observe` with each executed
-    action, then `decide`."""
+    steps ahead. Three free steps ahead in a row reset the bump count. With `bump_stop` N (not in the
+    paper) it also stops at a bump with N earlier bumps within SAME_SPOT_M of it: the sidestep has led it
+    back to the same obstacle, which for a goal on furniture is the goal's own (the floor-plane range is
+    too long there, so the guess is never reached). Call `observe` with each executed action, then
+    `decide`."""
 
     FREE_MOVES_RESET = 3
 
-    def __init__(self, goal: np.ndarray, guessed: bool, forward_m: float, turn_deg: float):
+    def __init__(self, goal: np.ndarray, guessed: bool, forward_m: float, turn_deg: float, bump_stop: int | None = None):
         self.reckoner = DeadReckoner(goal, guessed, forward_m, turn_deg)
         self.range0 = float(np.hypot(*goal))
         self.bumps, self.free_moves = 0, 0
         self.arrived = False
         self.queue: list[Action] = []
+        self.bump_stop = bump_stop
+        self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far (for bump_stop)
 
     def observe(self, action: int, collided: bool) -> None:
         """Account for the executed `action` and whether it collided."""
@@ -113,6 +120,11 @@ class GuessWalker:
         dist, bearing = self.reckoner.to_goal()
         near = dist <= ARRIVE_FRACTION * self.range0 or (self.reckoner.guessed and self.range0 - dist >= GUESSED_ARRIVE_WALK_M)
         self.arrived = abs(bearing) <= self.reckoner.turn and near
+        if not self.arrived and self.bump_stop:
+            here = self.reckoner.xy.copy()
+            again = sum(float(np.hypot(*(here - p))) <= SAME_SPOT_M for p in self.bumped_at)
+            self.bumped_at.append(here)
+            self.arrived = again >= self.bump_stop
         if not self.arrived:  # sidestep, wider after each bump that did not get it free
             self.bumps, self.free_moves = self.bumps + 1, 0
             side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT

@@ -60,6 +60,36 @@ def test_heuristic_turns_toward_the_goal_pixel_and_walks():
     assert np.hypot(*guess) == pytest.approx(3.0) and guessed
 
 
+@pytest.mark.parametrize("bump_stop", [None, 3])
+def test_the_walk_stops_at_a_bump_back_at_the_same_spot_only_with_walk_bump_stop(bump_stop):
+    """Bumping again and again into one obstacle far short of the guess: with walk_bump_stop N the walk Stops
+    at the bump with N earlier ones within 0.3 m (for a goal on furniture, that obstacle is the goal's)."""
+    walker = odometry.GuessWalker(np.array([5.0, 0.0]), False, 0.25, 30.0, bump_stop=bump_stop)
+    bumps = 0
+    for _ in range(60):
+        a = walker.decide()
+        if a == Action.STOP:
+            break
+        collided = a == Action.MOVE_AHEAD and walker.reckoner.xy[0] >= 0.2  # a wall 0.2 m ahead, all across
+        bumps += collided
+        walker.observe(a, collided)
+    if bump_stop is None:
+        assert a != Action.STOP and bumps > 4  # it sidesteps, comes back to the wall, and never stops
+    else:
+        assert a == Action.STOP and bumps == bump_stop + 1
+    # bumps at spots farther apart than 0.3 m never count as the same
+    walker = odometry.GuessWalker(np.array([5.0, 0.0]), False, 0.25, 30.0, bump_stop=1)
+    for _ in range(3):
+        walker.observe(Action.MOVE_AHEAD, False)
+        walker.observe(Action.MOVE_AHEAD, False)
+        walker.observe(Action.MOVE_AHEAD, True)
+        assert walker.decide() != Action.STOP
+    cfg = small_cfg(**{"model.runner.walk_bump_stop": 2})
+    pol = HeuristicPolicy(cfg, EvalProtocol.from_config(cfg))
+    pol.reset(EpisodeStart(np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8), (80.0, 100.0), seed=0), None)
+    assert pol.walker.bump_stop == 2 and pol.describe()["walk_bump_stop"] == 2
+
+
 def test_random_is_reproducible_and_registry_lists_baselines():
     cfg = small_cfg()
     assert baseline_names() == ["expert", "heuristic", "random"]

@@ -205,3 +205,6 @@ def test_handover_walks_by_the_goal_guess_once_the_model_moved_nowhere_for_the_g
     for i in range(8):
         off.step(frame, collided=i > 0)
     assert off.handed_over_at is None
+    bumpy = PolicyRunner(model, tiny_cfg, options=RunnerOptions(handover_after=3, walk_bump_stop=2))
+    bumpy.reset(frame, goal)
+    assert bumpy.walker.bump_stop == 2 and runner.walker.bump_stop is None  # the walk's option, off unless set

@@ -48,6 +48,12 @@ class RunnerOptions(Section):
         description="Not in the paper: when the model first chooses Stop, move ahead up to this many steps "
                     "(ending early at a bump), then Stop (null or 0 = Stop at once)",
     )
+    walk_bump_stop: int | None = Field(
+        None, ge=1, le=64,
+        description="Not in the paper: the goal-guess walk (odometry.GuessWalker: the heuristic policy, and a "
+                    "model's walk after handover_after) Stops at a bump with this many earlier bumps within 0.3 m "
+                    "of it, dead-reckoned (null = never)",
+    )
     handover_after: int | None = Field(
         None, ge=2, le=64,
         description="Not in the paper: when the last this many actions moved the robot nowhere (no MoveAhead that "
@@ -56,8 +62,8 @@ class RunnerOptions(Section):
     )
 
 
-#: RunnerOptions fields not in the paper (about Stop and handing over): a run's config overrides a checkpoint's when set
-RUN_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after")
+#: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
+RUN_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop")
 
 
 class ModelConfig(Section):

@@ -106,9 +106,10 @@ class HeuristicPolicy:
     the guessed range is left (or, for the fixed 3 m guess, after walking a metre): goals lie on surfaces,
     and the range guess is too long for goals above the floor. Other bumps make it sidestep: turns toward
     the goal's side (one more after each bump that did not get it free, up to five), then two steps
-    ahead. It uses no depth, no map, no true pose, and never looks at the frames after the first. Its
-    constants were chosen on train-split houses, not on the evaluation splits. It only turns and walks,
-    which every robot can do.
+    ahead. With `model.runner.walk_bump_stop: N` (not in the paper; off unless set) it also stops at a bump
+    with N earlier bumps within 0.3 m of it. It uses no depth, no map, no true pose, and never looks at the
+    frames after the first. Its constants were chosen on train-split houses, not on the evaluation splits.
+    It only turns and walks, which every robot can do.
     """
 
     name: ClassVar[str] = "heuristic"
@@ -119,15 +120,16 @@ class HeuristicPolicy:
         self.cam = cfg.camera
         self.fwd = cfg.actions.forward_m
         self.turn = math.radians(cfg.actions.turn_deg)
+        self.bump_stop = cfg.model.runner.walk_bump_stop  # not in the paper; the same option as a model's walk
 
     def describe(self) -> dict:
         return {"name": self.name, "kind": "baseline", "privileged": False, "uses": "first RGB frame size + goal pixel + camera calibration + own actions",
-                "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": odometry.ARRIVE_M}
+                "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": odometry.ARRIVE_M, "walk_bump_stop": self.bump_stop}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         h, w = start.first_rgb.shape[:2]
         goal, guessed = odometry.goal_guess(start.goal_pixel, w, h, self.cam.height_m, self.cam.hfov_deg)
-        self.walker = odometry.GuessWalker(goal, guessed, self.fwd, math.degrees(self.turn))
+        self.walker = odometry.GuessWalker(goal, guessed, self.fwd, math.degrees(self.turn), bump_stop=self.bump_stop)
         self.last: Action | None = None
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:

@@ -88,7 +88,8 @@ class PolicyRunner:
         self._ahead_left: int | None = None  # steps left of the approach after a Stop (options.stop_ahead_steps)
         cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
-        self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg)  # options.handover_after
+        self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg,  # options.handover_after
+                                           bump_stop=self.options.walk_bump_stop)
         self.reckoner = self.walker.reckoner
         self._still = 0  # actions in a row that moved the robot nowhere
         self.handed_over_at: int | None = None  # the step (1-based) the goal-guess walk took over (options.handover_after)
