@@ -6,7 +6,8 @@ Prints: raw render frames/s on the generator's houses, measured right before and
 generation run (its limit is the mean of the two); generation frames/s with 1 worker and the
 ratio to the raw limit; with 2 workers and the speedup over 1; each also in steady state (between 20 % and
 80 % of the episodes: without the start-up and the last block, which a short run pays in full and a long
-one once); bytes per frame on disk; and the projected wall time of `pixnav gen --episodes 100000` on this
+one once); with 2 workers, the CPU the parent process spends collecting, compressing and writing; bytes per
+frame on disk; and the projected wall time of `pixnav gen --episodes 100000` on this
 machine (the start-up once, then the steady 2-worker rate). With --ray: generation on a
 local Ray cluster of this machine's cores against the local executor with as many workers (the
 overhead of the Ray executor; the issue's limit is 10 %), and a check that both stores are identical.
@@ -88,11 +89,12 @@ def gen_fps(cfg, workers: int, tmp: Path, executor: str = "local") -> tuple[floa
     c.gen.workers = workers
     c.executor.kind = executor
     events: list[tuple[float, int, int]] = []
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     stats = generate(c, out, force=True, progress=lambda p: events.append((time.perf_counter() - t0, p.frames, p.episodes)))
-    dt = time.perf_counter() - t0
+    dt, parent_cpu = time.perf_counter() - t0, time.process_time() - cpu0
     steady = steady_fps(events, stats.episodes)
-    return stats.frames / dt, stats.to_dict() | {"seconds": dt, "steady_fps": steady, "first_s": events[0][0]}, out
+    return stats.frames / dt, stats.to_dict() | {"seconds": dt, "steady_fps": steady, "first_s": events[0][0],
+                                                 "parent_cpu_s": parent_cpu}, out
 
 
 def ray_vs_local(cfg, tmp: Path, cores: int, local_fps: float, local_store: Path) -> None:
@@ -182,6 +184,8 @@ def main() -> None:
             print(f"  steady state (20-80 % of the episodes): {med['st2']:8.1f} frames/s = {steady2:.2f} x the 2-process "
                   f"limit (the whole run pays {s2['first_s']:.1f} s before its first block is back, and a last block "
                   "on one worker)")
+            print(f"  the parent process (collecting, compressing, writing): {1e3 * s2['parent_cpu_s'] / s2['frames']:.2f} "
+                  f"CPU-ms per frame, {100 * s2['parent_cpu_s'] / s2['seconds']:.0f} % of one core")
         best, first_s = (med["st2"], s2["first_s"]) if s2 else (med["st1"], s1["first_s"])
         proj = first_s + 100_000 * mean_len / best
         print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
