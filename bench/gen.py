@@ -92,7 +92,9 @@ def gen_fps(cfg, workers: int, tmp: Path, executor: str = "local") -> tuple[floa
     t0, cpu0 = time.perf_counter(), time.process_time()
     stats = generate(c, out, force=True, progress=lambda p: events.append((time.perf_counter() - t0, p.frames, p.episodes)))
     dt, parent_cpu = time.perf_counter() - t0, time.process_time() - cpu0
-    steady = steady_fps(events, stats.episodes)
+    # results arrive a block at a time: a window of fewer than about 5 blocks measures the bursts, not a rate
+    long_enough = stats.episodes >= 8 * cfg.gen.episodes_per_house
+    steady = steady_fps(events, stats.episodes) if long_enough else float("nan")
     return stats.frames / dt, stats.to_dict() | {"seconds": dt, "steady_fps": steady, "first_s": events[0][0],
                                                  "parent_cpu_s": parent_cpu}, out
 
@@ -175,25 +177,32 @@ def main() -> None:
             print(f"raw render, 2 processes at once           : {med['raw2']:8.1f} frames/s in total ({med['raw2'] / med['raw']:.2f} x one core)")
         print(f"gen, 1 worker : {med['fps1']:8.1f} frames/s  = {ratio1:.2f} x raw render limit "
               f"({s1['episodes']} episodes, {s1['frames']} frames, {s1['seconds']:.1f} s)")
-        print(f"  steady state (20-80 % of the episodes): {med['st1']:8.1f} frames/s = {steady1:.2f} x raw render limit")
+        short = f"n/a: a run of {8 * cfg.gen.episodes_per_house} episodes or more has one (8 blocks)"
+        print("  steady state (20-80 % of the episodes): " + (f"{med['st1']:8.1f} frames/s = {steady1:.2f} x raw render limit"
+                                                              if math.isfinite(steady1) else short))
         print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
         print(f"  discards: {s1['discards']}")
         if s2:
             print(f"gen, 2 workers: {med['fps2']:8.1f} frames/s  = {speedup:.2f} x speedup over 1 worker "
                   f"= {ratio2:.2f} x the measured 2-process render limit")
-            print(f"  steady state (20-80 % of the episodes): {med['st2']:8.1f} frames/s = {steady2:.2f} x the 2-process "
-                  f"limit (the whole run pays {s2['first_s']:.1f} s before its first block is back, and a last block "
-                  "on one worker)")
+            print("  steady state (20-80 % of the episodes): " + (
+                f"{med['st2']:8.1f} frames/s = {steady2:.2f} x the 2-process limit (the whole run pays "
+                f"{s2['first_s']:.1f} s before its first block is back, and a last block on one worker)"
+                if math.isfinite(steady2) else short))
             print(f"  the parent process (collecting, compressing, writing): {1e3 * s2['parent_cpu_s'] / s2['frames']:.2f} "
                   f"CPU-ms per frame, {100 * s2['parent_cpu_s'] / s2['seconds']:.0f} % of one core")
+        whole = med["fps2"] if s2 else med["fps1"]
         best, first_s = (med["st2"], s2["first_s"]) if s2 else (med["st1"], s1["first_s"])
+        at = "at the steady rate"
+        if not math.isfinite(best):  # too short a run for a steady rate
+            best, first_s, at = whole, 0.0, "at this short run's rate (start-up and last block included)"
         proj = first_s + 100_000 * mean_len / best
         print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
               f"mean episode {mean_len:.1f} steps")
         print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
-              f"{proj / 3600:.1f} h at the steady rate, {100_000 * mean_len * bpf / 1e9:.1f} GB")
-        if args.ray:
-            ray_vs_local(cfg, tmp, cores, best, r["out2"] if s2 else r["out1"])
+              f"{proj / 3600:.1f} h {at}, {100_000 * mean_len * bpf / 1e9:.1f} GB")
+        if args.ray:  # whole runs on both sides
+            ray_vs_local(cfg, tmp, cores, whole, r["out2"] if s2 else r["out1"])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
