@@ -97,6 +97,54 @@ def test_replaying_actions_reaches_the_goal(store6):
         assert world.navgrid.geodesic(final, rec.goal_target) <= cfg.gen.success_distance_m
 
 
+def test_frames_are_those_of_rendering_step_by_step():
+    """rollout_expert plans the walk first and renders its poses afterwards: the frames must be the ones
+    that rendering after each step gives (the stored float32 poses are too coarse to check this by replay)."""
+    from pixnav_cli.data.episodes import derive_seed, rollout_expert, sample_episode
+    from pixnav_cli.data.generate import house_index_for_block
+    from pixnav_cli.sim.house import generate_house
+    from pixnav_cli.sim.world import World
+
+    cfg = small_cfg()
+    house = house_index_for_block(cfg, 0)
+    with World(generate_house(cfg.scene.split, house, cfg.scene), cfg) as world:
+        for index in range(3):
+            seed = derive_seed(cfg.gen.seed, index)
+            spec, first = sample_episode(world, np.random.default_rng(seed), cfg, (0.5, 3.5), split=cfg.scene.split,
+                                         house_index=house, episode_seed=seed)
+            rec = rollout_expert(world, spec, cfg, first_obs=first)
+            world.reset(spec.start)
+            for k, a in enumerate(rec.action):
+                np.testing.assert_array_equal(world.render(semantic=False).rgb, rec.rgb[k])
+                world.step(Action(int(a)))
+
+
+def test_a_discarded_walk_costs_no_renders(monkeypatch):
+    """The expert walks on the nav grid alone, so an episode it gives up on is never rendered."""
+    from pixnav_cli.data import episodes
+    from pixnav_cli.data.expert import ExpertFailure, ShortestPathExpert
+    from pixnav_cli.data.generate import run_attempt
+
+    cfg = small_cfg()
+    kept = run_attempt(cfg, 0)
+    assert kept.record is not None and kept.renders >= kept.record.rgb.shape[0]
+    act, calls = ShortestPathExpert.act, []
+
+    def stalls_late(self, pose):
+        calls.append(pose)
+        if len(calls) == 5:
+            raise ExpertFailure("stuck")
+        return act(self, pose)
+
+    monkeypatch.setattr(ShortestPathExpert, "act", stalls_late)
+    renders = []
+    monkeypatch.setattr(episodes, "goal_visibility", lambda *a: renders.append(1) or (np.zeros(2, np.float32), True))
+    dropped = run_attempt(cfg, 0)
+    assert dropped.record is None and dropped.reason == "stuck"
+    assert dropped.renders == kept.renders - kept.record.rgb.shape[0] + 1  # only the start's frame
+    assert renders == []
+
+
 def test_same_dataset_for_any_worker_count(store6, tmp_path):
     generate(small_cfg("gen.episodes=6", "gen.workers=2"), tmp_path / "w2.zarr")
     assert_same_store(store6, tmp_path / "w2.zarr")

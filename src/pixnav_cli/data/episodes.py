@@ -187,31 +187,25 @@ def expert_settings(cfg: PixnavConfig, spec: EpisodeSpec | None = None) -> Exper
 def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, episode_index: int = 0) -> EpisodeRecord:
     """Walk the expert from the spec's start to Stop, rendering and labelling every step.
 
+    The expert needs only the nav grid, so the walk is planned first and rendered afterwards: an episode
+    that is discarded costs no renders. (The world is kinematic and `render(pose=)` draws exactly what
+    `render()` draws at that pose, so the frames are those of rendering step by step.)
     Raises Discard('oscillation' | 'stuck' | 'cornered' | 'too_long' | 'collision') for unusable episodes.
     """
     world.reset(spec.start)
     expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), np.array(spec.goal_point), cfg,
                                 expert_settings(cfg, spec))
     max_steps = cfg.gen.max_steps
-    rgb, action, track, visible, pose, collided = [], [], [], [], [], []
-    bumped = False
-    obs = first_obs
+    action, pose = [], []
     truncated = False
     while True:
-        if obs is None:
-            obs = world.render(semantic=False)
         p = world.pose
-        uv, vis = goal_visibility(np.array(spec.goal_point), p, obs.depth, cfg)
         try:
             a = expert.act(p)
         except ExpertFailure as exc:
             raise Discard(exc.reason) from None
-        rgb.append(obs.rgb)
         action.append(int(a))
-        track.append(uv)
-        visible.append(vis)
-        pose.append((p.x, p.y, p.yaw, p.pitch))
-        collided.append(bumped)
+        pose.append(p)
         if a == Action.STOP:
             break
         if len(action) >= max_steps:
@@ -219,10 +213,15 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
                 raise Discard("too_long")
             truncated = True
             break
-        bumped = world.step(a).collided
-        if bumped:
+        if world.step(a).collided:
             raise Discard("collision")
-        obs = None
+    rgb, track, visible = [], [], []
+    for i, p in enumerate(pose):
+        obs = first_obs if i == 0 and first_obs is not None else world.render(semantic=False, pose=p)
+        uv, vis = goal_visibility(np.array(spec.goal_point), p, obs.depth, cfg)
+        rgb.append(obs.rgb)
+        track.append(uv)
+        visible.append(vis)
     t = len(action)
     distance = np.arange(t - 1, -1, -1, dtype=np.int32)
     if truncated:
@@ -230,7 +229,8 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
         world.step(Action(action[-1]))
         distance = distance + _remaining_steps(world, expert)
     return episode_record(spec, episode_index, truncated, rgb=rgb, action=action, track=track, track_visible=visible,
-                          distance=distance, pose=pose, collided=collided)
+                          distance=distance, pose=[(p.x, p.y, p.yaw, p.pitch) for p in pose],
+                          collided=[False] * t)
 
 
 def episode_record(spec: EpisodeSpec, episode_index: int, truncated: bool, **steps) -> EpisodeRecord:
