@@ -180,7 +180,7 @@ def main() -> None:
         short = f"n/a: a run of {8 * cfg.gen.episodes_per_house} episodes or more has one (8 blocks)"
         print("  steady state (20-80 % of the episodes): " + (f"{med['st1']:8.1f} frames/s = {steady1:.2f} x raw render limit"
                                                               if math.isfinite(steady1) else short))
-        print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal)")
+        print(f"  useful share of rendered frames: {useful:.2f} (the rest: start poses whose frame gave no goal, and the start frames of discarded episodes)")
         print(f"  discards: {s1['discards']}")
         if s2:
             print(f"gen, 2 workers: {med['fps2']:8.1f} frames/s  = {speedup:.2f} x speedup over 1 worker "
