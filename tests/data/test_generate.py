@@ -150,6 +150,32 @@ def test_same_dataset_for_any_worker_count(store6, tmp_path):
     assert_same_store(store6, tmp_path / "w2.zarr")
 
 
+def test_the_last_block_is_shared_out(tmp_path, monkeypatch):
+    """At the end of a run a block is cut into smaller tasks for the workers; the store stays the same."""
+    from pixnav_cli.data import generate as gen_mod
+
+    submitted = []
+    real_open = gen_mod.open_pool
+
+    def spying_open(executor, workers):
+        pool = real_open(executor, workers)
+        submit = pool.submit
+
+        def spy(fn, arg):
+            submitted.append(arg[1:3])
+            return submit(fn, arg)
+
+        pool.submit = spy
+        return pool
+
+    monkeypatch.setattr(gen_mod, "open_pool", spying_open)
+    cfg = ["gen.episodes_per_house=10", "gen.episodes=9"]
+    generate(small_cfg(*cfg, "gen.workers=2"), tmp_path / "two.zarr")
+    assert submitted[:2] == [(0, 5), (5, 9)], submitted  # 9 wanted: 5 attempts, then the 4 still needed, not one task of 10
+    generate(small_cfg(*cfg), tmp_path / "one.zarr")
+    assert_same_store(tmp_path / "two.zarr", tmp_path / "one.zarr")
+
+
 def test_resume_after_a_real_kill(store6, tmp_path):
     path = tmp_path / "killed.zarr"
     sets = sum((["--set", s] for s in SMALL), [])

@@ -3,7 +3,8 @@
 Attempt `i` (0, 1, 2, ...) is a pure function of the config and `i`: it belongs to house block
 `i // gen.episodes_per_house` (whose house index is derived from the base seed and the block), and its
 random stream is `derive_seed(gen.seed, i)`. An attempt yields an episode or a discard reason. Workers
-render whole blocks (one house build per block); the parent writes accepted episodes strictly in attempt
+render whole blocks (one house build per block; at the end of a run the last blocks are cut into smaller
+tasks, so the run does not wait on one worker's whole block); the parent writes accepted episodes strictly in attempt
 order until `gen.episodes` are stored. The dataset is therefore identical for any worker count, and a
 resumed run continues at the attempt after the last committed episode (`meta/episode_index`), so it makes
 exactly the dataset an uninterrupted run would have made.
@@ -199,6 +200,11 @@ def _run_block(args: tuple[str, int, int, LearnerSource | None]) -> list[Attempt
 
 
 # -- parent side -------------------------------------------------------------------------------------
+#: at the end of a run a block is cut into tasks of at least this many attempts (each task of a house that
+#: its worker does not hold builds it: about 0.1 s)
+MIN_TASK_ATTEMPTS = 4
+
+
 def _blocks(cfg: PixnavConfig, first_attempt: int) -> Iterator[tuple[int, int]]:
     per = cfg.gen.episodes_per_house
     start = first_attempt
@@ -222,12 +228,20 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int, wanted
         return
     cfg_json = cfg.model_dump_json()
     with nullcontext(ray_pool) if ray_pool is not None else open_pool(cfg.executor, workers) as pool:
-        ahead = 2 * (cfg.gen.workers or pool.cpus)  # on Ray, gen.workers: 0 means the cluster's CPUs
+        parallel = cfg.gen.workers or pool.cpus  # on Ray, gen.workers: 0 means the cluster's CPUs
+        ahead = 2 * parallel
         window: list[tuple[int, int]] = []  # (task id, attempts in it)
+        rest: list[tuple[int, int]] = []  # the second part of a block cut at the end of a run
 
         def fill() -> None:
             while len(window) < ahead and (wanted is None or sum(n for _, n in window) < wanted()):
-                start, stop = next(blocks)
+                start, stop = rest.pop() if rest else next(blocks)
+                if wanted is not None:
+                    # the last attempts are shared out, so the run does not end on one worker's whole block
+                    share = max(MIN_TASK_ATTEMPTS, -(-(wanted() - sum(n for _, n in window)) // parallel))
+                    if stop - start > share:
+                        rest.append((start + share, stop))
+                        stop = start + share
                 window.append((pool.submit(_run_block, (cfg_json, start, stop, learner)), stop - start))
 
         fill()
