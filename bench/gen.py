@@ -197,7 +197,8 @@ def main() -> None:
         if not math.isfinite(best):  # too short a run for a steady rate
             best, first_s, at = whole, 0.0, "at this short run's rate (start-up and last block included)"
         proj = first_s + 100_000 * mean_len / best
-        print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}, chunks of {cfg.gen.chunk_frames} frames); "
+        level = "" if cfg.gen.codec_level is None else f" level {cfg.gen.codec_level}"
+        print(f"disk: {bpf / 1e3:.1f} kB per frame ({cfg.gen.codec}{level}, chunks of {cfg.gen.chunk_frames} frames); "
               f"mean episode {mean_len:.1f} steps")
         print(f"projected `pixnav gen --episodes 100000` on this machine ({cores} cores): "
               f"{proj / 3600:.1f} h {at}, {100_000 * mean_len * bpf / 1e9:.1f} GB")

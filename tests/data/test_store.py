@@ -47,6 +47,27 @@ def test_roundtrip(tmp_path):
     assert root["data/rgb"].shape == (15, 120, 160, 3)
 
 
+def test_the_rgb_codec_level_is_the_configured_one(tmp_path):
+    from pixnav_cli.config import load_config
+    from pixnav_cli.errors import ConfigError
+
+    frames = np.tile(np.arange(160, dtype=np.uint8)[None, :, None], (120, 1, 3))  # compressible, unlike noise
+    sizes = {}
+    for level in (1, 9):
+        cfg = load_config(None, [f"gen.codec_level={level}"])
+        with TrajectoryWriter.create(tmp_path / f"l{level}.zarr", cfg, split="train") as w:
+            rec = make_record(8, 0)
+            rec.rgb[:] = frames
+            w.append(rec)
+        arr = zarr.open_group(str(tmp_path / f"l{level}.zarr"), mode="r")["data/rgb"]
+        assert [c.level for c in arr.metadata.codecs if hasattr(c, "level")] == [level]
+        np.testing.assert_array_equal(TrajectoryStore.open(tmp_path / f"l{level}.zarr").read_episode(0).rgb, rec.rgb)
+        sizes[level] = arr.nbytes_stored()
+    assert sizes[9] < sizes[1]
+    with pytest.raises(ConfigError, match="lz4 1-9"):
+        load_config(None, ["gen.codec=lz4", "gen.codec_level=12"])
+
+
 def test_leftovers_of_an_interrupted_append_are_invisible_and_repaired(tmp_path):
     cfg = PixnavConfig()
     with TrajectoryWriter.create(tmp_path / "s.zarr", cfg, split="train") as w:

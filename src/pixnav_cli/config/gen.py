@@ -23,6 +23,12 @@ class GenConfig(Section):
     houses: int = Field(200, ge=1, description="Number of distinct houses in the split to draw from")
     max_pixel_tries: int = Field(30, ge=1, description="Goal pixels tried per start pose before drawing a new start")
     codec: Literal["zstd", "lz4", "none"] = Field("zstd", description="Compressor for data/rgb")
+    codec_level: int | None = Field(
+        None, ge=1, le=22,
+        description="Compression level of data/rgb; null = the codec's default (zstd 3, lz4 5). zstd 1-22: higher "
+                    "is smaller and slower to write, not to read (zstd 9: about 15 % smaller, about 1 ms more of "
+                    "the writer's CPU a frame; docs/dataset.md, Codecs); lz4 1-9",
+    )
     flush_frames: int = Field(
         2048, ge=1,
         description="Commit buffered episodes to disk once they hold this many frames (smaller: less lost on a kill; "
@@ -55,6 +61,9 @@ class GenConfig(Section):
             raise ValueError("gen.stop_margin_m must be smaller than gen.success_distance_m")
         if self.min_geodesic_m >= self.max_geodesic_m:
             raise ValueError("gen.min_geodesic_m must be smaller than gen.max_geodesic_m")
+        if self.codec_level is not None and (self.codec == "none" or (self.codec == "lz4" and self.codec_level > 9)):
+            raise ValueError(f"gen.codec_level {self.codec_level} does not apply to gen.codec {self.codec}: zstd takes 1-22, "
+                             "lz4 1-9, none no level (drop --set gen.codec_level)")
         for name, (lo_ok, hi_ok) in (("camera_height_range_m", (0.05, 2.5)), ("camera_hfov_range_deg", (20.0, 150.0))):
             rng = getattr(self, name)
             if rng is not None and not (lo_ok <= rng[0] <= rng[1] <= hi_ok):

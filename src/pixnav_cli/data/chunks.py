@@ -7,15 +7,15 @@ from __future__ import annotations
 from typing import Any
 
 
-def compressors(codec: str) -> list:
-    """The codec chain of an array: the compressor, then a crc32c checksum of every chunk (so damage is
-    caught when the chunk is read, before the decompressor sees it)."""
+def compressors(codec: str, level: int | None = None) -> list:
+    """The codec chain of an array: the compressor (at `level`, or the codec's default), then a crc32c
+    checksum of every chunk (so damage is caught when the chunk is read, before the decompressor sees it)."""
     import zarr
 
     if codec == "zstd":  # plain zstd 3: the size of blosc-zstd 3, twice as fast both ways (docs/dataset.md, "Codecs")
-        chain = [zarr.codecs.ZstdCodec(level=3)]
+        chain = [zarr.codecs.ZstdCodec(level=level or 3)]
     elif codec == "lz4":
-        chain = [zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="noshuffle")]
+        chain = [zarr.codecs.BloscCodec(cname="lz4", clevel=level or 5, shuffle="noshuffle")]
     else:
         chain = []
     return [*chain, zarr.codecs.Crc32cCodec()]

@@ -83,7 +83,7 @@ class TrajectoryWriter:
         root = zarr.open_group(loc.zarr_store(read_only=False), mode="a")  # not "w": that would delete the lock we hold
         h, w = cfg.camera.height, cfg.camera.width
         chunk = cfg.gen.chunk_frames
-        comp = compressors(cfg.gen.codec)
+        comp = compressors(cfg.gen.codec, cfg.gen.codec_level)
         for name, (dtype, shape_fn) in DATA_FIELDS.items():
             tail = shape_fn(h, w)
             root.create_array(
