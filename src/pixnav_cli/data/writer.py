@@ -45,6 +45,7 @@ class TrajectoryWriter:
         self.lock = lock
         self.flush_frames = flush_frames
         self._buffer: list[EpisodeRecord] = []
+        self._scratch: dict[str, np.ndarray] = {}  # per data array, reused by every flush (see _gather)
         cfg = store.config
         self._hw = (cfg.camera.height, cfg.camera.width)
         self._camera = {"camera_height_m": cfg.camera.height_m, "camera_hfov_deg": cfg.camera.hfov_deg}
@@ -150,7 +151,7 @@ class TrajectoryWriter:
         every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
         for name, (dtype, _shape) in DATA_FIELDS.items():
             arr = root[f"data/{name}"].with_config(every)
-            arr.append(np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in recs]), axis=0)
+            arr.append(self._gather(name, dtype, recs), axis=0)
         for name, (dtype, tail) in META_FIELDS.items():
             raw = [getattr(r, name) for r in recs]
             raw = [self._camera[name] if v is None and name in self._camera else v for v in raw]
@@ -163,6 +164,17 @@ class TrajectoryWriter:
         root.attrs["committed_episodes"] = self.store.num_episodes + len(recs)  # the commit record: one atomic write, last
         self.store._forget()
         self._buffer = []
+
+    def _gather(self, name: str, dtype, recs: list[EpisodeRecord]) -> np.ndarray:
+        """The records' `name` arrays end to end, in a buffer kept from one flush to the next: a fresh
+        100-MB frame array every flush costs more in page faults than copying the frames (measured in the
+        parent of a 2-worker `gen`: 0.29 of its 0.88 CPU-ms a frame)."""
+        parts = [np.asarray(getattr(r, name), dtype=dtype) for r in recs]
+        n, tail = sum(len(p) for p in parts), parts[0].shape[1:]
+        buf = self._scratch.get(name)
+        if buf is None or len(buf) < n or buf.shape[1:] != tail:
+            buf = self._scratch[name] = np.empty((max(n, self.flush_frames + 64), *tail), dtype=dtype)
+        return np.concatenate(parts, axis=0, out=buf[:n])
 
     def set_stats(self, stats: dict) -> None:
         self.store.root.attrs["stats"] = stats
