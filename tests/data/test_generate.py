@@ -236,3 +236,18 @@ def test_cli_gen_info_verify_show(runner, cli, tmp_path):
     assert img is not None and img.shape[0] > 120 and img.std() > 5
     res = runner.invoke(cli, ["data", "show", str(path), "--episode", "9"])
     assert res.exit_code == 2 and "out of range" in res.output
+
+
+def test_the_gen_bar_shows_this_runs_speed_after_a_resume():
+    import io
+
+    from rich.console import Console
+
+    from pixnav_cli.cli.progress import gen_progress
+    from pixnav_cli.data.generate import GenProgress
+
+    out = io.StringIO()
+    with gen_progress(Console(file=out, width=200, force_terminal=False), 1000) as on_progress:
+        on_progress(GenProgress(557, 1000, 6783, 4, 0.1, resumed_episodes=556, resumed_frames=6771))
+        on_progress(GenProgress(636, 1000, 7771, 4, 10.0, resumed_episodes=556, resumed_frames=6771))
+    assert "8.0 ep/s 100 frames/s" in out.getvalue()  # 80 episodes, 1,000 frames in 10 s; not 636 / 10 s

@@ -32,23 +32,35 @@ def bar(console: Console) -> Progress:
 
 @contextmanager
 def task_bar(console: Console, description: str, total: int) -> Iterator[Callable[..., None]]:
-    """One bar; yields `update(completed, extra=None)` (extra None keeps the last text)."""
+    """One bar; yields `update(completed, extra=None, restart=False)` (extra None keeps the last text;
+    restart: `completed` was done before this run, so the ETA's speed starts counting from there)."""
     with bar(console) as progress:
         task = progress.add_task(description, total=total, extra="")
 
-        def update(completed: int, extra: str | None = None) -> None:
-            progress.update(task, completed=completed, **({"extra": extra} if extra is not None else {}))
+        def update(completed: int, extra: str | None = None, restart: bool = False) -> None:
+            fields = {"extra": extra} if extra is not None else {}
+            if restart:
+                progress.reset(task, completed=completed, **fields)
+            else:
+                progress.update(task, completed=completed, **fields)
 
         yield update
 
 
 @contextmanager
 def gen_progress(console: Console, total: int) -> Iterator:
+    """The bar of `pixnav gen`: this run's episodes and frames per second (a resumed store's earlier
+    episodes are not counted as this run's speed)."""
     with task_bar(console, "episodes", total) as update:
+        started = []
 
         def on_progress(p) -> None:
-            rate = p.episodes / max(p.elapsed_s, 1e-9)
-            fps = p.frames / max(p.elapsed_s, 1e-9)
+            if not started:
+                started.append(True)
+                if p.resumed_episodes:
+                    update(p.resumed_episodes, restart=True)
+            rate = (p.episodes - p.resumed_episodes) / max(p.elapsed_s, 1e-9)
+            fps = (p.frames - p.resumed_frames) / max(p.elapsed_s, 1e-9)
             update(p.episodes, f"{rate:.1f} ep/s {fps:.0f} frames/s discarded {p.discards}")
 
         yield on_progress

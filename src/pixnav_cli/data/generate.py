@@ -253,11 +253,13 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int, wanted
 
 @dataclass
 class GenProgress:
-    episodes: int
+    episodes: int  # stored so far, a resumed store's included
     target: int
     frames: int
     discards: int
-    elapsed_s: float
+    elapsed_s: float  # of this run
+    resumed_episodes: int = 0  # what the store held when this run started (rates count this run only)
+    resumed_frames: int = 0
 
 
 def generate(
@@ -315,6 +317,7 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
         writer.close()
         return stats
     workers = cfg.gen.workers or (os.cpu_count() or 1)
+    start_frames = stats.frames
     t0 = time.perf_counter()
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
@@ -335,7 +338,8 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
                 if writer.buffered == 0:  # just flushed: these counts describe exactly the committed episodes
                     _record_stats(writer, stats)
             if progress is not None:
-                progress(GenProgress(stats.episodes, target, stats.frames, sum((committed_discards + pending_discards).values()), time.perf_counter() - t0))
+                progress(GenProgress(stats.episodes, target, stats.frames, sum((committed_discards + pending_discards).values()),
+                                     time.perf_counter() - t0, done, start_frames))
             if stats.episodes >= target:
                 break
     finally:
