@@ -95,6 +95,25 @@ def describe_exit(code: int | None) -> str:
     return f"exit code {code}"
 
 
+#: pipe capacity asked for the result queue (Linux; the default is 64 kB): a result of many megabytes (a
+#: block of frames) then crosses in a few reads, not hundreds (measured: the parent's CPU for a 13.8 MB
+#: result 47 -> 25 ms). Capped by /proc/sys/fs/pipe-max-size, 1 MB by default.
+RESULT_PIPE_BYTES = 1 << 20
+
+
+def _widen_pipe(q) -> None:
+    """Ask for a larger pipe under a multiprocessing queue; keep the default where that is not possible."""
+    reader = getattr(q, "_reader", None)
+    if sys.platform != "linux" or reader is None:
+        return
+    try:
+        import fcntl
+
+        fcntl.fcntl(reader.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), RESULT_PIPE_BYTES)
+    except OSError:  # above the system's limit, or not a pipe: the default size works, only slower
+        pass
+
+
 class WorkerPool:
     """`workers` spawn processes running module-level functions. Use as a context manager."""
 
@@ -102,6 +121,7 @@ class WorkerPool:
         ctx = mp.get_context("spawn")
         self._tasks = ctx.Queue()
         self._results = ctx.Queue()
+        _widen_pipe(self._results)
         self._poll_s = poll_s
         self._done: dict[int, tuple[bool, Any]] = {}
         self._pending: set[int] = set()

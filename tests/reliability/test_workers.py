@@ -92,3 +92,17 @@ def test_close_stops_workers_busy_on_long_tasks():
     pool.close()
     assert time.monotonic() - t0 < 20
     assert not any(p.is_alive() for p in pool._procs)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="pipe sizes are a Linux setting")
+def test_the_result_pipe_is_widened_for_large_results():
+    import fcntl
+
+    from pixnav_cli.workers import RESULT_PIPE_BYTES
+
+    limit = int(open("/proc/sys/fs/pipe-max-size").read())
+    with WorkerPool(1) as pool:
+        size = fcntl.fcntl(pool._results._reader.fileno(), getattr(fcntl, "F_GETPIPE_SZ", 1032))
+        assert size >= min(RESULT_PIPE_BYTES, limit)
+        big = pool.submit(bytes, 3_000_000)  # a result of several pipe-fulls still arrives whole
+        assert pool.result(big) == bytes(3_000_000)
