@@ -12,6 +12,13 @@ machine (the start-up once, then the steady 2-worker rate). With --ray: generati
 local Ray cluster of this machine's cores against the local executor with as many workers (the
 overhead of the Ray executor; the issue's limit is 10 %), and a check that both stores are identical.
 With --rounds N the whole measurement repeats N times and the medians are printed.
+
+    .venv/bin/python bench/gen.py --against REV [--rounds 2] [--episodes 400] [--set key=value ...]
+
+compares the working tree with the code of git revision REV: rounds of the two alternate (REV first), each
+in a fresh process measuring its own raw-render limit, and the ratios of every round are printed side by
+side with their medians. On this VM the speed of the same code moves by 10 % between minutes, so a change
+shows only in alternating runs like these. REV is checked out in a temporary git worktree, removed after.
 """
 
 from __future__ import annotations
@@ -27,7 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+REPO = Path(__file__).resolve().parents[1]
+# --src DIR (used by --against): measure the pixnav_cli under DIR instead of this tree's
+_SRC = next((sys.argv[i + 1] for i, a in enumerate(sys.argv[:-1]) if a == "--src"), str(REPO / "src"))
+sys.path.insert(0, _SRC)
 
 from pixnav_cli.config import load_config  # noqa: E402
 from pixnav_cli.data.generate import generate, house_index_for_block  # noqa: E402
@@ -138,14 +148,89 @@ def one_round(cfg, tmp: Path, blocks: int, cores: int) -> dict:
     return r
 
 
+RATIOS = {  # what --against compares: name -> (numerator, limit) keys of one_round's result
+    "1 worker / raw": ("fps1", "raw"),
+    "1 worker steady / raw": ("st1", "raw"),
+    "2 workers / 2-process raw": ("fps2", "raw2"),
+    "2 workers steady / 2-process raw": ("st2", "raw2"),
+}
+
+
+def round_json(cfg, out: Path) -> None:
+    """One round, its numbers written to `out` as JSON (the child side of --against)."""
+    import json
+
+    tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-"))
+    try:
+        r = one_round(cfg, tmp, max(1, math.ceil(cfg.gen.episodes / cfg.gen.episodes_per_house)), os.cpu_count() or 1)
+        keep = {k: float(r[k]) for k in ("raw", "raw2", "fps1", "fps2", "st1", "st2")}
+        keep["parent_ms"] = 1e3 * r["s2"]["parent_cpu_s"] / r["s2"]["frames"] if r["s2"] else float("nan")
+        import pixnav_cli
+
+        keep["measured"] = str(Path(pixnav_cli.__file__).resolve().parents[1])  # the src the round really imported
+        out.write_text(json.dumps(keep))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def against(rev: str, args) -> None:
+    """Alternate rounds of git revision `rev` and of the working tree; print both side by side."""
+    import json
+    import subprocess
+
+    sha = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", rev], capture_output=True, text=True)
+    if sha.returncode != 0:
+        sys.exit(f"--against {rev}: not a revision of {REPO} ({sha.stderr.strip()})")
+    tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-against-"))
+    worktree = tmp / "rev"
+    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "-q", str(worktree), rev], check=True)
+    sides = {f"{rev} ({sha.stdout.strip()})": worktree / "src", "working tree": REPO / "src"}
+    results: dict[str, list[dict]] = {name: [] for name in sides}
+    try:
+        for i in range(args.rounds):
+            for name, src in sides.items():
+                out = tmp / f"round{i}.json"
+                cmd = [sys.executable, __file__, "--src", str(src), "--round-json", str(out), "--episodes", str(args.episodes),
+                       *[x for kv in args.set for x in ("--set", kv)]]
+                run = subprocess.run(cmd, capture_output=True, text=True)
+                if run.returncode != 0:
+                    tail = (run.stderr.strip().splitlines() or ["(no output)"])[-1]
+                    sys.exit(f"--against: the round of {name} failed: {tail}")
+                results[name].append(json.loads(out.read_text()))
+                r = results[name][-1]
+                if Path(r["measured"]) != src.resolve():
+                    sys.exit(f"--against: the round of {name} imported {r['measured']}, not {src}")
+                print(f"round {i + 1}, {name}: " + ", ".join(f"{k} {r[a] / r[b]:.2f}" for k, (a, b) in RATIOS.items())
+                      + f"; raw {r['raw']:.1f} frames/s", flush=True)
+    finally:
+        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(worktree)], capture_output=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"\n{'':34s}" + "".join(f"{name:>28s}" for name in sides))
+    for k, (a, b) in RATIOS.items():
+        cells = []
+        for name in sides:
+            vals = [r[a] / r[b] for r in results[name]]
+            cells.append(f"{' '.join(f'{v:.2f}' for v in vals)} (med {float(np.median(vals)):.2f})")
+        print(f"{k:34s}" + "".join(f"{c:>28s}" for c in cells))
+    cells = [f"{float(np.median([r['parent_ms'] for r in results[name]])):.2f}" for name in sides]
+    print(f"{'parent CPU-ms / frame (median)':34s}" + "".join(f"{c:>28s}" for c in cells))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--rounds", type=int, default=1, help="repeat the measurement; medians are printed last")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--ray", action="store_true", help="also time the Ray executor on a local cluster")
+    ap.add_argument("--against", metavar="REV", help="alternate rounds with the code of this git revision")
+    ap.add_argument("--src", help=argparse.SUPPRESS)  # read before the imports above
+    ap.add_argument("--round-json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
     cfg = load_config(None, [f"gen.episodes={args.episodes}", *args.set])
+    if args.round_json:
+        return round_json(cfg, args.round_json)
+    if args.against:
+        return against(args.against, args)
     blocks = max(1, math.ceil(args.episodes / cfg.gen.episodes_per_house))
     tmp = Path(tempfile.mkdtemp(prefix="pixnav-bench-"))
     cores = os.cpu_count() or 1
