@@ -52,13 +52,13 @@ def gen_progress(console: Console, total: int) -> Iterator:
     """The bar of `pixnav gen`: this run's episodes and frames per second (a resumed store's earlier
     episodes are not counted as this run's speed)."""
     with task_bar(console, "episodes", total) as update:
-        started = []
+        first = True
 
         def on_progress(p) -> None:
-            if not started:
-                started.append(True)
-                if p.resumed_episodes:
-                    update(p.resumed_episodes, restart=True)
+            nonlocal first
+            if first and p.resumed_episodes:
+                update(p.resumed_episodes, restart=True)
+            first = False
             rate = (p.episodes - p.resumed_episodes) / max(p.elapsed_s, 1e-9)
             fps = (p.frames - p.resumed_frames) / max(p.elapsed_s, 1e-9)
             update(p.episodes, f"{rate:.1f} ep/s {fps:.0f} frames/s discarded {p.discards}")

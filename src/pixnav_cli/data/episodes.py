@@ -193,8 +193,8 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
     Raises Discard('oscillation' | 'stuck' | 'cornered' | 'too_long' | 'collision') for unusable episodes.
     """
     world.reset(spec.start)
-    expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), np.array(spec.goal_point), cfg,
-                                expert_settings(cfg, spec))
+    goal_point = np.array(spec.goal_point)
+    expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), goal_point, cfg, expert_settings(cfg, spec))
     max_steps = cfg.gen.max_steps
     action, pose = [], []
     truncated = False
@@ -218,7 +218,7 @@ def rollout_expert(world, spec: EpisodeSpec, cfg: PixnavConfig, first_obs=None, 
     rgb, track, visible = [], [], []
     for i, p in enumerate(pose):
         obs = first_obs if i == 0 and first_obs is not None else world.render(semantic=False, pose=p)
-        uv, vis = goal_visibility(np.array(spec.goal_point), p, obs.depth, cfg)
+        uv, vis = goal_visibility(goal_point, p, obs.depth, cfg)
         rgb.append(obs.rgb)
         track.append(uv)
         visible.append(vis)

@@ -234,11 +234,14 @@ def _ordered_results(cfg: PixnavConfig, first_attempt: int, workers: int, wanted
         rest: list[tuple[int, int]] = []  # the second part of a block cut at the end of a run
 
         def fill() -> None:
-            while len(window) < ahead and (wanted is None or sum(n for _, n in window) < wanted()):
+            while len(window) < ahead:
+                needed = None if wanted is None else wanted() - sum(n for _, n in window)  # attempts not in flight
+                if needed is not None and needed <= 0:
+                    return
                 start, stop = rest.pop() if rest else next(blocks)
-                if wanted is not None:
+                if needed is not None:
                     # the last attempts are shared out, so the run does not end on one worker's whole block
-                    share = max(MIN_TASK_ATTEMPTS, -(-(wanted() - sum(n for _, n in window)) // parallel))
+                    share = max(MIN_TASK_ATTEMPTS, -(-needed // parallel))
                     if stop - start > share:
                         rest.append((start + share, stop))
                         stop = start + share
