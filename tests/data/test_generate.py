@@ -251,3 +251,16 @@ def test_the_gen_bar_shows_this_runs_speed_after_a_resume():
         on_progress(GenProgress(557, 1000, 6783, 4, 0.1, resumed_episodes=556, resumed_frames=6771))
         on_progress(GenProgress(636, 1000, 7771, 4, 10.0, resumed_episodes=556, resumed_frames=6771))
     assert "8.0 ep/s 100 frames/s" in out.getvalue()  # 80 episodes, 1,000 frames in 10 s; not 636 / 10 s
+
+
+def test_a_resumed_run_reports_the_stored_episodes_before_its_first_new_one(store6, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy.zarr"
+    shutil.copytree(store6, copy)
+    seen = []
+    generate(small_cfg("gen.episodes=6"), copy, resume=True, progress=seen.append)  # already complete
+    assert [(p.episodes, p.resumed_episodes, p.elapsed_s) for p in seen] == [(6, 6, 0.0)]
+    seen.clear()
+    generate(small_cfg("gen.episodes=7"), copy, resume=True, progress=seen.append)
+    assert (seen[0].episodes, seen[0].resumed_episodes) == (6, 6) and seen[-1].episodes == 7

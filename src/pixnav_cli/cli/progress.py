@@ -59,6 +59,8 @@ def gen_progress(console: Console, total: int) -> Iterator:
             if first and p.resumed_episodes:
                 update(p.resumed_episodes, restart=True)
             first = False
+            if p.episodes == p.resumed_episodes:  # nothing of this run's yet: no speed to show
+                return
             rate = (p.episodes - p.resumed_episodes) / max(p.elapsed_s, 1e-9)
             fps = (p.frames - p.resumed_frames) / max(p.elapsed_s, 1e-9)
             update(p.episodes, f"{rate:.1f} ep/s {fps:.0f} frames/s discarded {p.discards}")

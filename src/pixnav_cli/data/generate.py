@@ -316,6 +316,8 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
                                          extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
                                          flush_frames=cfg.gen.flush_frames)
         stats, first, done = GenStats(), 0, 0
+    if progress is not None and done:  # a resumed store: the bar starts where it is, not at 0
+        progress(GenProgress(done, target, stats.frames, sum(stats.discards.values()), 0.0, done, stats.frames))
     if done >= target:
         writer.close()
         return stats
