@@ -218,6 +218,47 @@ def test_gen_refuses_foreign_store(tmp_path):
         generate(small_cfg("gen.episodes=2"), tmp_path / "foreign.zarr", resume=True)
 
 
+def test_resume_restarts_a_store_whose_creation_was_interrupted(store6, tmp_path, monkeypatch):
+    """Killed while it made its arrays, before their attributes: no episodes, so --resume starts it again
+    (it was refused as foreign, and a rerun recipe stopped there)."""
+    import zarr.core.group as zgroup
+
+    made = []
+    real = zgroup.Group.create_array
+
+    def create_array(self, *a, **k):
+        if len(made) == 5:
+            raise KeyboardInterrupt
+        made.append(a)
+        return real(self, *a, **k)
+
+    path = tmp_path / "s.zarr"
+    monkeypatch.setattr(zgroup.Group, "create_array", create_array)
+    with pytest.raises(KeyboardInterrupt):
+        generate(small_cfg("gen.episodes=6"), path)
+    monkeypatch.undo()
+    with pytest.raises(StoreError, match="holds no episodes yet.*interrupted.*--resume"):
+        TrajectoryStore.open(path)
+    with pytest.raises(StoreError, match="already exists"):  # without --resume, nothing is deleted
+        generate(small_cfg("gen.episodes=6"), path)
+    generate(small_cfg("gen.episodes=6"), path, resume=True)
+    assert_same_store(path, store6)
+
+
+def test_resume_never_restarts_a_store_that_holds_rows(store6, tmp_path):
+    import json
+    import shutil
+
+    copy = tmp_path / "copy.zarr"
+    shutil.copytree(store6, copy)
+    meta = json.loads((copy / "zarr.json").read_text())
+    meta["attributes"] = {}  # its attributes lost, its arrays full
+    (copy / "zarr.json").write_text(json.dumps(meta))
+    with pytest.raises(StoreError, match="not a pixnav trajectory store"):
+        generate(small_cfg("gen.episodes=6"), copy, resume=True)
+    assert zarr.open_group(str(copy), mode="r")["data/rgb"].shape[0] > 0  # the frames are still there
+
+
 def test_cli_gen_info_verify_show(runner, cli, tmp_path):
     sets = sum((["--set", s] for s in SMALL), [])
     path = tmp_path / "cli.zarr"

@@ -152,7 +152,7 @@ def test_concurrent_readers_while_writing(s3_env):
                     s.read_episode(n - 1)
                 seen.append(n)
             except StoreError as exc:
-                if "no dataset" not in str(exc) and "not a pixnav" not in str(exc) and "missing arrays" not in str(exc):
+                if not any(m in str(exc) for m in ("no dataset", "not a pixnav", "holds no episodes yet", "missing arrays")):
                     errors.append(exc)
             time.sleep(0.05)
 

@@ -26,7 +26,7 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import Discard, derive_seed, rollout_expert, sample_episode
 from pixnav_cli.data.location import store_location
 from pixnav_cli.data.relabel import LearnerSource, rollout_learner
-from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore
+from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, creation_interrupted
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
 from pixnav_cli.sim.house import generate_house
@@ -290,7 +290,7 @@ def generate(
 def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool, progress, learner, relabel,
               ray_pool) -> GenStats:
     out = loc.path
-    if resume and loc.exists():
+    if resume and loc.exists() and not creation_interrupted(loc):
         store = TrajectoryStore.open(loc)
         stored = generation_fingerprint(store.config)
         now = generation_fingerprint(cfg)
@@ -312,7 +312,7 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
             stats.discards["unrecorded"] += lost
         stats.resumed_from = done
     else:
-        writer = TrajectoryWriter.create(loc, cfg, split=cfg.scene.split, overwrite=force,
+        writer = TrajectoryWriter.create(loc, cfg, split=cfg.scene.split, overwrite=force, restart_interrupted=resume,
                                          extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
                                          flush_frames=cfg.gen.flush_frames)
         stats, first, done = GenStats(), 0, 0

@@ -123,6 +123,31 @@ class EpisodeRecord:
             raise StoreError("cannot store an empty episode")
 
 
+STORE_CHILDREN = frozenset({"zarr.json", "data", "meta"})  # all a store holds besides pixnav's bookkeeping
+
+
+def creation_interrupted(path: str | Path | StoreLocation) -> bool:
+    """Whether `path` is a store whose creation stopped before it was finished: no more than a zarr group
+    without attributes (they are written last, after the arrays) holding pixnav's `data` and `meta` groups
+    with empty arrays. It holds nothing, so `pixnav gen --resume` starts it again instead of refusing it as
+    foreign; a store with any rows is never taken for one."""
+    import zarr
+
+    loc = store_location(path)
+    if not loc.exists() or not set(loc.children()) <= STORE_CHILDREN:
+        return False
+    if not loc.has_root_metadata():
+        return True  # killed before even the root group was written: an empty directory (or prefix)
+    try:
+        root = zarr.open_group(loc.zarr_store(read_only=True), mode="r")
+        if dict(root.attrs):
+            return False
+        groups = [g for g in (root.get("data"), root.get("meta")) if g is not None]  # not listing the root: its lock file is no zarr node
+        return all(a.shape[0] == 0 for g in groups for _, a in g.arrays())
+    except Exception:  # noqa: BLE001 - damaged metadata is not ours to restart
+        return False
+
+
 def _metadata_damaged(path: Path, file: str, exc: Exception) -> StoreError:
     return StoreError(f"{path}: {file} is damaged ({exc.__class__.__name__}), so the store cannot be read: "
                       "restore it from a copy or regenerate the store (`pixnav gen --force`)")
@@ -195,6 +220,9 @@ class TrajectoryStore:
                     raise _metadata_damaged(path, "zarr.json", exc) from None
                 raise StoreError(f"{path} is not a zarr store ({exc.__class__.__name__}): point to a pixnav dataset directory") from None
         fmt = root.attrs.get("format")
+        if fmt is None and creation_interrupted(loc):
+            raise StoreError(f"{path} holds no episodes yet: a writer is creating it right now, or its creation was "
+                             "interrupted (then rerun the same `pixnav gen` with --resume to start it again)")
         if fmt != FORMAT_NAME:
             raise StoreError(
                 f"{path} is not a pixnav trajectory store (format={fmt!r}): use a store made by `pixnav gen`, "

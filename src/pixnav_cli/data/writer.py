@@ -23,6 +23,7 @@ from pixnav_cli.data.store import (
     META_FIELDS,
     EpisodeRecord,
     TrajectoryStore,
+    creation_interrupted,
 )
 from pixnav_cli.errors import StoreError
 
@@ -60,14 +61,17 @@ class TrajectoryWriter:
         overwrite: bool = False,
         extra_attrs: dict | None = None,
         flush_frames: int = 256,
+        restart_interrupted: bool = False,
     ) -> TrajectoryWriter:
+        """A new store at `path`; one that exists is refused unless `overwrite`, or, with `restart_interrupted`,
+        when its creation was interrupted (`creation_interrupted`: it holds nothing yet)."""
         loc = store_location(path)
         loc.check_writable()
         loc.prepare(overwrite)
         lock = loc.writer_lock().acquire()  # before looking inside: another writer may be filling the store
         try:
             if loc.children():
-                if not overwrite:
+                if not overwrite and not (restart_interrupted and creation_interrupted(loc)):  # checked under the lock
                     raise StoreError(f"{loc.path} already exists: pass --resume to continue it or --force to overwrite it")
                 loc.clear()
             writer = cls._create_arrays(loc, cfg, split, extra_attrs, flush_frames, lock)
