@@ -1,0 +1,55 @@
+"""`make pretrained` (scripts/pretrained.sh) end to end at toy sizes: every stage runs, a recipe killed in the
+middle continues where it stopped when rerun (finished stages are not redone), and the packaged file is a
+policy `eval` loads, with the runner options the script sets."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pixnav_cli.data.store import TrajectoryStore
+from pixnav_cli.policy.checkpoint import read_header
+
+ROOT = Path(__file__).resolve().parents[2]
+SIZES = {"EPISODES": 16, "VAL_EPISODES": 6, "BC_STEPS": 3, "DAGGER": 4, "DAGGER3": 4, "FT1_STEPS": 2, "FT_STEPS": 2,
+         "EVAL_EPISODES": 2, "WORKERS": 1}
+
+
+def _env(out: Path) -> dict:
+    bin_ = Path(sys.executable).parent
+    return {**os.environ, **{k: str(v) for k, v in SIZES.items()}, "PRETRAINED_OUT": str(out),
+            "PIX": str(bin_ / "pixnav"), "PYTHON": sys.executable, "OMP_NUM_THREADS": "1"}
+
+
+@pytest.mark.slow
+def test_the_recipe_runs_and_resumes_after_a_kill(tmp_path):
+    out = tmp_path / "out"
+    script = [str(ROOT / "scripts" / "pretrained.sh")]
+    proc = subprocess.Popen(["bash", *script], env=_env(out), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not (out / "dagger1.zarr").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert proc.poll() is None, f"the recipe ended before DAgger round 1:\n{proc.stderr.read()[-3000:]}"
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole recipe, its pixnav gen and the gen's workers: a session's end
+    proc.wait()
+    bc_done = (out / "bc" / "last.json").stat().st_mtime_ns
+
+    res = subprocess.run(["bash", *script], env=_env(out), capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (out / "bc" / "last.json").stat().st_mtime_ns == bc_done  # finished stages are skipped
+    for store, n in [("train", SIZES["EPISODES"]), ("val", SIZES["VAL_EPISODES"]), ("dagger1", SIZES["DAGGER"]),
+                     ("dagger2", SIZES["DAGGER"]), ("dagger3", SIZES["DAGGER3"])]:
+        assert TrajectoryStore.open(out / f"{store}.zarr").num_episodes == n, store  # none lost, none twice
+    cfg, meta = read_header(out / "pretrained.safetensors")
+    assert (cfg.model.runner.stop_ahead_steps, cfg.model.runner.handover_after) == (2, 8)
+    assert cfg.model.dead_reckoning and cfg.model.early_fusion
+    for policy in ("pretrained", "heuristic"):
+        report = json.loads((out / f"eval-{policy}.json").read_text())
+        assert report["protocol"]["split"] == "val"
+        assert [lv["episodes"] for lv in report["levels"].values()] == [SIZES["EVAL_EPISODES"]] * 2
