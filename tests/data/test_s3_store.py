@@ -165,3 +165,26 @@ def test_concurrent_readers_while_writing(s3_env):
         t.join()
     assert not errors, errors[:1]
     assert seen == sorted(seen)
+
+
+def test_resume_on_s3_restarts_a_store_whose_creation_was_interrupted(s3_env, local8, monkeypatch):
+    import zarr.core.group as zgroup
+
+    made = []
+    real = zgroup.Group.create_array
+
+    def create_array(self, *a, **k):
+        if len(made) == 5:
+            raise KeyboardInterrupt  # as a kill would, between the arrays and their attributes
+        made.append(a)
+        return real(self, *a, **k)
+
+    url = f"s3://{s3_env}/half.zarr"
+    monkeypatch.setattr(zgroup.Group, "create_array", create_array)
+    with pytest.raises(KeyboardInterrupt):
+        generate(small_cfg("gen.episodes=8"), url)
+    monkeypatch.undo()
+    with pytest.raises(StoreError, match="holds no episodes yet"):
+        TrajectoryStore.open(url)
+    generate(small_cfg("gen.episodes=8"), url, resume=True)
+    assert_same(local8, url)
