@@ -218,9 +218,8 @@ def test_gen_refuses_foreign_store(tmp_path):
         generate(small_cfg("gen.episodes=2"), tmp_path / "foreign.zarr", resume=True)
 
 
-def test_resume_restarts_a_store_whose_creation_was_interrupted(store6, tmp_path, monkeypatch):
-    """Killed while it made its arrays, before their attributes: no episodes, so --resume starts it again
-    (it was refused as foreign, and a rerun recipe stopped there)."""
+def interrupt_creation(monkeypatch, cfg, out) -> None:
+    """Stop `generate(cfg, out)` as a kill would, between its arrays and their attributes (after 5 arrays)."""
     import zarr.core.group as zgroup
 
     made = []
@@ -232,11 +231,17 @@ def test_resume_restarts_a_store_whose_creation_was_interrupted(store6, tmp_path
         made.append(a)
         return real(self, *a, **k)
 
-    path = tmp_path / "s.zarr"
     monkeypatch.setattr(zgroup.Group, "create_array", create_array)
     with pytest.raises(KeyboardInterrupt):
-        generate(small_cfg("gen.episodes=6"), path)
+        generate(cfg, out)
     monkeypatch.undo()
+
+
+def test_resume_restarts_a_store_whose_creation_was_interrupted(store6, tmp_path, monkeypatch):
+    """Killed while it made its arrays, before their attributes: no episodes, so --resume starts it again
+    (it was refused as foreign, and a rerun recipe stopped there)."""
+    path = tmp_path / "s.zarr"
+    interrupt_creation(monkeypatch, small_cfg("gen.episodes=6"), path)
     with pytest.raises(StoreError, match="holds no episodes yet.*interrupted.*--resume"):
         TrajectoryStore.open(path)
     with pytest.raises(StoreError, match="already exists"):  # without --resume, nothing is deleted

@@ -16,7 +16,7 @@ from pixnav_cli.data.inspect import verify_store
 from pixnav_cli.data.location import S3Lease, store_location
 from pixnav_cli.data.store import DATA_FIELDS, META_FIELDS, TrajectoryStore
 from pixnav_cli.errors import StoreError
-from tests.data.test_generate import SMALL, small_cfg
+from tests.data.test_generate import SMALL, interrupt_creation, small_cfg
 from tests.procs import kill_once_committed
 
 ARRAYS = [f"data/{n}" for n in DATA_FIELDS] + [f"meta/{n}" for n in META_FIELDS] + ["meta/episode_ends"]
@@ -168,22 +168,8 @@ def test_concurrent_readers_while_writing(s3_env):
 
 
 def test_resume_on_s3_restarts_a_store_whose_creation_was_interrupted(s3_env, local8, monkeypatch):
-    import zarr.core.group as zgroup
-
-    made = []
-    real = zgroup.Group.create_array
-
-    def create_array(self, *a, **k):
-        if len(made) == 5:
-            raise KeyboardInterrupt  # as a kill would, between the arrays and their attributes
-        made.append(a)
-        return real(self, *a, **k)
-
     url = f"s3://{s3_env}/half.zarr"
-    monkeypatch.setattr(zgroup.Group, "create_array", create_array)
-    with pytest.raises(KeyboardInterrupt):
-        generate(small_cfg("gen.episodes=8"), url)
-    monkeypatch.undo()
+    interrupt_creation(monkeypatch, small_cfg("gen.episodes=8"), url)
     with pytest.raises(StoreError, match="holds no episodes yet"):
         TrajectoryStore.open(url)
     generate(small_cfg("gen.episodes=8"), url, resume=True)
