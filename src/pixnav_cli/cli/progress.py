@@ -36,15 +36,23 @@ def task_bar(console: Console, description: str, total: int) -> Iterator[Callabl
     restart: `completed` was done before this run, so the ETA's speed starts counting from there)."""
     with bar(console) as progress:
         task = progress.add_task(description, total=total, extra="")
+        updated = False
 
         def update(completed: int, extra: str | None = None, restart: bool = False) -> None:
+            nonlocal updated
+            updated = True
             fields = {"extra": extra} if extra is not None else {}
             if restart:
                 progress.reset(task, completed=completed, **fields)
             else:
                 progress.update(task, completed=completed, **fields)
 
-        yield update
+        try:
+            yield update
+        except BaseException:
+            if not updated:  # refused before any work: the error is the one line shown, the bar is taken away
+                progress.live.transient = True
+            raise
 
 
 @contextmanager
