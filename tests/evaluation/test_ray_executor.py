@@ -1,6 +1,7 @@
 """`executor.kind: ray` against a real single-node Ray cluster on 127.0.0.1 (2 CPUs): the same store and
 the same reports as the local executor; resume after a killed driver; a killed worker is retried."""
 
+import json
 import os
 import signal
 import subprocess
@@ -131,3 +132,31 @@ def test_ray_refusals_name_the_fix(monkeypatch, tmp_path):
 
     with pytest.raises(WorkerError, match="cannot join the Ray cluster at 127.0.0.1:1"):
         RayPool("127.0.0.1:1")
+
+
+def untimed(x):
+    """`x` without its wall-clock fields (`wall_s`, `mean_wall_s`), at any depth."""
+    if isinstance(x, dict):
+        return {k: untimed(v) for k, v in x.items() if "wall" not in k}
+    return [untimed(v) for v in x] if isinstance(x, list) else x
+
+
+def test_eval_objectnav_takes_the_executor_flags(ray_cluster, cli, runner, tmp_path):
+    from tests.objectnav.conftest import TINY_SETS
+
+    sets = [a for s in [*TINY_SETS, "objectnav.houses=2"] for a in ("--set", s)]
+    args = ["eval", "--task", "objectnav", "--planner", "prior", "--perception", "sim", "--policy", "expert", "-n", "2",
+            "--max-steps", "40", "--workers", "2"]
+    reports = {}
+    for kind in ("local", "ray"):
+        reports[kind] = tmp_path / f"{kind}.json"
+        extra = ["--executor", "ray", "--ray-address", ray_cluster] if kind == "ray" else []
+        res = runner.invoke(cli, [*sets, *args, *extra, "--report", str(reports[kind])])
+        assert res.exit_code == 0, res.output
+    local, ray = (json.loads(reports[k].read_text()) for k in ("local", "ray"))
+    assert (local["run"]["executor"], ray["run"]["executor"]) == ("local", "ray")  # the flag reached the run
+    assert untimed(ray["episodes"]) == untimed(local["episodes"]) and untimed(ray["summary"]) == untimed(local["summary"])
+    res = runner.invoke(cli, ["eval", "--task", "planner", "--executor", "ray"])
+    assert res.exit_code == 2 and "planner task runs in one process" in res.output
+    res = runner.invoke(cli, ["eval", "--task", "objectnav", "--policy", "expert", "--level", "1-3"])
+    assert res.exit_code == 2 and "has no levels" in res.output

@@ -99,7 +99,8 @@ def eval_cmd(
         return
     cfg = resolve_config(ctx, **task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
                                            seed=flags["seed"], houses=flags["houses"], protocol=flags["protocol"],
-                                           max_steps=flags["max_steps"], workers=flags["workers"], max_videos=max_videos))
+                                           max_steps=flags["max_steps"], workers=flags["workers"], max_videos=max_videos,
+                                           level=flags["level"], executor=flags["executor"], ray_address=flags["ray_address"]))
     if task == "objectnav":  # docs/objectnav.md
         run_objectnav(cfg, policy, report, videos, html_dir, as_json)
     else:
@@ -108,10 +109,13 @@ def eval_cmd(
 
 def task_flags(task: str, *, planner: list[str], perception: str | None, split: str | None, episodes: int | None,
                seed: int | None, houses: int | None, protocol: str | None, max_steps: int | None,
-               workers: int | None, max_videos: int | None) -> dict[str, Any]:
+               workers: int | None, max_videos: int | None, level: list[str] | None = None, executor: str | None = None,
+               ray_address: str | None = None) -> dict[str, Any]:
     """`resolve_config` keyword flags ('__' for '.') of the objectnav and planner tasks."""
     if task not in TASKS[1:]:
         raise ConfigError(f"unknown --task '{task}': use one of {', '.join(TASKS)}")
+    if level:
+        raise ConfigError(f"--level picks pixel-goal distances (--task pixelnav); --task {task} has no levels: drop it")
     flags: dict[str, Any] = {"objectnav__split": split, "objectnav__seed": seed, "objectnav__houses": houses,
                              "planner__perception": perception}
     if task == "objectnav":
@@ -119,10 +123,13 @@ def task_flags(task: str, *, planner: list[str], perception: str | None, split: 
             raise ConfigError("--task objectnav takes one --planner: llm, prior or random")
         flags.update(objectnav__planner=planner[0] if planner else None, objectnav__episodes=episodes,
                      objectnav__protocol=protocol, objectnav__max_steps=max_steps, objectnav__workers=workers,
-                     objectnav__max_videos=max_videos)
+                     objectnav__max_videos=max_videos, executor__kind=executor, executor__ray_address=ray_address)
     else:
         if protocol is not None or max_steps is not None:
             raise ConfigError("--protocol and --max-steps apply to --task pixelnav and objectnav, not planner")
+        if executor is not None or ray_address is not None:
+            raise ConfigError("--executor and --ray-address apply to --task pixelnav and objectnav; the planner task "
+                              "runs in one process (one LLM session): drop them")
         flags.update(objectnav__planner_panoramas=episodes, objectnav__planner_baselines=planner or None)
     return flags
 
