@@ -44,6 +44,17 @@ def test_bad_config_values(cli, runner, setting, fragment):
     one_line(runner.invoke(cli, ["--set", setting, "config", "show"]), fragment)
 
 
+@pytest.mark.parametrize("args, fragment", [
+    (["gen", "--episodes", "-1"], "gen.episodes=-1 (from --episodes)"),
+    (["eval", "--level", "9-10"], "fix the value of --level"),
+    (["--set", "gen.episodes=5", "gen", "--episodes", "0"], "fix the value of --episodes"),  # the flag wins over --set
+])
+def test_a_bad_flag_value_names_the_flag_not_a_set_that_it_would_override(cli, runner, args, fragment, tmp_path):
+    line = one_line(runner.invoke(cli, [*args, "--out", str(tmp_path / "x.zarr")] if "gen" in args else args), fragment)
+    assert "--set" not in line
+    assert not (tmp_path / "x.zarr").exists()
+
+
 def test_config_folder_instead_of_file(cli, runner, tmp_path):
     one_line(runner.invoke(cli, ["--config", str(tmp_path), "config", "show"]), "is a folder: give a YAML file")
 

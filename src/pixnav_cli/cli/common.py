@@ -63,7 +63,22 @@ def resolve_config(ctx: typer.Context, **flags: Any):
 
     opts = global_options(ctx)
     dotted = {key.replace("__", "."): value for key, value in flags.items()}
-    return load_config(opts.config_file, opts.sets, dotted)
+    return load_config(opts.config_file, opts.sets, dotted, flag_names=_flag_names(ctx, dotted))
+
+
+def _flag_names(ctx: typer.Context, dotted: dict[str, Any]) -> dict[str, str]:
+    """Dotted key -> the command's flag that gave it (`gen.episodes` -> `--episodes`): the flag whose
+    parameter holds that value and whose name is the key's last part or in it (`eval.levels` <- `level`)."""
+    names = {}
+    for key, value in dotted.items():
+        if value is None:
+            continue
+        last = key.rsplit(".", 1)[-1]
+        for p in ctx.command.params:
+            if p.opts and p.opts[0].startswith("--") and ctx.params.get(p.name) == value and (p.name == last or p.name in key):
+                names[key] = p.opts[0]
+                break
+    return names
 
 
 def parse_numbers(text: str, flag: str, n: int | None = None, example: str = "1.5,2.0,90") -> list[float]:

@@ -118,10 +118,15 @@ def _union_tags(dotted: tuple, field: str) -> str:
     return ", ".join(map(str, tags))
 
 
-def validation_message(err: ValidationError, source: str = "") -> str:
+def validation_message(err: ValidationError, source: str = "", flag_of: dict[str, str] | None = None) -> str:
+    """One line naming the key, the bad value, what is allowed and the fix (`flag_of`: the command flag that
+    set a key, which then is the thing to fix: it overrides --set)."""
     first = err.errors()[0]
     loc = tuple(str(p) for p in first["loc"])
     key = ".".join(loc) or "config"
+    flag = (flag_of or {}).get(key)
+    if flag:
+        source = f" (from {flag})"
     value = first.get("input")
     allowed = field_range(tuple(first["loc"]))
     msg = first["msg"]
@@ -135,7 +140,7 @@ def validation_message(err: ValidationError, source: str = "") -> str:
     parts = [f"bad config value {key}={value!r}{source}: {msg}"]
     if allowed:
         parts.append(allowed)
-    parts.append(f"fix with --set {key}=...")
+    parts.append(f"fix the value of {flag}" if flag else f"fix with --set {key}=...")
     return "; ".join(parts)
 
 
@@ -144,8 +149,10 @@ def load_config(
     sets: list[str] | None = None,
     flags: dict[str, Any] | None = None,
     base: dict | None = None,
+    flag_names: dict[str, str] | None = None,
 ) -> PixnavConfig:
-    """Build the resolved config. `flags` maps dotted keys to command-flag values (None means 'not given')."""
+    """Build the resolved config. `flags` maps dotted keys to command-flag values (None means 'not given');
+    `flag_names` maps those keys to the flags as typed (`gen.episodes` -> `--episodes`), for the error."""
     tree: dict = copy.deepcopy(base) if base else {}
     source = ""
     if config_file is not None:
@@ -168,10 +175,11 @@ def load_config(
     for key, value in (flags or {}).items():
         if value is not None:
             _set_dotted(tree, key, value)
+    given = {k: f for k, f in (flag_names or {}).items() if (flags or {}).get(k) is not None}
     try:
         return PixnavConfig.model_validate(tree)
     except ValidationError as err:
-        raise ConfigError(validation_message(err, source)) from None
+        raise ConfigError(validation_message(err, source, given)) from None
 
 
 def with_overrides(cfg: PixnavConfig, **dotted: Any) -> PixnavConfig:
