@@ -231,10 +231,10 @@ def interrupt_creation(monkeypatch, cfg, out) -> None:
         made.append(a)
         return real(self, *a, **k)
 
-    monkeypatch.setattr(zgroup.Group, "create_array", create_array)
-    with pytest.raises(KeyboardInterrupt):
-        generate(cfg, out)
-    monkeypatch.undo()
+    with monkeypatch.context() as m:  # undoes this patch only, not the caller's (an S3 test's environment)
+        m.setattr(zgroup.Group, "create_array", create_array)
+        with pytest.raises(KeyboardInterrupt):
+            generate(cfg, out)
 
 
 def test_resume_restarts_a_store_whose_creation_was_interrupted(store6, tmp_path, monkeypatch):
@@ -262,6 +262,23 @@ def test_resume_never_restarts_a_store_that_holds_rows(store6, tmp_path):
     with pytest.raises(StoreError, match="not a pixnav trajectory store"):
         generate(small_cfg("gen.episodes=6"), copy, resume=True)
     assert zarr.open_group(str(copy), mode="r")["data/rgb"].shape[0] > 0  # the frames are still there
+    chunks = sorted(p.relative_to(copy) for p in (copy / "data" / "rgb").rglob("*") if p.is_file())
+    for lost in ("data/zarr.json", "zarr.json"):  # metadata lost over real chunks: still no restart
+        (copy / lost).unlink()
+        with pytest.raises(StoreError):
+            generate(small_cfg("gen.episodes=6"), copy, resume=True)
+        assert sorted(p.relative_to(copy) for p in (copy / "data" / "rgb").rglob("*") if p.is_file()) == chunks
+
+
+def test_resume_never_restarts_an_empty_array_with_chunk_files(tmp_path, monkeypatch):
+    path = tmp_path / "s.zarr"
+    interrupt_creation(monkeypatch, small_cfg("gen.episodes=6"), path)
+    stray = path / "data" / "rgb" / "c" / "0"
+    stray.parent.mkdir(parents=True)
+    stray.write_bytes(b"someone's bytes")
+    with pytest.raises(StoreError):
+        generate(small_cfg("gen.episodes=6"), path, resume=True)
+    assert stray.read_bytes() == b"someone's bytes"
 
 
 def test_cli_gen_info_verify_show(runner, cli, tmp_path):

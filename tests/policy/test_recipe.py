@@ -30,14 +30,19 @@ def _env(out: Path) -> dict:
 def test_the_recipe_runs_and_resumes_after_a_kill(tmp_path):
     out = tmp_path / "out"
     script = [str(ROOT / "scripts" / "pretrained.sh")]
-    proc = subprocess.Popen(["bash", *script], env=_env(out), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "first.log"
+    with log.open("w") as f:  # a file, not a pipe nobody reads while the recipe runs
+        proc = subprocess.Popen(["bash", *script], env=_env(out), start_new_session=True, stdout=f, stderr=f)
     deadline = time.monotonic() + 300
     while not (out / "dagger1.zarr").exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert proc.poll() is None, f"the recipe ended before DAgger round 1:\n{proc.stderr.read()[-3000:]}"
-    os.killpg(proc.pid, signal.SIGKILL)  # the whole recipe, its pixnav gen and the gen's workers: a session's end
+    running = proc.poll() is None
+    if running:
+        # the whole recipe, its pixnav gen and the gen's workers, as a session's end does; wherever in DAgger
+        # round 1 it lands (an empty folder, half-made arrays, episodes not yet committed), the rerun goes on
+        os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    assert running and (out / "dagger1.zarr").exists(), f"not killed in DAgger round 1:\n{log.read_text()[-3000:]}"
     bc_done = (out / "bc" / "last.json").stat().st_mtime_ns
 
     res = subprocess.run(["bash", *script], env=_env(out), capture_output=True, text=True, timeout=600)

@@ -67,17 +67,25 @@ def resolve_config(ctx: typer.Context, **flags: Any):
 
 
 def _flag_names(ctx: typer.Context, dotted: dict[str, Any]) -> dict[str, str]:
-    """Dotted key -> the command's flag that gave it (`gen.episodes` -> `--episodes`): the flag whose
-    parameter holds that value and whose name is the key's last part or in it (`eval.levels` <- `level`)."""
+    """Dotted key -> the command's flag that gave it (`gen.episodes` -> `--episodes`), for error messages:
+    the flag whose value it is (or the first of whose repeated values), and where several flags hold that
+    value, the one named like the key (`eval.levels` <- `--level`)."""
     names = {}
     for key, value in dotted.items():
         if value is None:
             continue
-        last = key.rsplit(".", 1)[-1]
+        holders = []
         for p in ctx.command.params:
-            if p.opts and p.opts[0].startswith("--") and ctx.params.get(p.name) == value and (p.name == last or p.name in key):
-                names[key] = p.opts[0]
-                break
+            given = ctx.params.get(p.name)
+            if isinstance(given, bool) != isinstance(value, bool):  # False == 0: a switch is not a number
+                continue
+            if p.opts and p.opts[0].startswith("--") and given is not None and (
+                    given == value or (isinstance(given, list | tuple) and given and given[0] == value)):
+                holders.append(p)
+        named = [p for p in holders if p.name == key.rsplit(".", 1)[-1] or p.name in key]
+        pick = named[:1] or (holders if len(holders) == 1 else [])
+        if pick:
+            names[key] = pick[0].opts[0]
     return names
 
 

@@ -67,7 +67,8 @@ def gen_progress(console: Console, total: int) -> Iterator:
             if first and p.resumed_episodes:
                 update(p.resumed_episodes, restart=True)
             first = False
-            if p.episodes == p.resumed_episodes:  # nothing of this run's yet: no speed to show
+            if p.episodes == p.resumed_episodes:  # no episode of this run's yet: no speed to show
+                update(p.episodes, f"discarded {p.discards}" if p.discards else None)
                 return
             rate = (p.episodes - p.resumed_episodes) / max(p.elapsed_s, 1e-9)
             fps = (p.frames - p.resumed_frames) / max(p.elapsed_s, 1e-9)

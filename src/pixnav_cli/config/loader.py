@@ -118,13 +118,23 @@ def _union_tags(dotted: tuple, field: str) -> str:
     return ", ".join(map(str, tags))
 
 
-def validation_message(err: ValidationError, source: str = "", flag_of: dict[str, str] | None = None) -> str:
-    """One line naming the key, the bad value, what is allowed and the fix (`flag_of`: the command flag that
-    set a key, which then is the thing to fix: it overrides --set)."""
+def _flag_for(key: str, flag_of: dict[str, str | None]) -> str | None:
+    """The command flag behind `key` (or behind a key above it: `objectnav.planner_baselines.0`), as typed, or
+    'a command flag' where its name is not known; None where no flag set it."""
+    bare = ".".join(p for p in key.split(".") if not p.isdigit())
+    hits = [k for k in flag_of if bare == k or bare.startswith(k + ".")]
+    if not hits:
+        return None
+    return flag_of[max(hits, key=len)] or "its command flag"
+
+
+def validation_message(err: ValidationError, source: str = "", flag_of: dict[str, str | None] | None = None) -> str:
+    """One line naming the key, the bad value, what is allowed and the fix (`flag_of`: the keys that command
+    flags set, with the flag's name where known; such a flag is the thing to fix: it overrides --set)."""
     first = err.errors()[0]
     loc = tuple(str(p) for p in first["loc"])
     key = ".".join(loc) or "config"
-    flag = (flag_of or {}).get(key)
+    flag = _flag_for(key, flag_of or {})
     if flag:
         source = f" (from {flag})"
     value = first.get("input")
@@ -140,7 +150,7 @@ def validation_message(err: ValidationError, source: str = "", flag_of: dict[str
     parts = [f"bad config value {key}={value!r}{source}: {msg}"]
     if allowed:
         parts.append(allowed)
-    parts.append(f"fix the value of {flag}" if flag else f"fix with --set {key}=...")
+    parts.append(f"fix the value of {flag}" if flag else f"fix with --set {key}=...")  # a flag overrides --set
     return "; ".join(parts)
 
 
@@ -175,7 +185,7 @@ def load_config(
     for key, value in (flags or {}).items():
         if value is not None:
             _set_dotted(tree, key, value)
-    given = {k: f for k, f in (flag_names or {}).items() if (flags or {}).get(k) is not None}
+    given = {k: (flag_names or {}).get(k) for k, v in (flags or {}).items() if v is not None}
     try:
         return PixnavConfig.model_validate(tree)
     except ValidationError as err:

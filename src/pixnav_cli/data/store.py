@@ -126,24 +126,51 @@ class EpisodeRecord:
 STORE_CHILDREN = frozenset({"zarr.json", "data", "meta"})  # all a store holds besides pixnav's bookkeeping
 
 
+def _leftover(name: str) -> bool:
+    """A temporary file of zarr's atomic metadata write (`zarr.<hex>.partial`), left by a kill during it."""
+    return name.endswith(".partial")
+
+
+def _listing(zstore, prefix: str) -> set[str]:
+    """Every entry under `prefix` of a zarr store, those zarr would skip (no metadata) included."""
+    from zarr.core.sync import sync
+
+    async def collect() -> set[str]:
+        return {k async for k in zstore.list_dir(prefix)}
+
+    return {k for k in sync(collect()) if not _leftover(k)}
+
+
 def creation_interrupted(path: str | Path | StoreLocation) -> bool:
-    """Whether `path` is a store whose creation stopped before it was finished: no more than a zarr group
-    without attributes (they are written last, after the arrays) holding pixnav's `data` and `meta` groups
-    with empty arrays. It holds nothing, so `pixnav gen --resume` starts it again instead of refusing it as
-    foreign; a store with any rows is never taken for one."""
+    """Whether `path` is a store whose creation stopped before it was finished, so that `pixnav gen --resume`
+    may start it again instead of refusing it as foreign: a zarr group without attributes (they are written
+    last, after the arrays) whose only members are the groups `data` and `meta`, each holding only arrays
+    with no rows and no chunk files, and nothing that zarr could not read. Anything else, a lost root
+    `zarr.json` over real arrays say, is never taken for one."""
     import zarr
 
     loc = store_location(path)
-    if not loc.exists() or not set(loc.children()) <= STORE_CHILDREN:
+    children = {c for c in loc.children() if not _leftover(c)}
+    if not loc.exists() or not children <= STORE_CHILDREN:
         return False
     if not loc.has_root_metadata():
-        return True  # killed before even the root group was written: an empty directory (or prefix)
+        return not children  # killed before the root group was written: nothing but pixnav's lock
     try:
-        root = zarr.open_group(loc.zarr_store(read_only=True), mode="r")
+        zstore = loc.zarr_store(read_only=True)
+        root = zarr.open_group(zstore, mode="r")
         if dict(root.attrs):
             return False
-        groups = [g for g in (root.get("data"), root.get("meta")) if g is not None]  # not listing the root: its lock file is no zarr node
-        return all(a.shape[0] == 0 for g in groups for _, a in g.arrays())
+        for name in children - {"zarr.json"}:
+            group = root.get(name)  # the root is not listed through zarr: its lock file is no zarr node
+            if not isinstance(group, zarr.Group):
+                return False
+            arrays = dict(group.arrays())
+            if _listing(zstore, name) != {"zarr.json", *arrays}:
+                return False  # a member without metadata, or a subgroup
+            for key, arr in arrays.items():
+                if arr.shape[0] != 0 or _listing(zstore, f"{name}/{key}") != {"zarr.json"}:
+                    return False
+        return True
     except Exception:  # noqa: BLE001 - damaged metadata is not ours to restart
         return False
 

@@ -72,6 +72,9 @@ class TrajectoryWriter:
         try:
             if loc.children():
                 if not overwrite and not (restart_interrupted and creation_interrupted(loc)):  # checked under the lock
+                    if restart_interrupted:  # it looked interrupted a moment ago: another writer has made it since
+                        raise StoreError(f"{loc.path} was created by another writer meanwhile: rerun the same command "
+                                         "to continue it")
                     raise StoreError(f"{loc.path} already exists: pass --resume to continue it or --force to overwrite it")
                 loc.clear()
             writer = cls._create_arrays(loc, cfg, split, extra_attrs, flush_frames, lock)
