@@ -58,3 +58,27 @@ def test_the_recipe_runs_and_resumes_after_a_kill(tmp_path):
         report = json.loads((out / f"eval-{policy}.json").read_text())
         assert report["protocol"]["split"] == "val"
         assert [lv["episodes"] for lv in report["levels"].values()] == [SIZES["EVAL_EPISODES"]] * 2
+
+
+@pytest.mark.slow
+def test_the_gpu_recipe_runs_in_its_budgets_and_returns_at_most_eight_files(tmp_path):
+    """scripts/pretrained-gpu.sh, here on the CPU with seconds for budgets and an empty kit (this venv has
+    every package): the stages chain, the probes size the runs, and what comes back fits a device call."""
+    out, kit = tmp_path / "out", tmp_path / "kit"
+    kit.mkdir()
+    budgets = {"GEN_S": 12, "BC_S": 4, "DAGGER_S": 8, "FT_S": 4, "VAL_EPISODES": 6, "EVAL_EPISODES": 2, "WORKERS": 1,
+               "MIN_STEPS": 3,
+               "PROBE_STEPS": 30}
+    env = {**os.environ, **{k: str(v) for k, v in budgets.items()}, "OUT": str(out), "GPU_WORK": str(tmp_path / "work"),
+           "KIT": str(kit), "PY": sys.executable}
+    res = subprocess.run(["bash", str(ROOT / "scripts" / "pretrained-gpu.sh")], env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    files = sorted(p.name for p in out.iterdir())
+    assert len(files) <= 8 and {"pretrained.safetensors", "eval-pretrained.json", "eval-heuristic.json", "run.log"} <= set(files)
+    cfg, _ = read_header(out / "pretrained.safetensors")
+    assert (cfg.model.runner.stop_ahead_steps, cfg.model.runner.handover_after) == (2, 8) and cfg.model.early_fusion
+    assert json.loads((out / "train-store.json").read_text())["episodes"] > 0
+    assert json.loads((out / "dagger-store.json").read_text())["episodes"] > 0
+    assert TrajectoryStore.open(tmp_path / "work" / "dagger1.zarr").attrs["relabel"]  # driven by the BC model
+    assert "training works with" in (out / "run.log").read_text()
