@@ -9,7 +9,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 KIT=${KIT:-.devkit}
 PYV=${DEVICE_PYTHON:-3.12}  # the device's Python (KINDS.md of the device tool: 3.12.3)
-PYBIN=${PYBIN:-$(command -v "python$PYV" || ls -d "$HOME"/.pyenv/versions/"$PYV"*/bin/python"$PYV" 2>/dev/null | tail -1 || true)}
+if [ -z "${PYBIN:-}" ]; then  # the first that runs (a pyenv shim of a version not selected does not)
+  for c in "$(command -v "python$PYV" || true)" "$HOME"/.pyenv/versions/"$PYV"*/bin/python"$PYV" /usr/bin/python"$PYV"; do
+    if [ -x "$c" ] && "$c" -c 'import venv' >/dev/null 2>&1; then PYBIN=$c; break; fi
+  done
+fi
+PYBIN=${PYBIN:-}
 HOST=${PYTHON:-.venv/bin/python}
 mkdir -p "$KIT"
 tag=cp${PYV/./}
