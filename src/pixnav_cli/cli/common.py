@@ -45,7 +45,16 @@ class PixnavGroup(TyperGroup):
             return super().invoke(ctx)
         except PixnavError as exc:
             show_error(str(exc))
+            _quiet_shutdown()
             raise typer.Exit(code=2) from None
+
+
+def _quiet_shutdown() -> None:
+    """After the error line, no more output: zarr reads that the error abandoned are still pending on zarr's
+    event loop, and at exit asyncio would log "Task was destroyed but it is pending!" for each of them."""
+    import logging
+
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
 
 
 def global_options(ctx: typer.Context) -> GlobalOptions:
