@@ -120,7 +120,7 @@ def _union_tags(dotted: tuple, field: str) -> str:
 
 def _flag_for(key: str, flag_of: dict[str, str | None]) -> str | None:
     """The command flag behind `key` (or behind a key above it: `objectnav.planner_baselines.0`), as typed, or
-    'a command flag' where its name is not known; None where no flag set it."""
+    'its command flag' where its name is not known; None where no flag set it."""
     bare = ".".join(p for p in key.split(".") if not p.isdigit())
     hits = [k for k in flag_of if bare == k or bare.startswith(k + ".")]
     if not hits:
