@@ -61,7 +61,9 @@ COMMANDS = (
     (drive_cmd, "drive", "Drive a robot (sim, Create 3, ROS 2) to a pixel goal with a policy"),
 )
 for _module, _name, _help in COMMANDS:
-    app.add_typer(_module.app, name=_name, help=_help)
+    # a command without subcommands is a group with a callback: no "COMMAND [ARGS]..." in its usage line
+    _leaf = not (_module.app.registered_commands or _module.app.registered_groups)
+    app.add_typer(_module.app, name=_name, help=_help, **({"subcommand_metavar": ""} if _leaf else {}))
 
 
 def main() -> None:
