@@ -48,7 +48,7 @@ test-servers: setup $(SERVERS_STAMP)
 demo: setup
 	bash scripts/demo.sh
 
-# the shipped `pretrained` skill from nothing (about 3 hours on 2 cores; resumable: rerun to continue)
+# the shipped `pretrained` skill from nothing (79 min end to end on 2 cores, measured once; resumable: rerun to continue)
 pretrained: setup
 	bash scripts/pretrained.sh
 
