@@ -84,12 +84,11 @@ def test_usage_lines_name_subcommands_only_where_there_are_some(runner, cli):
     """`pixnav gen --help` said "Usage: pixnav gen [OPTIONS] COMMAND [ARGS]..." though gen has no commands."""
     from pixnav_cli.cli.main import COMMANDS
 
-    for module, name, _ in COMMANDS:
+    for _, name, _ in COMMANDS:
         res = runner.invoke(cli, [name, "--help"], terminal_width=200)
         assert res.exit_code == 0, (name, res.output)
         usage = next(line for line in res.output.splitlines() if "Usage:" in line)
-        groups = bool(module.app.registered_commands or module.app.registered_groups)
-        assert ("COMMAND" in usage) == groups, (name, usage)
+        assert ("COMMAND" in usage) == ("Commands" in res.output), (name, usage)
 
 
 def test_set_reaches_into_a_discriminated_union_section():

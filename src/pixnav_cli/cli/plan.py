@@ -11,7 +11,7 @@ from pixnav_cli.cli.common import console, out, parse_numbers, resolve_config
 from pixnav_cli.errors import InputError, PixnavError
 
 # a group (so `pixnav plan IMAGE --target bed` works with a callback) must allow options after arguments
-app = typer.Typer(context_settings={"allow_interspersed_args": True}, subcommand_metavar="")
+app = typer.Typer(context_settings={"allow_interspersed_args": True})
 
 
 def stage_panel(stage: str, value) -> None:
