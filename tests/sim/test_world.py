@@ -8,8 +8,9 @@ from pixnav_cli.config import with_overrides
 from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.portals import visible_rooms
 from pixnav_cli.sim.views import line_of_sight
-from pixnav_cli.sim.world import World, visible_rooms
+from pixnav_cli.sim.world import World
 
 
 def _pose(world, seed=0):

@@ -1,4 +1,5 @@
-"""`pixnav scene`: look at one procedural house (top-down map, first-person views, ground truth)."""
+"""`pixnav scene`: look at one house or scan (top-down map, first-person views, ground truth), or export a
+house in HM3D's layout."""
 
 from __future__ import annotations
 
@@ -18,12 +19,27 @@ def scene(
     split: str | None = typer.Option(None, "--split", help="House split: train, val or test (scene.split)"),
     out_dir: Path = typer.Option(Path("house"), "--out", "-o", help="Folder to write the pictures and house.json into"),
     views: int = typer.Option(4, "--views", min=0, max=32, help="First-person views to render"),
+    scan: Path | None = typer.Option(None, "--scan", help="A scan file or folder to look at instead of a house "
+                                     "(scene.source=scans, scene.scans; docs/scans.md)"),
+    export: Path | None = typer.Option(None, "--export", help="Write the house in HM3D's layout into this folder "
+                                       "(.glb, .semantic.glb, .semantic.txt) instead of pictures"),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON"),
 ) -> None:
-    """Write topdown.png, view_k_{rgb,depth,semantic,sheet}.png and house.json for one house."""
-    from pixnav_cli.sim.scene import export_scene
+    """Write topdown.png, view_k_{rgb,depth,semantic,sheet}.png and house.json (scene.json for a scan)."""
+    from pixnav_cli.sim.scene import export_house, export_scene
 
-    cfg = resolve_config(ctx, scene__seed=seed, scene__split=split)
+    scan_flags = {"scene__source": "scans", "scene__scans": str(scan)} if scan is not None else {}
+    cfg = resolve_config(ctx, scene__seed=seed, scene__split=split, **scan_flags)
+    if export is not None:
+        done = export_house(cfg, export)
+        if as_json:
+            import json
+
+            out.print_json(json.dumps({k: str(v) for k, v in done.__dict__.items()}))
+        else:
+            out.print(f"house {cfg.scene.split} {cfg.scene.seed} -> {done.glb} ({done.triangles:,} triangles), "
+                      f"{done.semantic_glb.name}, {done.semantic_txt.name} ({done.instances} instances)")
+        return
     summary = export_scene(cfg, out_dir, views=views)
     if as_json:
         import json
@@ -32,7 +48,8 @@ def scene(
         return
     from rich.table import Table
 
-    rooms = Table(title=f"house {summary.split} {summary.index} (seed {summary.seed}) -> {summary.out_dir}/", title_justify="left")
+    what = f"house {summary.split} {summary.index} (seed {summary.seed})" if summary.source == "procedural" else f"scan {summary.source}"
+    rooms = Table(title=f"{what} -> {summary.out_dir}/", title_justify="left")
     for col in ("room", "type", "area m2", "objects"):
         rooms.add_column(col, justify="right" if col != "type" else "left")
     for r in summary.rooms:

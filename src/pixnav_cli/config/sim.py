@@ -53,6 +53,13 @@ class ActionsConfig(Section):
 
 class AgentConfig(Section):
     radius_m: float = Field(0.18, gt=0.0, le=1.0, description="Agent body radius for collisions and the nav grid, metres")
+    height_m: float = Field(
+        1.2, gt=0.2, le=3.0,
+        description="Clearance the agent needs, metres: anything lower blocks it (procedural houses: parts starting "
+                    "below it; scans: a floor with less room above it)",
+    )
+    max_step_m: float = Field(0.2, ge=0.0, le=1.0, description="Highest step the agent climbs on a scan's floor, metres (habitat's recast: 0.2)")
+    max_slope_deg: float = Field(45.0, gt=0.0, lt=90.0, description="Steepest floor the agent walks on a scan, degrees (habitat's recast: 45)")
 
 
 class SceneConfig(Section):
@@ -65,17 +72,44 @@ class SceneConfig(Section):
     furniture_density: float = Field(1.0, ge=0.0, le=3.0, description="Multiplier on furniture count per room")
     misplace_prob: float = Field(0.05, ge=0.0, le=0.5, description="Chance an object lands in an unusual room (commonsense noise)")
     grid_cell_m: float = Field(0.05, ge=0.01, le=0.25, description="Navigation grid cell size, metres")
+    source: Literal["procedural", "scans"] = Field(
+        "procedural", description="Where scenes come from: 'procedural' houses from seeds, or 'scans' read from scene.scans"
+    )
+    scans: str | None = Field(
+        None, description="Scans to load (scene.source=scans): a mesh file, a folder of them (HM3D, MP3D, Gibson, any "
+                          "GLB/glTF/OBJ/PLY), or a habitat scene_dataset_config.json (docs/scans.md)",
+    )
+    scan_splits: dict[str, list[str] | str] = Field(
+        default_factory=dict,
+        description="Per split, a glob or a list of scan paths relative to scene.scans (default: the split's own "
+                    "subfolder where there is one, else every scan in every split)",
+    )
+    up_axis: Literal["auto", "z", "y"] = Field(
+        "auto", description="The scans' up axis: 'z' (habitat's HM3D/MP3D/Gibson files), 'y' (glTF's own convention), "
+                            "or 'auto' (z for habitat layouts and OBJ/PLY, y for any other glTF)",
+    )
+    floor: int = Field(0, ge=0, description="Which floor of a multi-storey scan episodes use (0 = lowest)")
+    category_map: str | None = Field(
+        None, description="A TSV of '<object name> TAB <category>' lines that extends or overrides the shipped "
+                          "scan category table (docs/scans.md)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> "SceneConfig":
         if self.min_rooms > self.max_rooms:
             raise ValueError("scene.min_rooms must not exceed scene.max_rooms")
+        if self.source == "scans" and not self.scans:
+            raise ValueError("scene.source=scans needs scene.scans: give a scan file or folder with --set scene.scans=PATH")
+        bad = set(self.scan_splits) - {"train", "val", "test"}
+        if bad:
+            raise ValueError(f"scene.scan_splits has unknown split(s) {', '.join(sorted(bad))}: use train, val, test")
         return self
 
 
 class RenderConfig(Section):
-    backend: Literal["tiny", "egl"] = Field(
-        "tiny", description="pybullet renderer: 'tiny' (CPU TinyRenderer) or 'egl' (GPU, needs an EGL driver)"
+    backend: Literal["auto", "tiny", "egl", "ray"] = Field(
+        "auto", description="Renderer: 'tiny' (pybullet's CPU TinyRenderer), 'egl' (pybullet on a GPU, needs an EGL "
+                            "driver), 'ray' (the Embree ray caster), or 'auto': tiny for procedural houses, ray for scans",
     )
     shadows: bool = Field(False, description="Render shadows (about 3x slower on the CPU renderer)")
     portal_culling: bool = Field(

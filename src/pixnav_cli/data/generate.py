@@ -29,7 +29,7 @@ from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, creation_interrupted
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
-from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
 from pixnav_cli.workers import check_executor, open_pool
 
@@ -112,7 +112,7 @@ def _world_for(cfg: PixnavConfig, house_index: int):
     if _WORLD_CACHE.get("key") != key:
         if _WORLD_CACHE.get("world") is not None:
             _WORLD_CACHE["world"].close()
-        house = generate_house(cfg.scene.split, house_index, cfg.scene)
+        house = load_scene(cfg, cfg.scene.split, house_index)
         _WORLD_CACHE["world"] = World(house, cfg)
         _WORLD_CACHE["key"] = key
     return _WORLD_CACHE["world"]

@@ -9,8 +9,7 @@ import numpy as np
 from pixnav_cli.actions import ACTION_NAMES
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import InputError
-from pixnav_cli.sim.house import generate_house
-from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.scenes import load_scene, scene_navgrid
 from pixnav_cli.sim.topdown import draw_topdown
 
 GOAL_COLOUR = (255, 60, 60)  # RGB: the goal pixel's true position (label)
@@ -43,8 +42,8 @@ def episode_topdown(store: TrajectoryStore, i: int, height_px: int) -> np.ndarra
     if rec.house_index < 0:
         return None
     cfg = store.config
-    house = generate_house(store.split, rec.house_index, cfg.scene)
-    grid = NavGrid.build(house, cfg.agent.radius_m, cfg.scene.grid_cell_m)
+    house = load_scene(cfg, store.split, rec.house_index)
+    grid = scene_navgrid(house, cfg)
     img = draw_topdown(house, grid, paths=[rec.pose[:, :2]], points=[rec.goal_point[:2], rec.goal_target])
     scale = height_px / img.shape[0]
     return cv2.resize(img, (max(1, int(img.shape[1] * scale)), height_px), interpolation=cv2.INTER_AREA)

@@ -30,7 +30,7 @@ from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.executor import ExecutorConfig
 from pixnav_cli.evaluation.parallel import run_groups
-from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
 
 
@@ -58,7 +58,7 @@ class WorldCache:
     def get(self, house_index: int):
         if house_index != self.house_index:
             self.close()
-            house = generate_house(self.split, house_index, self.cfg.scene)
+            house = load_scene(self.cfg, self.split, house_index)
             self.world = World(house, self.cfg)
             self.house_index = house_index
         return self.world

@@ -15,7 +15,7 @@ from typing import Any
 from pixnav_cli.errors import InputError
 from pixnav_cli.planner.types import Panorama, View, ViewTruth
 from pixnav_cli.sim.camera import AgentPose
-from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
 
 #: a structure pixel whose 3-D point is this close to z = 0 is floor, metres (plus 1% of its depth)
@@ -177,7 +177,7 @@ def sim_panorama(cfg: Any, pose: tuple[float, float, float] | None = None) -> Pa
     `pose` is (x, y, yaw_rad); without one the simulator's default pose (centre of the largest room) is used.
     """
 
-    house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
+    house = load_scene(cfg)
     with World(house, cfg) as world:
         if pose is not None:
             x, y, yaw = pose

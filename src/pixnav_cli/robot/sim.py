@@ -21,8 +21,8 @@ from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.policy.interface import Oracle
 from pixnav_cli.robot.base import ALL_ACTIONS, ActResult, Capabilities, Odometry, Robot, register_robot
 from pixnav_cli.sim.camera import AgentPose
-from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.pixel_goals import in_depth_range, pixel_goal
+from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
 
 
@@ -47,7 +47,7 @@ class SimRobot(Robot):
         return self.world.house if self.world is not None else self._house
 
     def connect(self) -> None:
-        house = self._house if self._house is not None else generate_house(self.cfg.scene.split, self.cfg.scene.seed, self.cfg.scene)
+        house = self._house if self._house is not None else load_scene(self.cfg)
         world = World(house, self.cfg)
         world.__enter__()
         self.world = world

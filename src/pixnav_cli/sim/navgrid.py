@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from pixnav_cli.sim.house import House
 
-_OBSTACLE_MAX_Z = 1.2  # object parts starting above this height (wall cabinets, lintels) do not block
+OBSTACLE_MAX_Z = 1.2  # object parts starting above this height (wall cabinets, lintels) do not block (agent.height_m)
 _MOVES = [(0, 1), (1, 0), (1, 1), (1, -1), (1, 2), (2, 1), (2, -1), (1, -2)]
 _CACHE = 8
 
@@ -43,8 +43,9 @@ class NavGrid:
 
     # ------------------------------------------------------------------------------------- building
     @classmethod
-    def build(cls, house: House, radius_m: float, cell_m: float) -> NavGrid:
-        """Rasterise rooms, walls and object footprints, then inflate obstacles by `radius_m`."""
+    def build(cls, house: House, radius_m: float, cell_m: float, height_m: float = OBSTACLE_MAX_Z) -> NavGrid:
+        """Rasterise rooms, walls and object footprints (parts starting below `height_m`, the agent's
+        clearance), then inflate obstacles by `radius_m`."""
         xmin, ymin, xmax, ymax = house.bounds
         origin = np.array([xmin - cell_m, ymin - cell_m])
         W = int(np.ceil((xmax - xmin) / cell_m)) + 2
@@ -60,12 +61,12 @@ class NavGrid:
         for r in house.rooms:
             floor[span(r.y0, r.y1, ys), span(r.x0, r.x1, xs)] = True
         for w in house.walls:
-            if w.z0 < _OBSTACLE_MAX_Z:
+            if w.z0 < height_m:
                 blocked[span(w.y0, w.y1, ys), span(w.x0, w.x1, xs)] = True
         for o in house.objects:
-            if o.bbox_min[2] < _OBSTACLE_MAX_Z:
+            if o.bbox_min[2] < height_m:
                 for p in o.parts:
-                    if p.center[2] - p.size[2] >= _OBSTACLE_MAX_Z:
+                    if p.center[2] - p.size[2] >= height_m:
                         continue
                     lo, hi = _part_footprint(p)
                     blocked[span(lo[1], hi[1], ys), span(lo[0], hi[0], xs)] = True

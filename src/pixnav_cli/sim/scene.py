@@ -12,7 +12,10 @@ import numpy as np
 
 from pixnav_cli.errors import InputError
 from pixnav_cli.paths import make_out_dir
-from pixnav_cli.sim.house import generate_house
+from pixnav_cli.sim.house import House
+from pixnav_cli.sim.scan.export import Exported, export_hm3d
+from pixnav_cli.sim.roundtrip import hm3d_name
+from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.semantics import OBJECTNAV_CATEGORIES
 from pixnav_cli.sim.topdown import draw_topdown
 from pixnav_cli.sim.views import colorize_depth, colorize_semantic, contact_sheet, object_view_pose
@@ -30,6 +33,7 @@ class SceneSummary:
     files: list[str] = field(default_factory=list)
     build_time_s: float = 0.0
     navigable_m2: float = 0.0
+    source: str = "procedural"  # or the scan's path
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -41,11 +45,13 @@ def _imwrite(path: Path, rgb: np.ndarray) -> None:
 
 
 def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per_m: float = 60) -> SceneSummary:
-    """House `cfg.scene.seed` of split `cfg.scene.split`: topdown.png, view_k_{rgb,depth,semantic,sheet}.png
-    from navigable poses looking at objects (ObjectNav categories first), and house.json."""
+    """Scene `cfg.scene.seed` of split `cfg.scene.split` (a house, or a scan with scene.source=scans):
+    topdown.png, view_k_{rgb,depth,semantic,sheet}.png from navigable poses looking at objects (ObjectNav
+    categories first), and house.json (scene.json for a scan)."""
     out = make_out_dir(out_dir)
-    house = generate_house(cfg.scene.split, cfg.scene.seed, cfg.scene)
+    house = load_scene(cfg)
     summary = SceneSummary(str(out), house.split, house.index, house.seed)
+    summary.source = "procedural" if isinstance(house, House) else str(house.path)
     rng = np.random.default_rng(seed)
     with World(house, cfg) as world:
         summary.build_time_s = round(world.build_time_s, 4)
@@ -89,9 +95,18 @@ def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per
     gt = house.to_json()
     gt["views"] = [{"file": f"view_{k}_rgb.png", "pose": {"x": p.x, "y": p.y, "yaw": p.yaw, "pitch": p.pitch}, "target": n}
                    for k, (p, n) in enumerate(zip(poses, names, strict=True))]
-    (out / "house.json").write_text(json.dumps(gt, indent=1))
-    summary.files.append("house.json")
+    gt_name = "house.json" if isinstance(house, House) else "scene.json"
+    (out / gt_name).write_text(json.dumps(gt, indent=1))
+    summary.files.append(gt_name)
     per_room = Counter(o.room_id for o in house.objects)
     summary.rooms = [{"id": r.id, "type": r.type, "area_m2": round(r.area, 1), "objects": per_room.get(r.id, 0)} for r in house.rooms]
     summary.objects_by_category = dict(sorted(Counter(o.category for o in house.objects).items()))
     return summary
+
+
+def export_house(cfg, folder: Path | str) -> Exported:
+    """House `cfg.scene.seed` of `cfg.scene.split` in HM3D's layout, into `folder`."""
+    if cfg.scene.source != "procedural":
+        raise InputError("--export writes a procedural house (--seed, --split); a scan is a file already: drop --scan")
+    house = load_scene(cfg)
+    return export_hm3d(house, Path(folder), hm3d_name(house.split, house.index))

@@ -26,6 +26,7 @@ ROOM_COLORS = {  # RGB
     "dining_room": (244, 208, 200),
     "office": (226, 212, 238),
     "corridor": (226, 226, 220),
+    "unknown": (236, 236, 236),  # a scan's room nobody typed
 }
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
