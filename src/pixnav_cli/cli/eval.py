@@ -80,6 +80,10 @@ def eval_cmd(
     html_dir: Path | None = typer.Option(None, "--html", help="Write a self-contained HTML report (index.html, videos, contact sheets) into this folder"),
     max_videos: int | None = typer.Option(None, "--max-videos", help="How many episode videos (eval.max_videos)"),
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
+    episodes_file: Path | None = typer.Option(None, "--episodes-file", help="objectnav: run the episodes of a habitat "
+                                              "ObjectNav dataset ({split}.json.gz) in scans (objectnav.episodes_file)"),
+    export_episodes: Path | None = typer.Option(None, "--export-episodes", help="objectnav: write the episode set as "
+                                                "a habitat ObjectNav dataset ({split}.json.gz) and run nothing"),
     **flags: Any,
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
@@ -90,6 +94,8 @@ def eval_cmd(
         videos = videos or html_dir / "videos"  # the page shows the videos
     if videos is not None:
         make_out_dir(videos, "--videos")
+    if (episodes_file or export_episodes) and task != "objectnav":
+        raise ConfigError("--episodes-file and --export-episodes are for --task objectnav: add it, or drop them")
     if task == "pixelnav":
         from pixnav_cli.policy.registry import check_policy_name
 
@@ -100,8 +106,11 @@ def eval_cmd(
     cfg = resolve_config(ctx, **task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
                                            seed=flags["seed"], houses=flags["houses"], protocol=flags["protocol"],
                                            max_steps=flags["max_steps"], workers=flags["workers"], max_videos=max_videos,
-                                           level=flags["level"], executor=flags["executor"], ray_address=flags["ray_address"]))
-    if task == "objectnav":  # docs/objectnav.md
+                                           level=flags["level"], executor=flags["executor"], ray_address=flags["ray_address"]),
+                         objectnav__episodes_file=str(episodes_file) if episodes_file else None)
+    if export_episodes is not None:
+        run_export_episodes(cfg, export_episodes)
+    elif task == "objectnav":  # docs/objectnav.md
         run_objectnav(cfg, policy, report, videos, html_dir, as_json)
     else:
         run_planner(cfg, report, html_dir, as_json)
@@ -186,6 +195,22 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
     else:
         out.print(objectnav_table(result))
     return result
+
+
+def run_export_episodes(cfg, path: Path) -> None:
+    from pixnav_cli.objectnav.episodes_file import export_objectnav_episodes
+    from pixnav_cli.objectnav.goals import HouseCache
+
+    check_out_file(path, "--export-episodes")
+    if not path.name.endswith(".json.gz"):
+        raise ConfigError(f"--export-episodes {path}: habitat datasets are '{{split}}.json.gz' files: name it so")
+    worlds = HouseCache(cfg)
+    try:
+        n = export_objectnav_episodes(cfg, path, worlds)
+    finally:
+        worlds.close()
+    out.print(f"{n} ObjectNav episodes ({cfg.objectnav.split}, seed {cfg.objectnav.seed}) -> {path} and "
+              f"{path.parent / 'content'}/ (habitat's format; docs/scans.md)")
 
 
 def run_planner(cfg, report: Path | None, html_dir: Path | None, as_json: bool) -> dict:

@@ -50,6 +50,10 @@ class ObjectNavConfig(Section):
         description="llm: the LLM clusters rooms and plans; prior: object-room priors, no model; random: a random "
         "view's floor when the target is not in sight (--planner)",
     )
+    episodes_file: str | None = Field(
+        None, description="A habitat ObjectNav dataset ({split}.json.gz) to run instead of sampling episodes; needs "
+                          "scene.source=scans; objectnav.episodes caps how many of its episodes run (--episodes-file)",
+    )
     sample_attempts: int = Field(8, ge=1, le=100, description="Sampler retries (new random stream and house) before an episode slot is given up")
     workers: int = Field(1, ge=0, le=256, description="Worker processes; 0 means one per CPU core (--workers)")
     max_videos: int = Field(4, ge=0, description="Episode videos written with --videos (--max-videos)")

@@ -29,7 +29,7 @@ from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, creation_interrupted
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
-from pixnav_cli.sim.scenes import load_scene
+from pixnav_cli.sim.scenes import load_scene, scene_record
 from pixnav_cli.sim.world import World
 from pixnav_cli.workers import check_executor, open_pool
 
@@ -42,6 +42,8 @@ def generation_fingerprint(cfg: PixnavConfig) -> dict:
     d = cfg.model_dump(mode="json")
     out = {k: d[k] for k in ("camera", "actions", "agent", "scene", "render")}
     out["gen"] = {k: v for k, v in d["gen"].items() if k not in _IGNORED_GEN_KEYS}
+    if cfg.scene.source != "procedural":
+        out["scenes"] = scene_record(cfg, cfg.scene.split)
     return out
 
 

@@ -27,6 +27,7 @@ from pixnav_cli.evaluation.protocol import EvalProtocol
 from pixnav_cli.evaluation.rollout import EpisodeTrace, run_episode
 from pixnav_cli.evaluation.video import VIDEO_SUFFIX, write_episode_video
 from pixnav_cli.policy.registry import make_policy
+from pixnav_cli.sim.scenes import scene_record
 
 REPORT_FORMAT = "pixnav-eval"
 REPORT_VERSION = 1
@@ -116,6 +117,7 @@ def build_report(cfg: PixnavConfig, protocol: EvalProtocol, policy_info: dict, r
             "houses": e.houses,
             "camera": cfg.camera.model_dump(mode="json"),
             "actions": cfg.actions.model_dump(mode="json"),
+            "scenes": scene_record(cfg, e.split),
         },
         "levels": levels,
         "episodes": rows,

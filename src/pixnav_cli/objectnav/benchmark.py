@@ -22,10 +22,12 @@ from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, evaluate_ta
 from pixnav_cli.evaluation.metrics import bootstrap_interval, spl, summarize
 from pixnav_cli.evaluation.video import VIDEO_SUFFIX
 from pixnav_cli.objectnav.agent import ObjectNavAgent, planner_config
+from pixnav_cli.objectnav.episodes_file import file_episodes, file_slot
 from pixnav_cli.objectnav.goals import HouseCache, sample_slot, slot_house
 from pixnav_cli.objectnav.replay import write_objectnav_video
 from pixnav_cli.objectnav.rules import ObjectNavProtocol
 from pixnav_cli.planner.pipeline import check_endpoints as check_planner_endpoints
+from pixnav_cli.sim.scenes import scene_record
 
 REPORT_FORMAT = "pixnav-objectnav-eval"
 REPORT_VERSION = 1
@@ -39,9 +41,13 @@ class ObjectNavTask(EpisodeTask):
     policy_name: str
 
     def slots(self, cfg: PixnavConfig) -> list[int]:
+        if cfg.objectnav.episodes_file:
+            return list(range(min(cfg.objectnav.episodes, len(file_episodes(cfg)))))
         return list(range(cfg.objectnav.episodes))
 
     def house(self, cfg: PixnavConfig, k: int) -> int:
+        if cfg.objectnav.episodes_file:
+            return file_episodes(cfg)[k][0]
         return slot_house(cfg, k, 0)
 
     def open(self, cfg: PixnavConfig) -> dict:
@@ -50,7 +56,10 @@ class ObjectNavTask(EpisodeTask):
     def run_slot(self, state: dict, k: int, video_dir: Path | None = None) -> dict:
         """Sample and run episode slot k; returns its report row (and writes its video if asked)."""
         cfg, agent = state["cfg"], state["agent"]
-        world, episode, vp, attempts = sample_slot(cfg, k, state["worlds"])
+        if cfg.objectnav.episodes_file:
+            (world, episode, vp), attempts = file_slot(cfg, k, state["worlds"]), 1
+        else:
+            world, episode, vp, attempts = sample_slot(cfg, k, state["worlds"])
         row: dict = {"index": k, "sample_attempts": attempts}
         if episode is None:
             return {**row, "sampled": False}
@@ -145,7 +154,10 @@ def build_report(cfg: PixnavConfig, agent_info: dict, rows: list[dict], *, elaps
         "protocol": {**ObjectNavProtocol.from_config(cfg).to_dict(), "split": o.split, "seed": o.seed,
                      "episodes": o.episodes, "houses": o.houses, "targets": list(o.targets),
                      "planner_views": cfg.planner.num_views, "view_spacing_deg": cfg.planner.view_spacing_deg,
-                     "camera": cfg.camera.model_dump(mode="json"), "actions": cfg.actions.model_dump(mode="json")},
+                     "camera": cfg.camera.model_dump(mode="json"), "actions": cfg.actions.model_dump(mode="json"),
+                     "scenes": scene_record(cfg, o.split), "episodes_file": o.episodes_file,
+                     "success_region": "the file's view_points (habitat)" if o.episodes_file else
+                     f"navigable points within {o.viewpoint_radius_m} m of a target's footprint, in sight of it"},
         "summary": main["overall"],
         "per_category": main["per_category"],
         "protocols": protocols,

@@ -54,12 +54,16 @@ def scene_navgrid(scene: Scene, cfg) -> NavGrid:
     return NavGrid.build(scene, cfg.agent.radius_m, cfg.scene.grid_cell_m, cfg.agent.height_m)
 
 
-def scene_source(cfg, scene: Scene) -> dict:
-    """What a store or report records of where its scene came from."""
-    if isinstance(scene, Scan):
-        return {"source": "scans", "scan": str(scene.path), "content_sha256": scene.content_hash,
-                "floor": scene.grid.storey, "annotations": scene.source}
-    return {"source": "procedural", "seed": scene.seed}
+def scene_record(cfg, split: str) -> dict:
+    """What a store or report records of where its scenes came from: for scans, every scan of the split with
+    its content hash (a resumed ``gen`` refuses a scan that changed)."""
+    if cfg.scene.source == "procedural":
+        return {"source": "procedural"}
+    root = Path(cfg.scene.scans).expanduser()
+    base = root.parent if root.is_file() else root
+    scans = [{"file": str(f.mesh.relative_to(base)) if f.mesh.is_relative_to(base) else str(f.mesh),
+              "sha256": content_hash(f)} for f in scan_list(cfg.scene, split)]
+    return {"source": "scans", "root": str(root), "floor": cfg.scene.floor, "scans": scans}
 
 
 # ---------------------------------------------------------------------------------------------- listing

@@ -86,21 +86,48 @@ class ScanFiles:
         return [p for p in (self.mesh, self.semantic_glb, self.semantic_txt, self.house) if p is not None]
 
 
-_HASHES: dict[tuple, str] = {}
+_HASHES: dict[str, str] = {}
+
+
+def _hash_cache_file() -> Path:
+    from pixnav_cli.sim.textures import cache_dir
+
+    return cache_dir().parent / "scan-hashes.json"
 
 
 def content_hash(files: ScanFiles) -> str:
-    """sha256 over the bytes of the scan's files (cached per path, size and modification time)."""
-    key = tuple((str(p), p.stat().st_size, p.stat().st_mtime_ns) for p in files.all())
-    if key not in _HASHES:
+    """sha256 over the bytes of the scan's files; remembered (in this process and in the cache folder) per
+    path, size and modification time, so a big HM3D split is read once, not at every run."""
+    key = json.dumps([(str(p.resolve()), p.stat().st_size, p.stat().st_mtime_ns) for p in files.all()])
+    if key in _HASHES:
+        return _HASHES[key]
+    cache = _hash_cache_file()
+    try:
+        known = json.loads(cache.read_text())
+    except (OSError, ValueError):
+        known = {}
+    if key not in known:
         h = hashlib.sha256()
         for p in files.all():
             h.update(p.name.encode())
             with open(p, "rb") as f:
                 for chunk in iter(lambda: f.read(1 << 20), b""):
                     h.update(chunk)
-        _HASHES[key] = h.hexdigest()
-    return _HASHES[key]
+        known[key] = h.hexdigest()
+        _write_json_atomically(cache, known)
+    _HASHES[key] = known[key]
+    return known[key]
+
+
+def _write_json_atomically(path: Path, data) -> None:
+    import os
+
+    try:
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a cache: without it the hash is computed again next time
 
 
 @dataclass(eq=False)
