@@ -111,13 +111,16 @@ def file_slot(cfg: PixnavConfig, k: int, worlds):
 
 
 # ------------------------------------------------------------------------------------------------ export
-def scene_id(world) -> str:
-    """The scene id an episode in this world gets: the scan's file, or the exported house's (scene --export)."""
+def scene_id(cfg: PixnavConfig, world) -> str:
+    """The scene id an episode in this world gets: the scan's file relative to ``scene.scans``, or where
+    ``pixnav scene --export`` and the test-data folders put the house."""
     from pixnav_cli.sim.roundtrip import hm3d_name
 
     house = world.house
     if hasattr(house, "content_hash"):
-        return str(house.path)
+        root = Path(cfg.scene.scans)
+        root = root.parent if root.is_file() else root
+        return str(house.path.relative_to(root)) if house.path.is_relative_to(root) else str(house.path)
     name = hm3d_name(house.split, house.index)
     return f"{house.split}/{house.index:05d}-{name}/{name}.glb"
 
@@ -133,7 +136,7 @@ def export_objectnav_episodes(cfg: PixnavConfig, path: Path, worlds) -> int:
         goals = [HabitatGoal(zup_to_yup(np.r_[o.center[:2], floor + o.center[2]]), o.id, vp.category,
                              [zup_to_yup(np.r_[p, floor]) for p in vp.points()]) for o in vp.objects]
         episodes.append(HabitatEpisode(
-            str(k), scene_id(world), zup_to_yup(np.r_[ep.start.x, ep.start.y, floor]),
+            str(k), scene_id(cfg, world), zup_to_yup(np.r_[ep.start.x, ep.start.y, floor]),
             quaternion_from_yaw(ep.start.yaw), ep.target, goals, geodesic_distance=ep.geodesic_m,
         ))
     write_episodes(path, episodes)

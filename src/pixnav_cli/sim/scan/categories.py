@@ -14,10 +14,10 @@ SHIPPED = Path(__file__).with_name("data") / "categories.tsv"
 
 
 def normalise(name: str) -> str:
-    """'Chair_2' -> 'chair', 'TV Monitor' -> 'tv_monitor', 'potted-plant.001' -> 'potted_plant'."""
+    """'Chair_2' -> 'chair', 'chair_3_1' -> 'chair', 'TV Monitor' -> 'tv_monitor', 'potted-plant.001' -> 'potted_plant'."""
     n = re.sub(r"[\s\-]+", "_", name.strip().lower())
     n = re.sub(r"\.\d+$", "", n)  # Blender's duplicate suffix
-    return re.sub(r"_?\d+$", "", n)
+    return re.sub(r"(_?\d+)+$", "", n)
 
 
 def _read(path: Path) -> dict[str, str | None]:

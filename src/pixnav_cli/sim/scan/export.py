@@ -61,8 +61,9 @@ def semantic_entries(house: House, mesh: SceneMesh) -> tuple[list[SemanticEntry]
     return entries, group_instance[mesh.face_group]
 
 
-def export_hm3d(house: House, folder: Path, name: str) -> Exported:
-    """Write `house` as `folder`/`name`.glb, .semantic.glb and .semantic.txt (z up, as habitat's HM3D files)."""
+def export_hm3d(house: House, folder: Path, name: str, ktx2_encoder=None) -> Exported:
+    """Write `house` as `folder`/`name`.glb, .semantic.glb and .semantic.txt (z up, as habitat's HM3D files);
+    with `ktx2_encoder` the textures are KTX2 and the file is `name`.basis.glb, as HM3D names it."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     mesh = house_mesh(house)
@@ -73,9 +74,9 @@ def export_hm3d(house: House, folder: Path, name: str) -> Exported:
     vert_color[mesh.faces.reshape(-1), :3] = np.repeat(cols, 3, axis=0)  # no vertex is shared across instances
     semantic = SceneMesh(mesh.positions, mesh.faces, [MeshMaterial("semantic")], np.zeros(mesh.n_faces, np.int32),
                          colors=vert_color, groups=mesh.groups, face_group=mesh.face_group)
-    out = Exported(folder / f"{name}.glb", folder / f"{name}.semantic.glb", folder / f"{name}.semantic.txt",
-                   mesh.n_faces, len(entries))
-    write_glb(mesh, out.glb, up="z")
+    visual = folder / (f"{name}.basis.glb" if ktx2_encoder is not None else f"{name}.glb")
+    out = Exported(visual, folder / f"{name}.semantic.glb", folder / f"{name}.semantic.txt", mesh.n_faces, len(entries))
+    write_glb(mesh, out.glb, up="z", ktx2_encoder=ktx2_encoder)
     write_glb(semantic, out.semantic_glb, up="z")
     write_semantic_txt(out.semantic_txt, entries)
     return out

@@ -409,16 +409,18 @@ def _trimesh_material(material, name: str) -> MeshMaterial:
 # ----------------------------------------------------------------------------------------------- GLB out
 
 
-def write_glb(mesh: SceneMesh, path: str | Path, up: str = "z") -> None:
+def write_glb(mesh: SceneMesh, path: str | Path, up: str = "z", ktx2_encoder=None) -> None:
     """``mesh`` as a binary glTF 2.0 file: one node per group (or one node), one primitive per material.
 
     ``up="z"`` writes positions as they are (habitat's convention); ``up="y"`` turns them to glTF's Y up.
+    ``ktx2_encoder`` (RGB array -> KTX2 bytes, e.g. :func:`pixnav_cli.sim.scan.basis.encode_ktx2`) writes the
+    textures as KTX2 under ``KHR_texture_basisu``, as HM3D's ``*.basis.glb`` files have them; PNG otherwise.
     The file appears whole or not at all (written to a temporary name, then renamed).
     """
     path = Path(path)
     if path.suffix.lower() != ".glb":
         raise InputError(f"{path}: write_glb writes binary glTF; give the file a .glb suffix")
-    builder = _GlbBuilder()
+    builder = _GlbBuilder(ktx2_encoder)
     positions = (mesh.positions @ up_rotation(up)).astype(np.float32)  # inverse rotation: z up -> file's up
     builder.add_materials(mesh.materials)
     for name, faces in _node_faces(mesh):
@@ -445,10 +447,11 @@ def _split_by(keys: np.ndarray) -> list[tuple[int, np.ndarray]]:
 class _GlbBuilder:
     """A glTF document and its one binary buffer, grown accessor by accessor."""
 
-    def __init__(self):
+    def __init__(self, ktx2_encoder=None):
         import pygltflib
 
         self.lib = pygltflib
+        self.ktx2_encoder = ktx2_encoder
         self.gltf = pygltflib.GLTF2(
             asset=pygltflib.Asset(generator="pixnav_cli"), scene=0, scenes=[pygltflib.Scene(nodes=[])]
         )
@@ -491,6 +494,15 @@ class _GlbBuilder:
             self.gltf.samplers.append(
                 self.lib.Sampler(magFilter=_NEAREST, minFilter=_NEAREST, wrapS=_REPEAT, wrapT=_REPEAT)
             )
+        if self.ktx2_encoder is not None:
+            data = self.ktx2_encoder(np.ascontiguousarray(texture[..., :3]))
+            self.gltf.images.append(self.lib.Image(bufferView=self.add_view(data), mimeType="image/ktx2"))
+            ext = "KHR_texture_basisu"
+            for used in (self.gltf.extensionsUsed, self.gltf.extensionsRequired):
+                if ext not in used:
+                    used.append(ext)
+            self.gltf.textures.append(self.lib.Texture(sampler=0, extensions={ext: {"source": len(self.gltf.images) - 1}}))
+            return len(self.gltf.textures) - 1
         ok, png = cv2.imencode(".png", np.ascontiguousarray(texture[..., ::-1]))
         if not ok:
             raise InputError(f"a texture of shape {texture.shape} could not be PNG-encoded; pass (H, W, 3) uint8 RGB")

@@ -316,16 +316,17 @@ def _name_instances(mesh: SceneMesh) -> tuple[np.ndarray, dict[int, str], dict[i
 
 
 def _mp3d_instances(house_path: Path, mesh: SceneMesh) -> np.ndarray:
-    """Faces inside an object's box belong to it (the smallest box wins): .house has boxes, not faces."""
+    """A face belongs to the smallest object box that holds all three of its corners (a .house file has
+    boxes, not faces; habitat's per-face segmentation PLY is not read)."""
     from pixnav_cli.sim.scan.mp3d import read_house
 
     h = read_house(house_path)
-    c = mesh.positions[mesh.faces].mean(axis=1)
+    v = mesh.positions[mesh.faces]  # (F, 3, 3)
     out = np.zeros(mesh.n_faces, np.int32)
     best = np.full(mesh.n_faces, np.inf)
     for o in h.objects:
-        lo, hi = np.asarray(o.bbox_lo), np.asarray(o.bbox_hi)
-        inside = np.all((c >= lo) & (c <= hi), axis=1)
+        lo, hi = np.asarray(o.bbox_lo) - 1e-3, np.asarray(o.bbox_hi) + 1e-3
+        inside = np.all((v >= lo) & (v <= hi), axis=(1, 2))
         vol = float(np.prod(hi - lo))
         take = inside & (vol < best)
         out[take] = o.index + 1
@@ -340,7 +341,7 @@ def _objects(mesh: SceneMesh, raw: np.ndarray, names: dict[int, str], regions: d
         from pixnav_cli.sim.scan.mp3d import read_house
 
         h = read_house(house_path)
-        names = {o.index + 1: (o.mpcat40_name if map_category(o.mpcat40_name, override) else o.category_name)
+        names = {o.index + 1: (o.raw_name if map_category(o.raw_name, override) else o.mpcat40_name)
                  for o in h.objects}
         regions = {o.index + 1: o.region_index for o in h.objects}
     ids = np.unique(raw[raw > 0])
