@@ -28,7 +28,7 @@ from pixnav_cli.config import load_config, with_overrides  # noqa: E402
 from pixnav_cli.sim.camera import AgentPose  # noqa: E402
 from pixnav_cli.sim.house import generate_house  # noqa: E402
 from pixnav_cli.sim.navgrid import NavGrid  # noqa: E402
-from pixnav_cli.sim.portals import visible_rooms
+from pixnav_cli.sim.portals import visible_rooms  # noqa: E402
 from pixnav_cli.sim.world import World  # noqa: E402
 
 

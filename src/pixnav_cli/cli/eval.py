@@ -184,6 +184,7 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
 
     if not policy:
         raise ConfigError("--task objectnav needs the low-level --policy: pretrained, expert, heuristic or a checkpoint")
+    note_untyped_rooms(cfg, cfg.objectnav.split)
     with eval_progress(console, f"objectnav {cfg.objectnav.planner}+{policy}", cfg.objectnav.episodes) as update:
         result = evaluate_objectnav(cfg, policy, video_dir=videos, progress=update)
     save_outputs(result, report, videos, html_dir, write_objectnav_html)
@@ -195,6 +196,16 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
     else:
         out.print(objectnav_table(result))
     return result
+
+
+def note_untyped_rooms(cfg, split: str) -> None:
+    """One line when the scans' rooms have no types (the room prior cannot use them)."""
+    from pixnav_cli.sim.scenes import untyped_scans
+
+    untyped, n = untyped_scans(cfg, split)
+    if untyped:
+        console.print(f"note: {untyped} of {n} scans of split '{split}' have no room types (only an MP3D .house "
+                      "gives them): the room prior takes their rooms as 'unknown', the mean over room types")
 
 
 def run_export_episodes(cfg, path: Path) -> None:
@@ -218,6 +229,7 @@ def run_planner(cfg, report: Path | None, html_dir: Path | None, as_json: bool) 
     from pixnav_cli.evaluation.html import write_planner_html
     from pixnav_cli.objectnav.planner_eval import evaluate_planner
 
+    note_untyped_rooms(cfg, cfg.objectnav.split)
     description = "planner " + ",".join(cfg.objectnav.planner_baselines)
     with eval_progress(console, description, cfg.objectnav.planner_panoramas, rates=False) as update:
         result = evaluate_planner(cfg, progress=update)

@@ -95,12 +95,22 @@ def canonical_room(name: str) -> str:
     return ROOM_SYNONYMS.get(key, key)
 
 
+#: the room type of a scan's room nobody annotated (sim.scan.scan.UNKNOWN_ROOM)
+UNKNOWN_ROOM = "unknown"
+
+
 def room_prior(target: str, room_type: str) -> float:
-    """P(target is in a room of this type), by commonsense; UNLISTED for pairs the table does not name."""
+    """P(target is in a room of this type), by commonsense; UNLISTED for pairs the table does not name.
+
+    A room of unknown type (a scan without room labels) gets the mean over the room types, so it is
+    neither favoured nor ruled out; the commands that run on such scans say so when they start."""
     table = ROOM_PRIORS.get(canonical_object(target))
     if table is None:
         return UNLISTED
-    return table.get(canonical_room(room_type), UNLISTED)
+    rtype = canonical_room(room_type)
+    if rtype == UNKNOWN_ROOM:
+        return float(sum(table.get(r, UNLISTED) for r in ROOM_TYPES) / len(ROOM_TYPES))
+    return table.get(rtype, UNLISTED)
 
 
 def mentions(objects: list[str], target: str) -> bool:

@@ -207,4 +207,6 @@ def _goal_meta(truth: SimGoalTruth | None, robot: Any) -> dict:
         house = robot.house
         meta["scene_seed"] = int(house.seed)
         meta["house_index"] = int(getattr(house, "index", -1))
+        if hasattr(house, "content_hash"):  # a scan (sim.scan.scan.Scan)
+            meta.update(scan=str(house.path), scan_sha256=house.content_hash)
     return meta

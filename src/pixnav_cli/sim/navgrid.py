@@ -43,9 +43,14 @@ class NavGrid:
 
     # ------------------------------------------------------------------------------------- building
     @classmethod
-    def build(cls, house: House, radius_m: float, cell_m: float, height_m: float = OBSTACLE_MAX_Z) -> NavGrid:
+    def build(cls, house: House, radius_m: float, cell_m: float, height_m: float = OBSTACLE_MAX_Z,
+              decor_step_m: float | None = None) -> NavGrid:
         """Rasterise rooms, walls and object footprints (parts starting below `height_m`, the agent's
-        clearance), then inflate obstacles by `radius_m`."""
+        clearance), then inflate obstacles by `radius_m`.
+
+        Decoration never blocks by default, as every store and result so far was made. With `decor_step_m`
+        its parts between that height and `height_m` block too: window sills (0.76-0.96 m, 0.14 m deep) are
+        what a grid built from the house's mesh sees and this one does not (docs/scans.md)."""
         xmin, ymin, xmax, ymax = house.bounds
         origin = np.array([xmin - cell_m, ymin - cell_m])
         W = int(np.ceil((xmax - xmin) / cell_m)) + 2
@@ -63,13 +68,14 @@ class NavGrid:
         for w in house.walls:
             if w.z0 < height_m:
                 blocked[span(w.y0, w.y1, ys), span(w.x0, w.x1, xs)] = True
-        for o in house.objects:
-            if o.bbox_min[2] < height_m:
-                for p in o.parts:
-                    if p.center[2] - p.size[2] >= height_m:
-                        continue
-                    lo, hi = _part_footprint(p)
-                    blocked[span(lo[1], hi[1], ys), span(lo[0], hi[0], xs)] = True
+        parts = [p for o in house.objects if o.bbox_min[2] < height_m for p in o.parts]
+        if decor_step_m is not None:
+            parts += [p for d in house.decor for p in d.parts if p.center[2] + p.size[2] > decor_step_m]
+        for p in parts:
+            if p.center[2] - p.size[2] >= height_m:
+                continue
+            lo, hi = _part_footprint(p)
+            blocked[span(lo[1], hi[1], ys), span(lo[0], hi[0], xs)] = True
         blocked |= ~floor
         clearance = ndimage.distance_transform_edt(~blocked) * cell_m
         return cls(clearance > radius_m, origin, cell_m, radius_m)

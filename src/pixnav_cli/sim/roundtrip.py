@@ -45,7 +45,9 @@ def scans_config(cfg, folder: Path):
 class RoundTrip:
     index: int
     walkable_iou: float
+    walkable_iou_decor: float  # against NavGrid.build with decoration blocking (window sills)
     geodesic_median_rel_err: float
+    geodesic_p90_rel_err: float
     geodesic_pairs: int
     rgb_psnr_db: float  # mean over poses of the per-image PSNR
     depth_median_abs_err_m: float
@@ -101,5 +103,7 @@ def compare_house(cfg, split: str, index: int, folder: Path, poses: int = 10, pa
             ps.append(psnr(oh.rgb, os_.rgb))
             dz.append(float(np.median(np.abs(oh.depth - os_.depth))))
             agree.append(float((oh.semantic == os_.semantic).mean()))
-    return RoundTrip(index, walkable_iou(ref, scan.navgrid), float(np.median(errs)) if len(errs) else float("nan"),
+    decor = NavGrid.build(house, cfg.agent.radius_m, cfg.scene.grid_cell_m, cfg.agent.height_m, cfg.agent.max_step_m)
+    q = (lambda p: float(np.percentile(errs, p))) if len(errs) else (lambda p: float("nan"))
+    return RoundTrip(index, walkable_iou(ref, scan.navgrid), walkable_iou(decor, scan.navgrid), q(50), q(90),
                      len(errs), float(np.mean(ps)), float(np.median(dz)), float(np.mean(agree)))

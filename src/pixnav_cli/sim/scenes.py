@@ -118,3 +118,11 @@ def _dataset_globs(config: Path) -> list[str]:
     if not globs:
         raise InputError(f"{config} lists no stages (stages.paths['.glb']): point scene.scans at the scans' folder")
     return globs
+
+
+def untyped_scans(cfg, split: str) -> tuple[int, int]:
+    """(scans of `split` with no room types, all scans of it): only an MP3D ``.house`` types rooms."""
+    if cfg.scene.source == "procedural":
+        return 0, 0
+    scans = scan_list(cfg.scene, split)
+    return sum(1 for f in scans if f.house is None), len(scans)

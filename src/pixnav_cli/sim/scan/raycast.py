@@ -106,16 +106,46 @@ class MeshShader:
         return rgb * (texel * np.float32(1 / 255))
 
 
+TRANSFER_MIN_FRACTION = 0.99
+_TRANSFER_TOL_M = 1e-3
+
+
+def transfer_instances(visual: RayCaster, semantic: RayCaster, instances: np.ndarray) -> np.ndarray | None:
+    """Each visual face's instance from the semantic face at its centroid, when the two meshes are the same
+    surfaces (HM3D's are: at least TRANSFER_MIN_FRACTION of the centroids lie on a semantic face, within
+    1 mm); else None, and the renderer casts a second ray per pixel into the semantic mesh."""
+    m = visual.mesh
+    c = m.positions[m.faces].mean(axis=1)
+    n = visual.face_normals(np.arange(m.n_faces))
+    out = np.zeros(m.n_faces, np.int32)
+    found = np.zeros(m.n_faces, bool)
+    for sign in (1.0, -1.0):  # from in front of the face, then from behind it
+        todo = np.flatnonzero(~found)
+        o = c[todo] + sign * 0.005 * n[todo]
+        t, face, _, _ = semantic.hits(o, -sign * n[todo], 0.01)
+        ok = (face >= 0) & (np.abs(t - 0.005) <= _TRANSFER_TOL_M)
+        out[todo[ok]] = instances[face[ok]]
+        found[todo[ok]] = True
+    return out if found.mean() >= TRANSFER_MIN_FRACTION else None
+
+
 class MeshRenderer:
     """Renders a :class:`SceneMesh` from an agent pose: ``render(pose, camera_cfg, semantic)`` ->
     (rgb (H, W, 3) uint8, depth (H, W) float32 metres, instance (H, W) int32 or None)."""
 
-    def __init__(self, mesh: SceneMesh, semantic_mesh: SceneMesh | None = None):
+    def __init__(self, mesh: SceneMesh, semantic_mesh: SceneMesh | None = None, transfer: bool = True):
         self.caster = RayCaster(mesh)
         self.shader = MeshShader(mesh)
         self.face_instance = mesh.face_instance if mesh.face_instance is not None else np.zeros(mesh.n_faces, np.int32)
-        self.semantic_caster = RayCaster(semantic_mesh) if semantic_mesh is not None else None
-        self.semantic_instance = semantic_mesh.face_instance if semantic_mesh is not None else None
+        self.semantic_caster = None
+        self.semantic_instance = None
+        if semantic_mesh is not None:
+            caster = RayCaster(semantic_mesh)
+            moved = transfer_instances(self.caster, caster, semantic_mesh.face_instance) if transfer else None
+            if moved is not None:  # the same surfaces: one cast per frame gives both
+                self.face_instance = moved
+            else:
+                self.semantic_caster, self.semantic_instance = caster, semantic_mesh.face_instance
         self._rays: dict[tuple, np.ndarray] = {}
 
     def _camera_rays(self, camera_cfg) -> np.ndarray:
