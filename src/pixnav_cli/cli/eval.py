@@ -82,8 +82,9 @@ def eval_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the level summaries as JSON"),
     episodes_file: Path | None = typer.Option(None, "--episodes-file", help="objectnav: run the episodes of a habitat "
                                               "ObjectNav dataset ({split}.json.gz) in scans (objectnav.episodes_file)"),
-    export_episodes: Path | None = typer.Option(None, "--export-episodes", help="objectnav: write the episode set as "
-                                                "a habitat ObjectNav dataset ({split}.json.gz) and run nothing"),
+    export_episodes: Path | None = typer.Option(None, "--export-episodes", help="Write the episode set as a habitat "
+                                                "dataset ({split}.json.gz; ObjectNav, or PointNav-shaped with the "
+                                                "pixel in info) and run nothing"),
     **flags: Any,
 ) -> None:
     """Evaluate a policy on pixel-goal episodes in unseen houses; the protocol is written into the report."""
@@ -94,13 +95,16 @@ def eval_cmd(
         videos = videos or html_dir / "videos"  # the page shows the videos
     if videos is not None:
         make_out_dir(videos, "--videos")
-    if (episodes_file or export_episodes) and task != "objectnav":
-        raise ConfigError("--episodes-file and --export-episodes are for --task objectnav: add it, or drop them")
+    if episodes_file and task != "objectnav":
+        raise ConfigError("--episodes-file runs habitat ObjectNav datasets: add --task objectnav, or drop it")
     if task == "pixelnav":
         from pixnav_cli.policy.registry import check_policy_name
 
         check_policy_name(policy)
         cfg = resolve_config(ctx, **eval_overrides(split, episodes, flags), eval__max_videos=max_videos)
+        if export_episodes is not None:
+            run_export_episodes(cfg, export_episodes, "pixelnav")
+            return
         run_pixelnav(cfg, policy, report, videos, html_dir, as_json)
         return
     cfg = resolve_config(ctx, **task_flags(task, planner=planner, perception=perception, split=split, episodes=episodes,
@@ -108,8 +112,10 @@ def eval_cmd(
                                            max_steps=flags["max_steps"], workers=flags["workers"], max_videos=max_videos,
                                            level=flags["level"], executor=flags["executor"], ray_address=flags["ray_address"]),
                          objectnav__episodes_file=str(episodes_file) if episodes_file else None)
-    if export_episodes is not None:
-        run_export_episodes(cfg, export_episodes)
+    if export_episodes is not None and task == "objectnav":
+        run_export_episodes(cfg, export_episodes, task)
+    elif export_episodes is not None:
+        raise ConfigError("--export-episodes writes pixel-goal or ObjectNav episodes, not --task planner: drop it")
     elif task == "objectnav":  # docs/objectnav.md
         run_objectnav(cfg, policy, report, videos, html_dir, as_json)
     else:
@@ -208,20 +214,25 @@ def note_untyped_rooms(cfg, split: str) -> None:
                       "gives them): the room prior takes their rooms as 'unknown', the mean over room types")
 
 
-def run_export_episodes(cfg, path: Path) -> None:
+def run_export_episodes(cfg, path: Path, task: str) -> None:
+    """The episode set as a habitat dataset (ObjectNav, or PointNav-shaped pixel goals), no rollouts."""
+    from pixnav_cli.evaluation.episode_set import export_pixelnav_episodes
+    from pixnav_cli.evaluation.harness import WorldCache
     from pixnav_cli.objectnav.episodes_file import export_objectnav_episodes
     from pixnav_cli.objectnav.goals import HouseCache
 
     check_out_file(path, "--export-episodes")
     if not path.name.endswith(".json.gz"):
         raise ConfigError(f"--export-episodes {path}: habitat datasets are '{{split}}.json.gz' files: name it so")
-    worlds = HouseCache(cfg)
+    worlds = HouseCache(cfg) if task == "objectnav" else WorldCache(cfg)
     try:
-        n = export_objectnav_episodes(cfg, path, worlds)
+        write = export_objectnav_episodes if task == "objectnav" else export_pixelnav_episodes
+        n = write(cfg, path, worlds)
     finally:
         worlds.close()
-    out.print(f"{n} ObjectNav episodes ({cfg.objectnav.split}, seed {cfg.objectnav.seed}) -> {path} and "
-              f"{path.parent / 'content'}/ (habitat's format; docs/scans.md)")
+    what = "ObjectNav" if task == "objectnav" else "pixel-goal (habitat PointNav layout, pixel in info)"
+    split = cfg.objectnav.split if task == "objectnav" else cfg.eval.split
+    out.print(f"{n} {what} episodes ({split}) -> {path} and {path.parent / 'content'}/ (docs/scans.md)")
 
 
 def run_planner(cfg, report: Path | None, html_dir: Path | None, as_json: bool) -> dict:

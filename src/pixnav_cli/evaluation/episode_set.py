@@ -20,6 +20,14 @@ from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.eval import LEVELS
 from pixnav_cli.data.episodes import derive_seed, sample_episode
 from pixnav_cli.evaluation.harness import WorldCache
+from pixnav_cli.sim.scan.habitat_episodes import (
+    HabitatEpisode,
+    HabitatGoal,
+    quaternion_from_yaw,
+    write_episodes,
+    zup_to_yup,
+)
+from pixnav_cli.sim.scenes import scene_id
 
 #: stable integer ids of the levels (part of every episode's seed)
 LEVEL_IDS = {"1-3": 13, "3-5": 35}
@@ -65,3 +73,25 @@ def sample_slot(cfg: PixnavConfig, slot: EpisodeSlot, worlds: WorldCache):
             spec, first = sampled
             return world, spec, first, attempt + 1
     return world, None, None, cfg.eval.sample_attempts
+
+
+def export_pixelnav_episodes(cfg: PixnavConfig, path, worlds: WorldCache) -> int:
+    """Sample the pixel-goal episode set of `cfg.eval` (no policy runs) and write it in habitat's PointNav
+    layout: the goal position is the target's floor point; ``info`` holds the goal pixel, the 3-D goal point,
+    the level and the camera, which a pixel-goal episode needs and PointNav has no field for."""
+    episodes = []
+    for slot in episode_slots(cfg):
+        world, spec, _, _ = sample_slot(cfg, slot, worlds)
+        if spec is None:
+            continue
+        floor = float(getattr(world.house, "floor_z_m", 0.0))
+        goal = HabitatGoal(zup_to_yup(np.r_[spec.goal_target[:2], floor]))
+        info = {"level": slot.level, "pixel_goal": list(spec.goal_pixel),
+                "goal_point": zup_to_yup(np.r_[spec.goal_point[:2], floor + spec.goal_point[2]]).tolist(),
+                "start_pitch_rad": spec.start.pitch, "camera": cfg.camera.model_dump(mode="json")}
+        episodes.append(HabitatEpisode(f"{slot.level}_{slot.index}", scene_id(cfg, world.house),
+                                       zup_to_yup(np.r_[spec.start.x, spec.start.y, floor]),
+                                       quaternion_from_yaw(spec.start.yaw), None, [goal],
+                                       geodesic_distance=spec.geodesic_m, info=info))
+    write_episodes(path, episodes)
+    return len(episodes)

@@ -32,7 +32,7 @@ from pixnav_cli.sim.scan.habitat_episodes import (
     zup_to_yup,
 )
 from pixnav_cli.sim.scan.scan import scan_stem
-from pixnav_cli.sim.scenes import scan_list
+from pixnav_cli.sim.scenes import scan_list, scene_id
 
 
 class FileViewpoints:
@@ -111,20 +111,6 @@ def file_slot(cfg: PixnavConfig, k: int, worlds):
 
 
 # ------------------------------------------------------------------------------------------------ export
-def scene_id(cfg: PixnavConfig, world) -> str:
-    """The scene id an episode in this world gets: the scan's file relative to ``scene.scans``, or where
-    ``pixnav scene --export`` and the test-data folders put the house."""
-    from pixnav_cli.sim.roundtrip import hm3d_name
-
-    house = world.house
-    if hasattr(house, "content_hash"):
-        root = Path(cfg.scene.scans)
-        root = root.parent if root.is_file() else root
-        return str(house.path.relative_to(root)) if house.path.is_relative_to(root) else str(house.path)
-    name = hm3d_name(house.split, house.index)
-    return f"{house.split}/{house.index:05d}-{name}/{name}.glb"
-
-
 def export_objectnav_episodes(cfg: PixnavConfig, path: Path, worlds) -> int:
     """Sample the ObjectNav episode set of `cfg.objectnav` (no agent runs) and write it as a habitat dataset."""
     episodes = []
@@ -136,7 +122,7 @@ def export_objectnav_episodes(cfg: PixnavConfig, path: Path, worlds) -> int:
         goals = [HabitatGoal(zup_to_yup(np.r_[o.center[:2], floor + o.center[2]]), o.id, vp.category,
                              [zup_to_yup(np.r_[p, floor]) for p in vp.points()]) for o in vp.objects]
         episodes.append(HabitatEpisode(
-            str(k), scene_id(cfg, world), zup_to_yup(np.r_[ep.start.x, ep.start.y, floor]),
+            str(k), scene_id(cfg, world.house), zup_to_yup(np.r_[ep.start.x, ep.start.y, floor]),
             quaternion_from_yaw(ep.start.yaw), ep.target, goals, geodesic_distance=ep.geodesic_m,
         ))
     write_episodes(path, episodes)

@@ -22,7 +22,7 @@ from pixnav_cli.sim.world import World
 
 
 def hm3d_name(split: str, index: int) -> str:
-    """The scene name an exported house gets: ``pixnav-<split>-<index, 5 digits>``."""
+    """The scene name an exported house gets: ``pixnav-<split>-<index, 5 digits>`` (as sim.scenes.scene_id)."""
     return f"pixnav-{split}-{int(index):05d}"
 
 

@@ -126,3 +126,14 @@ def untyped_scans(cfg, split: str) -> tuple[int, int]:
         return 0, 0
     scans = scan_list(cfg.scene, split)
     return sum(1 for f in scans if f.house is None), len(scans)
+
+
+def scene_id(cfg, scene: Scene) -> str:
+    """The scene id an exported episode gets (habitat's ``scene_id``): a scan's file relative to
+    ``scene.scans``, or where ``pixnav scene --export`` and the test data put a house."""
+    if isinstance(scene, Scan):
+        root = Path(cfg.scene.scans)
+        root = root.parent if root.is_file() else root
+        return str(scene.path.relative_to(root)) if scene.path.is_relative_to(root) else str(scene.path)
+    name = f"pixnav-{scene.split}-{int(scene.index):05d}"
+    return f"{scene.split}/{int(scene.index):05d}-{name}/{name}.glb"

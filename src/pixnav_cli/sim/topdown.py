@@ -199,7 +199,8 @@ def _legend(house: House, height: int) -> np.ndarray:
     panel = np.full((max(height, 10), LEGEND_W_PX, 3), 250, np.uint8)
     cats = sorted({o.category for o in house.objects}, key=category_id)
     y = 16
-    _text(panel, f"house {house.split} {house.index}", (LEGEND_W_PX / 2, y), 0.42, (20, 20, 20), 1, False)
+    title = f"house {house.split} {house.index}" if not hasattr(house, "content_hash") else f"scan {house.path.name[:18]}"
+    _text(panel, title, (LEGEND_W_PX / 2, y), 0.42, (20, 20, 20), 1, False)
     y += 20
     for t in sorted({r.type for r in house.rooms}):
         cv2.rectangle(panel, (8, y - 7), (22, y + 7), ROOM_COLORS[t], -1)

@@ -31,14 +31,28 @@ def _segment_hits_boxes(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.nda
 
 def line_of_sight(house: House, a, b, ignore: int | None = None, objects: bool = True) -> bool:
     """Whether the floor-plane segment a-b passes no full-height wall (and, with `objects`, no object
-    taller than 1 m other than instance `ignore`)."""
+    taller than 1 m other than instance `ignore`); in a scan, whether a line 1 m above the floor hits nothing
+    before instance `ignore`'s box."""
     a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
+    if hasattr(house, "segment_clear"):  # a scan: its mesh is what blocks the view, 1 m above the floor
+        return house.segment_clear(a, b if ignore is None else _short_of(a, b, house.object(ignore)))
     boxes = [((w.x0, w.y0), (w.x1, w.y1)) for w in house.walls if w.z0 <= 0.0]
     if objects:
         boxes += [(tuple(o.bbox_min[:2]), tuple(o.bbox_max[:2])) for o in house.objects if o.id != ignore and o.bbox_max[2] > 1.0]
     lo = np.array([bx[0] for bx in boxes])
     hi = np.array([bx[1] for bx in boxes])
     return not bool(_segment_hits_boxes(a, b, lo, hi).any())
+
+
+def _short_of(a: np.ndarray, b: np.ndarray, obj: SceneObject) -> np.ndarray:
+    """Where the segment a-b enters the object's footprint (so the object itself does not block its view)."""
+    lo, hi = obj.bbox_min[:2], obj.bbox_max[:2]
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (lo - a) / d, (hi - a) / d
+    enter = np.nanmax(np.minimum(t1, t2))
+    t = float(np.clip(enter if np.isfinite(enter) else 1.0, 0.0, 1.0))
+    return a + max(0.0, t - 0.02) * d
 
 
 def look_at_pose(house: House, grid, target, rng: np.random.Generator, camera_cfg, actions_cfg=None,

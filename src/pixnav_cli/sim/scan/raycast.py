@@ -46,11 +46,11 @@ class RayCaster:
         self._normals = mesh.face_normals().astype(np.float32)
 
     def hits(self, origins: np.ndarray, dirs: np.ndarray, max_t: np.ndarray | float | None = None):
-        o = np.ascontiguousarray(origins, np.float32).reshape(-1, 3)
-        d = np.ascontiguousarray(dirs, np.float32).reshape(-1, 3)
+        o = np.require(np.reshape(origins, (-1, 3)), np.float32, ["C", "W"])  # embree wants writable buffers
+        d = np.require(np.reshape(dirs, (-1, 3)), np.float32, ["C", "W"])
         kw = {}
         if max_t is not None:
-            kw["dists"] = np.ascontiguousarray(np.broadcast_to(np.asarray(max_t, np.float32), (len(o),)))
+            kw["dists"] = np.require(np.broadcast_to(np.asarray(max_t, np.float32), (len(o),)), np.float32, ["C", "W"])
         r = self._scene.run(o, d, output=1, **kw)
         return r["tfar"], r["primID"], r["u"], r["v"]
 

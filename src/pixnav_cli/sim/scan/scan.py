@@ -175,6 +175,25 @@ class Scan:
     def room(self, room_id: int) -> Room:
         return self.rooms[room_id]
 
+    @property
+    def caster(self) -> RayCaster:
+        """Ray queries on the scan's mesh (built on first use)."""
+        if "_caster" not in self.__dict__:
+            self.__dict__["_caster"] = RayCaster(self.mesh)
+        return self.__dict__["_caster"]
+
+    def segment_clear(self, a, b, height_m: float = 1.0) -> bool:
+        """Whether a horizontal line `height_m` above this floor, from xy `a` to xy `b`, hits nothing (walls,
+        for line-of-sight checks; there are no wall boxes to test against, as in a house)."""
+        a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
+        d = b - a
+        length = float(np.hypot(*d))
+        if length < 1e-6:
+            return True
+        o = np.r_[a, self.floor_z_m + height_m][None]
+        _, face, _, _ = self.caster.hits(o, np.r_[d / length, 0.0][None], length)
+        return bool(face[0] < 0)
+
     def room_at(self, x: float, y: float) -> Room | None:
         for r in self.rooms:
             if r.contains(x, y):
