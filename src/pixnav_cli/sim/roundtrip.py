@@ -16,14 +16,9 @@ from pixnav_cli.config import with_overrides
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.navgrid import NavGrid
-from pixnav_cli.sim.scan.export import export_hm3d
+from pixnav_cli.sim.scan.export import export_hm3d, hm3d_name
 from pixnav_cli.sim.scenes import load_scene, scene_navgrid
 from pixnav_cli.sim.world import World
-
-
-def hm3d_name(split: str, index: int) -> str:
-    """The scene name an exported house gets: ``pixnav-<split>-<index, 5 digits>`` (as sim.scenes.scene_id)."""
-    return f"pixnav-{split}-{int(index):05d}"
 
 
 def export_split(cfg, split: str, indices, folder: Path) -> list[Path]:

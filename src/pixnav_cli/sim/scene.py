@@ -13,8 +13,7 @@ import numpy as np
 from pixnav_cli.errors import InputError
 from pixnav_cli.paths import make_out_dir
 from pixnav_cli.sim.house import House
-from pixnav_cli.sim.roundtrip import hm3d_name
-from pixnav_cli.sim.scan.export import Exported, export_hm3d
+from pixnav_cli.sim.scan.export import Exported, export_hm3d, hm3d_name
 from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.semantics import OBJECTNAV_CATEGORIES
 from pixnav_cli.sim.topdown import draw_topdown

@@ -16,6 +16,7 @@ from pathlib import Path
 from pixnav_cli.errors import InputError
 from pixnav_cli.sim.house import House, generate_house
 from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.scan.export import hm3d_name
 from pixnav_cli.sim.scan.scan import Scan, ScanFiles, content_hash, is_scan_mesh, load_scan
 
 Scene = House | Scan
@@ -135,5 +136,5 @@ def scene_id(cfg, scene: Scene) -> str:
         root = Path(cfg.scene.scans)
         root = root.parent if root.is_file() else root
         return str(scene.path.relative_to(root)) if scene.path.is_relative_to(root) else str(scene.path)
-    name = f"pixnav-{scene.split}-{int(scene.index):05d}"
+    name = hm3d_name(scene.split, scene.index)
     return f"{scene.split}/{int(scene.index):05d}-{name}/{name}.glb"

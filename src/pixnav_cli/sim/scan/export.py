@@ -20,6 +20,11 @@ from pixnav_cli.sim.scan.house_mesh import house_mesh
 from pixnav_cli.sim.scan.mesh import MeshMaterial, SceneMesh
 
 
+def hm3d_name(split: str, index: int) -> str:
+    """The scene name an exported house gets: ``pixnav-<split>-<index, 5 digits>``."""
+    return f"pixnav-{split}-{int(index):05d}"
+
+
 def instance_color(instance: int) -> tuple[int, int, int]:
     """A distinct colour per id (an odd multiplier is a bijection modulo 2^24)."""
     c = (instance * 2654435761 + 0x3C6EF3) & 0xFFFFFF

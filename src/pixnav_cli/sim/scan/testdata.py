@@ -5,36 +5,24 @@
   and ``hm3d_annotated_basis.scene_dataset_config.json``;
 - ``two_storey/``: one scan of two houses stacked 2.7 m apart (a 0.2 m slab between), untyped;
 - ``mp3d/<name>/<name>.glb`` with ``<name>.house`` (typed regions, objects with mpcat40 categories);
-- ``objectnav/<split>/<split>.json.gz``: habitat ObjectNav datasets of the ``hm3d/`` scans.
-
+(:func:`pixnav_cli.objectnav.testdata.write_testdata` adds habitat ObjectNav datasets of the ``hm3d/`` scans.)
 No scan from elsewhere is needed or used.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pixnav_cli.sim.house import generate_house
-from pixnav_cli.sim.scan.export import export_hm3d
+from pixnav_cli.sim.scan.export import export_hm3d, hm3d_name
 from pixnav_cli.sim.scan.gltf import write_glb
 from pixnav_cli.sim.scan.house_mesh import house_mesh
 from pixnav_cli.sim.scan.mesh import SceneMesh
 
 SLAB_M = 0.2
-
-
-@dataclass
-class TestData:
-    root: Path
-    hm3d: Path
-    two_storey: Path
-    mp3d: Path
-    objectnav: dict[str, Path]
-    ktx2: bool  # whether the HM3D folder's textures are KTX2
 
 
 def ktx2_encoder():
@@ -46,7 +34,6 @@ def ktx2_encoder():
 
 def write_hm3d(cfg, root: Path, houses: dict[str, list[int]], ktx2: bool = True) -> Path:
     """Houses per split in HM3D's layout under `root`, and its scene_dataset_config.json."""
-    from pixnav_cli.sim.roundtrip import hm3d_name
 
     enc = ktx2_encoder() if ktx2 else None
     for split, indices in houses.items():
@@ -87,7 +74,6 @@ def write_two_storey(cfg, folder: Path, split: str = "test", indices=(0, 1)) -> 
 
 def write_mp3d(cfg, folder: Path, split: str = "test", index: int = 0) -> Path:
     """``<name>/<name>.glb`` (structure and objects by name) and ``<name>.house`` for one house."""
-    from pixnav_cli.sim.roundtrip import hm3d_name
     from pixnav_cli.sim.scan.mp3d import write_house
 
     house = generate_house(split, index, cfg.scene)
@@ -135,27 +121,3 @@ def mp3d_house(house, name: str):
         half = (o.bbox_max - o.bbox_min) / 2
         out.objects.append(MP3DObject(o.id - 1, o.room_id, k, raw, mpcat, o.center, np.eye(3), half))
     return out
-
-
-def write_testdata(cfg, root: Path, houses: dict[str, list[int]] | None = None, episodes: int = 20) -> TestData:
-    """Everything in the module docstring under `root`."""
-    from pixnav_cli.config import with_overrides
-    from pixnav_cli.objectnav.episodes_file import export_objectnav_episodes
-    from pixnav_cli.objectnav.goals import HouseCache
-
-    houses = houses or {"train": [0, 1, 2], "val": [0, 1], "test": [0, 1]}
-    root = Path(root)
-    hm3d = write_hm3d(cfg, root / "hm3d", houses)
-    on = {}
-    for split in houses:
-        scfg = with_overrides(cfg, **{"scene.source": "scans", "scene.scans": str(hm3d), "objectnav.split": split,
-                                      "objectnav.episodes": episodes, "objectnav.houses": len(houses[split])})
-        worlds = HouseCache(scfg)
-        try:
-            on[split] = root / "objectnav" / split / f"{split}.json.gz"
-            export_objectnav_episodes(scfg, on[split], worlds)
-        finally:
-            worlds.close()
-    two = write_two_storey(cfg, root / "two_storey")
-    mp3d = write_mp3d(cfg, root / "mp3d")
-    return TestData(root, hm3d, two, mp3d, on, ktx2_encoder() is not None)
