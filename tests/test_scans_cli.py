@@ -8,9 +8,9 @@ import re
 import pytest
 
 from pixnav_cli.config import PixnavConfig
+from pixnav_cli.objectnav.testdata import write_testdata
 from pixnav_cli.sim.scan.basis import find_basisu
 from pixnav_cli.sim.scan.habitat_episodes import read_episodes
-from pixnav_cli.sim.scan.testdata import write_testdata
 from tests.sim.scan.conftest import use_dev_basisu
 
 
@@ -71,10 +71,6 @@ def test_gen_on_scans_verifies_and_records_the_scans(runner, cli, on_scans, scan
     assert attrs["config"]["scene"]["source"] == "scans"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "bug: data/generate.py _generate compares generation_fingerprint(store.config) with generation_fingerprint(cfg); "
-    "both call scene_record on the scan files as they are now, so the sha256 the store recorded "
-    "(attrs['fingerprint']['scenes']) is never compared and a changed scan is resumed into the same store"))
 def test_gen_resume_refuses_a_changed_scan(runner, cli, on_scans, scans, tmp_path):
     from pixnav_cli.sim.scan.scan import ScanFiles, content_hash
 

@@ -296,6 +296,9 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
         store = TrajectoryStore.open(loc)
         stored = generation_fingerprint(store.config)
         now = generation_fingerprint(cfg)
+        recorded = store.attrs.get("fingerprint", {}).get("scenes")
+        if recorded is not None and recorded != now.get("scenes"):  # the scans as they were when the store began
+            stored = {**stored, "scenes": recorded}
         if stored != now:
             diffs = "; ".join(_diff_keys(stored, now)[:4])
             raise StoreError(f"{out} was made with a different config ({diffs}): rerun with the same config, or --force to start over")

@@ -16,6 +16,7 @@ from pathlib import Path
 from pixnav_cli.errors import InputError
 from pixnav_cli.sim.house import House, generate_house
 from pixnav_cli.sim.navgrid import NavGrid
+from pixnav_cli.sim.scan.categories import map_sha256
 from pixnav_cli.sim.scan.export import hm3d_name
 from pixnav_cli.sim.scan.scan import Scan, ScanFiles, content_hash, is_scan_mesh, load_scan
 
@@ -64,7 +65,10 @@ def scene_record(cfg, split: str) -> dict:
     base = root.parent if root.is_file() else root
     scans = [{"file": str(f.mesh.relative_to(base)) if f.mesh.is_relative_to(base) else str(f.mesh),
               "sha256": content_hash(f)} for f in scan_list(cfg.scene, split)]
-    return {"source": "scans", "root": str(root), "floor": cfg.scene.floor, "scans": scans}
+    record = {"source": "scans", "root": str(root), "floor": cfg.scene.floor, "scans": scans}
+    if cfg.scene.category_map:
+        record["category_map_sha256"] = map_sha256(cfg.scene.category_map)
+    return record
 
 
 # ---------------------------------------------------------------------------------------------- listing

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from pixnav_cli.sim.house import generate_house
-from pixnav_cli.sim.roundtrip import compare_house, hm3d_name, scans_config
+from pixnav_cli.sim.roundtrip import compare_house, scans_config
+from pixnav_cli.sim.scan.export import hm3d_name
 from pixnav_cli.sim.scan.scan import Scan, ScanFiles, content_hash
 from pixnav_cli.sim.scenes import load_scene, scene_record
 from tests.sim.scan.conftest import ROUNDTRIP_HOUSES

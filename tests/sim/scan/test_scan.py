@@ -1,7 +1,6 @@
 """load_scan on scans the tests build: categories from node names (and a category_map override), HM3D's
 semantic.txt and texture-painted semantic meshes, the grid cache, MP3D folders, and the up axis."""
 
-import zipfile
 
 import numpy as np
 import pytest
@@ -60,7 +59,7 @@ def test_node_names_give_categories(plain_glb):
 
 def test_a_category_map_overrides_one_mapping(plain_glb, tmp_path):
     tsv = tmp_path / "mine.tsv"
-    tsv.write_text("# my scans call armchairs chairs, and their chairs are sofas\nchair\tsofa\nzorblax\tbed\n")
+    tsv.write_text("# a comment line\nchair\tsofa\nzorblax\tbed\n")
     scan = _load(plain_glb, **{"scene.category_map": str(tsv)})
     assert [o.category for o in scan.objects] == ["sofa", "bed", "plant"]  # the plant still comes from the table
 
@@ -91,7 +90,7 @@ def test_semantic_txt_is_parsed(tmp_path):
 def test_a_malformed_semantic_txt_line_names_its_line(tmp_path, bad):
     p = tmp_path / "x.semantic.txt"
     p.write_text(f'HM3D Semantic Annotations\n1,9D7B3F,"chair",3\n2,FFFFFF,"wall",0\n{bad}\n')
-    with pytest.raises(InputError, match=rf"x\.semantic\.txt:4: expected 'id,HEXCOLOUR"):
+    with pytest.raises(InputError, match=r"x\.semantic\.txt:4: expected 'id,HEXCOLOUR"):
         read_semantic_txt(p)
 
 
@@ -175,12 +174,8 @@ def _flipped(data: bytes) -> bytes:
 
 @pytest.mark.parametrize("damage", [
     _garbage,
-    pytest.param(_truncated, marks=pytest.mark.xfail(strict=True, raises=zipfile.BadZipFile, reason=(
-        "bug: scan.py _cached_grid catches (OSError, ValueError, KeyError) only; a truncated .npz raises "
-        "zipfile.BadZipFile out of load_scan instead of rebuilding the grid"))),
-    pytest.param(_flipped, marks=pytest.mark.xfail(strict=True, raises=zipfile.BadZipFile, reason=(
-        "bug: scan.py _cached_grid: a flipped byte in the .npz raises zipfile.BadZipFile (Bad CRC-32) "
-        "out of load_scan instead of rebuilding the grid"))),
+    _truncated,
+    _flipped,
 ])
 def test_a_damaged_grid_cache_is_rebuilt(plain_glb, monkeypatch, damage):
     first = _load(plain_glb)
@@ -256,12 +251,27 @@ def test_up_axis_auto_reads_a_habitat_layout_as_z_up(cfg, tmp_path):
     assert lo[2] == pytest.approx(0.0, abs=1e-3) and hi[2] == pytest.approx(cfg.scene.wall_height_m, abs=0.01)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "bug: scan.py _cached_grid's key (GRID_CACHE_VERSION, content hash, GridSettings, storey) leaves out the up "
-    "axis the mesh was read with, so a grid cached under a wrong scene.up_axis is reused after the user fixes it"))
 def test_the_grid_cache_knows_the_up_axis(cfg, tmp_path):
     path = write_mp3d(cfg, tmp_path, "test", 0)
     wrong = load_scan(ScanFiles.beside(path), with_overrides(cfg, **{"scene.up_axis": "y"}), "test", 0)
     assert len(wrong.storeys) > 1  # walls read as floors
     scan = load_scan(ScanFiles.beside(path), cfg, "test", 0)  # auto: z, as a fresh folder gives
     assert len(scan.storeys) == 1 and scan.storeys[0].height_m == pytest.approx(0.0, abs=1e-3)
+
+
+def test_an_edited_category_map_is_read_again_and_recorded(tmp_path, cfg):
+    from pixnav_cli.sim.scan.categories import map_category, map_sha256
+    from pixnav_cli.sim.scenes import scene_record
+
+    m = tmp_path / "map.tsv"
+    m.write_text("armchair\tsofa\n")
+    assert map_category("Armchair_3", str(m)) == "sofa"
+    first = map_sha256(str(m))
+    m.write_text("armchair\tbed\n# a longer file: another size\n")
+    assert map_category("Armchair_3", str(m)) == "bed"
+    assert map_sha256(str(m)) != first
+    glb = tmp_path / "one" / "a.glb"
+    glb.parent.mkdir()
+    glb.write_bytes(b"")
+    scans = with_overrides(cfg, **{"scene.source": "scans", "scene.scans": str(glb), "scene.category_map": str(m)})
+    assert scene_record(scans, "train")["category_map_sha256"] == map_sha256(str(m))

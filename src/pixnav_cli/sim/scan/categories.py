@@ -39,12 +39,39 @@ def _read(path: Path) -> dict[str, str | None]:
     return table
 
 
+def _stamp(path: str | None) -> tuple:
+    if not path:
+        return ()
+    try:
+        st = Path(path).stat()
+        return (st.st_size, st.st_mtime_ns)
+    except OSError:
+        return ()
+
+
 @lru_cache(maxsize=8)
-def category_table(override: str | None = None) -> dict[str, str | None]:
+def _table(override: str | None, stamp: tuple) -> dict[str, str | None]:
     table = _read(SHIPPED)
     if override:
         table.update(_read(Path(override)))
     return table
+
+
+def category_table(override: str | None = None) -> dict[str, str | None]:
+    """The shipped table with `override`'s lines on top (read again when the file changes)."""
+    return _table(override, _stamp(override))
+
+
+def map_sha256(override: str | None) -> str | None:
+    """sha256 of the override file (what a store records of it), None without one."""
+    if not override:
+        return None
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(override).read_bytes()).hexdigest()
+    except OSError as e:
+        raise InputError(f"cannot read the category map {override} ({e.strerror}): fix scene.category_map") from None
 
 
 def map_category(raw: str, override: str | None = None) -> str | None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -239,7 +240,7 @@ def load_scan(files: ScanFiles, cfg, split: str, index: int) -> Scan:
     mesh = read_mesh(files.mesh, up=up)
     digest = content_hash(files)
     caster = RayCaster(mesh)
-    grid = _cached_grid(files, digest, caster, GridSettings.from_config(cfg), cfg.scene.floor)
+    grid = _cached_grid(files, digest, caster, GridSettings.from_config(cfg), cfg.scene.floor, up)
     floor_z = grid.storeys[grid.storey].height_m
     top = _storey_top(grid.storeys, grid.storey, float(mesh.bounds[1][2]))
     override = cfg.scene.category_map
@@ -287,18 +288,18 @@ def _same_geometry(a: SceneMesh, b: SceneMesh) -> bool:
         bool(np.array_equal(a.faces, b.faces)) and bool(np.allclose(a.positions, b.positions, atol=1e-5))
 
 
-def _cached_grid(files: ScanFiles, digest: str, caster: RayCaster, s: GridSettings, storey: int) -> MeshGrid:
+def _cached_grid(files: ScanFiles, digest: str, caster: RayCaster, s: GridSettings, storey: int, up: str) -> MeshGrid:
     """The grid, from ``<scan>.pixnav-grid-<key>.npz`` beside the scan (or the cache folder) when it is there."""
     from pixnav_cli.sim.textures import cache_dir
 
-    key = hashlib.sha256(json.dumps([GRID_CACHE_VERSION, digest, s.__dict__, storey], sort_keys=True).encode()).hexdigest()[:16]
+    key = hashlib.sha256(json.dumps([GRID_CACHE_VERSION, digest, s.__dict__, storey, up], sort_keys=True).encode()).hexdigest()[:16]
     name = f"{scan_stem(files.mesh)}.pixnav-grid-{key}.npz"
     for folder in (files.mesh.parent, cache_dir().parent / "grids"):
         p = folder / name
         if p.is_file():
             try:
                 return _read_grid(p, s, storey)
-            except (OSError, ValueError, KeyError):
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
                 break  # a damaged cache is rebuilt
     grid = build_mesh_grid(caster, s, storey)
     for folder in (files.mesh.parent, cache_dir().parent / "grids"):
