@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from pixnav_cli.sim.meshes import Mesh
 from pixnav_cli.sim.observation import Observation
 from pixnav_cli.sim.portals import visible_rooms
 from pixnav_cli.sim.semantics import category_id
-from pixnav_cli.sim.textures import period_m, texture_file
+from pixnav_cli.sim.textures import cache_dir, period_m, texture_file
 
 
 def _quat_z(yaw: float) -> list[float]:
@@ -227,6 +228,9 @@ class BulletRenderer:
             shadow=1 if self.cfg.render.shadows else 0,
         )
 
+    def _floor_z(self, pose: AgentPose) -> float:
+        return 0.0
+
     def render(self, pose: AgentPose, semantic: bool = True) -> Observation:
         """Render `pose`; semantic=False skips the segmentation buffer (faster)."""
         p = self.p
@@ -236,7 +240,7 @@ class BulletRenderer:
         _, _, rgba, depth, seg = p.getCameraImage(
             cam.width,
             cam.height,
-            viewMatrix=view_matrix(pose, cam),
+            viewMatrix=view_matrix(pose, cam, self._floor_z(pose)),
             projectionMatrix=self._proj,
             renderer=self._renderer,
             flags=flags,
@@ -255,6 +259,109 @@ class BulletRenderer:
             obs.semantic = self._sem_lut[inst]
         return obs
 
+
+
+MAX_SCAN_SHAPES = 8192
+
+
+class BulletScanRenderer(BulletRenderer):
+    """A scan in pybullet (TinyRenderer, or EGL on a GPU node): one visual shape per material and instance,
+    because pybullet takes one texture per shape and segments by body. Flat-shaded as habitat is (ambient 1,
+    no diffuse or specular light). Faces of one vertex colour share a shape of that colour (our exported
+    houses: exact); where that would make more than MAX_SCAN_SHAPES shapes (a phone scan's PLY, painted by
+    vertex colours) each shape takes its faces' mean colour, and only the ray caster draws it right."""
+
+    def _build(self) -> None:
+        m = self.house.mesh
+        inst = m.face_instance if m.face_instance is not None else np.zeros(m.n_faces, np.int32)
+        key = m.face_material.astype(np.int64) * (int(inst.max()) + 1) + inst
+        if m.colors is not None:  # faces of one colour (a part's side, light baked in) share a shape
+            rgb = np.rint(m.colors[m.faces[:, 0], :3] * 255).astype(np.int64)
+            with_colour = np.unique(key * (1 << 24) + (rgb[:, 0] << 16) + (rgb[:, 1] << 8) + rgb[:, 2], return_inverse=True)[1]
+            if with_colour.max() < MAX_SCAN_SHAPES:
+                key = with_colour
+        order = np.argsort(key, kind="stable")
+        cuts = np.flatnonzero(np.diff(key[order])) + 1
+        for faces in np.split(order, cuts):
+            mat = m.materials[int(m.face_material[faces[0]])]
+            rgba = np.asarray(mat.base_color, float).copy()
+            if m.colors is not None:
+                rgba[:3] *= m.colors[m.faces[faces]].reshape(-1, 4)[:, :3].mean(axis=0)
+            vs = self.p.createVisualShape(self.p.GEOM_MESH, fileName=str(_obj_file(m, faces)), physicsClientId=self.client)
+            body = self.p.createMultiBody(0, -1, vs, physicsClientId=self.client)
+            kw = {"textureUniqueId": self._scan_texture(mat.texture)} if mat.texture is not None else {}
+            self.p.changeVisualShape(body, -1, rgbaColor=rgba.tolist(), physicsClientId=self.client, **kw)
+            self._instance_of_body[body] = int(inst[faces[0]])
+
+    def _scan_texture(self, image: np.ndarray) -> int:
+        path = str(_png_file(image))
+        if path not in self._textures:
+            self._textures[path] = self.p.loadTexture(path, physicsClientId=self.client)
+        return self._textures[path]
+
+    def _set_luts(self) -> None:
+        n = max(self._instance_of_body) + 2
+        self._inst_lut = np.zeros(n, np.int32)
+        for body, iid in self._instance_of_body.items():
+            self._inst_lut[body + 1] = iid
+        self._sem_lut = np.zeros(max([o.id for o in self.house.objects], default=0) + 1, np.int16)
+        for o in self.house.objects:
+            self._sem_lut[o.id] = category_id(o.category)
+
+    def _set_camera_matrices(self) -> None:
+        self._proj = projection_matrix(self.cfg.camera)
+        self._light = dict(lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0, shadow=0)
+
+    def _update_visibility(self, pose: AgentPose) -> None:
+        pass  # a scan has no doorways to cull through
+
+    def _floor_z(self, pose: AgentPose) -> float:
+        return self.house.floor_height_at(pose.x, pose.y)
+
+
+def _cached(name: str, suffix: str, write) -> Path:
+    """A file in the cache folder named by its content's hash, written once (atomically)."""
+    import hashlib
+    import os
+
+    folder = cache_dir().parent / "meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{hashlib.sha1(name.encode()).hexdigest()[:20]}{suffix}"
+    if not path.exists():
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp{suffix}")
+        write(tmp)
+        os.replace(tmp, path)
+    return path
+
+
+def _obj_file(mesh, faces: np.ndarray) -> Path:
+    """The faces as a Wavefront OBJ (unshared vertices, uv in OBJ's v-up convention)."""
+    import hashlib
+
+    v = mesh.positions[mesh.faces[faces]].reshape(-1, 3)
+    uv = mesh.uv[mesh.faces[faces]].reshape(-1, 2) if mesh.uv is not None else np.zeros((len(v), 2), np.float32)
+    uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+    idx = np.arange(1, len(v) + 1).reshape(-1, 3)
+
+    def write(path: Path) -> None:
+        with open(path, "w") as f:
+            np.savetxt(f, v, fmt="v %.5f %.5f %.5f")
+            np.savetxt(f, uv, fmt="vt %.5f %.5f")
+            np.savetxt(f, np.repeat(idx, 2, axis=1), fmt="f %d/%d %d/%d %d/%d")
+
+    digest = hashlib.sha1(v.tobytes() + uv.tobytes()).hexdigest()
+    return _cached(digest, ".obj", write)
+
+
+def _png_file(image: np.ndarray) -> Path:
+    import hashlib
+
+    import cv2
+
+    def write(path: Path) -> None:
+        cv2.imwrite(str(path), np.ascontiguousarray(image[:, :, 2::-1]))
+
+    return _cached(hashlib.sha1(image.tobytes()).hexdigest() + str(image.shape), ".png", write)
 
 
 _EGL_PROBE = """

@@ -56,15 +56,15 @@ class Intrinsics:
         return math.degrees(2 * math.atan((self.height / 2) / self.fy))
 
 
-def camera_pose(agent_pose: AgentPose, camera_cfg) -> tuple[np.ndarray, np.ndarray]:
-    """(position (3,), R (3, 3)) of the camera; R's columns are the camera's x (right), y (down) and
-    z (forward) axes in world coordinates."""
+def camera_pose(agent_pose: AgentPose, camera_cfg, floor_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), R (3, 3)) of the camera, ``camera_cfg.height_m`` above the floor at `floor_z` (a scan's
+    storey); R's columns are the camera's x (right), y (down) and z (forward) axes in world coordinates."""
     cy, sy = math.cos(agent_pose.yaw), math.sin(agent_pose.yaw)
     cp, sp = math.cos(agent_pose.pitch), math.sin(agent_pose.pitch)
     f0, f1, f2 = cy * cp, sy * cp, sp  # forward
     r0, r1, r2 = sy, -cy, 0.0  # right
     down = (f1 * r2 - f2 * r1, f2 * r0 - f0 * r2, f0 * r1 - f1 * r0)  # forward x right (np.cross's arithmetic, 10x faster)
-    position = np.array([agent_pose.x, agent_pose.y, float(camera_cfg.height_m)])
+    position = np.array([agent_pose.x, agent_pose.y, float(camera_cfg.height_m) + floor_z])
     return position, np.array([[r0, down[0], f0], [r1, down[1], f1], [r2, down[2], f2]])
 
 
@@ -90,9 +90,9 @@ def unproject(uv, z, pose: AgentPose, camera_cfg) -> np.ndarray:
     return pc @ R.T + t
 
 
-def view_matrix(pose: AgentPose, camera_cfg) -> list[float]:
+def view_matrix(pose: AgentPose, camera_cfg, floor_z: float = 0.0) -> list[float]:
     """OpenGL view matrix (column-major, 16 floats) of the camera, for pybullet.getCameraImage."""
-    t, R = camera_pose(pose, camera_cfg)
+    t, R = camera_pose(pose, camera_cfg, floor_z)
     R_gl = R * np.array([1.0, -1.0, -1.0])  # OpenGL camera: x right, y up, z backwards
     V = np.eye(4)
     V[:3, :3] = R_gl.T

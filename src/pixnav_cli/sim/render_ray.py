@@ -1,9 +1,10 @@
 """The ray caster as a scene renderer, and the choice between it and pybullet (``render.backend``).
 
-``auto`` chooses by cost: pybullet's TinyRenderer pays for every triangle, the ray caster almost nothing
-per triangle but a fixed cost per pixel (``bench/render.py`` measures both). Procedural houses (about 7k
-triangles) stay on TinyRenderer, which draws them faster, and every store made before scans existed stays
-byte-identical; scans, and meshes with vertex colours (which pybullet cannot draw), use the ray caster.
+pybullet's TinyRenderer pays for every triangle, the ray caster almost nothing per triangle but a fixed
+cost per pixel (``bench/scans.py render`` measures both: at 160x120 on one core the ray caster drew a
+400k-triangle scan 13x faster, and a procedural house 1.5x faster). ``auto`` draws scans with rays and keeps
+procedural houses on TinyRenderer all the same, so that every store and result made before scans existed
+is made again byte for byte; ``render.backend=ray`` takes the faster path for houses too.
 """
 
 from __future__ import annotations
@@ -33,10 +34,8 @@ class RayRenderer:
         self._scan = scene if isinstance(scene, Scan) else None
         if self._scan is not None:
             self._mesh = MeshRenderer(scene.mesh, scene.semantic_mesh)
-            self._z0 = scene.floor_z_m
         else:
             self._mesh = MeshRenderer(house_mesh(scene))
-            self._z0 = 0.0
         n = max([o.id for o in scene.objects], default=0) + 1
         self._sem_lut = np.zeros(n, np.int16)
         for o in scene.objects:
@@ -50,15 +49,7 @@ class RayRenderer:
         pass
 
     def _floor_z(self, pose: AgentPose) -> float:
-        """The floor under the agent: the storey's height plus the local step or ramp of the scan's grid."""
-        if self._scan is None:
-            return 0.0
-        g = self._scan.grid
-        i, j = g.navgrid.to_cell((pose.x, pose.y))
-        H, W = g.floor_z.shape
-        if 0 <= i < H and 0 <= j < W and not np.isnan(g.floor_z[i, j]):
-            return float(g.floor_z[i, j])
-        return self._z0
+        return 0.0 if self._scan is None else self._scan.floor_height_at(pose.x, pose.y)
 
     def render(self, pose: AgentPose, semantic: bool = True) -> Observation:
         rgb, depth, inst = self._mesh.render(pose, self.cfg.camera, semantic, z_offset=self._floor_z(pose))
@@ -72,13 +63,15 @@ class RayRenderer:
 def renderer_for(scene: House | Scan, cfg):
     """The renderer ``render.backend`` names; ``auto``: pybullet for procedural houses, rays for scans."""
     backend = cfg.render.backend
+    from pixnav_cli.sim.bullet import BulletRenderer, BulletScanRenderer
+
     if isinstance(scene, Scan):
         if backend in ("tiny", "egl"):
-            raise SimulatorError(f"render.backend={backend} draws procedural houses only: scans render with the ray "
-                                 "caster (--set render.backend=auto or ray)")
+            if scene.semantic_mesh is not None:
+                raise SimulatorError(f"render.backend={backend}: this scan's semantic mesh lies on other surfaces than "
+                                     "its visual mesh, which pybullet cannot segment: use --set render.backend=ray")
+            return BulletScanRenderer(scene, cfg)
         return RayRenderer(scene, cfg)
     if backend == "ray":
         return RayRenderer(scene, cfg)
-    from pixnav_cli.sim.bullet import BulletRenderer
-
     return BulletRenderer(scene, cfg)

@@ -1,5 +1,5 @@
-"""The ray renderer (render_ray.py): it draws procedural houses as TinyRenderer does, scans refuse pybullet,
-and a KTX2-textured scan shows its texture texel for texel."""
+"""The renderers: the ray caster draws procedural houses as TinyRenderer does, TinyRenderer draws scans as
+the ray caster does, and a KTX2-textured scan shows its texture texel for texel."""
 
 import math
 from pathlib import Path
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from pixnav_cli.config import with_overrides
-from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose, unproject
 from pixnav_cli.sim.house import generate_house
 from pixnav_cli.sim.render_ray import RayRenderer
@@ -120,11 +119,20 @@ def test_a_basisu_encoded_scan_renders_its_texture(cfg, scan_cache, tmp_path, mo
     _check_poster(cfg, path, decoded)
 
 
-def test_scans_refuse_pybullet_backends(cfg, scan_cache, tmp_path):
-    data = (FIXTURES / "uastc_odd.ktx2").read_bytes()
-    scan = load_scan(ScanFiles.beside(_poster_scan(tmp_path, decode_texture(data), lambda rgb: data)), cfg, "test", 0)
-    for backend in ("tiny", "egl"):
-        with pytest.raises(SimulatorError, match=rf"render\.backend={backend}.*render\.backend=auto or ray"):
-            World(scan, _backend(cfg, backend))
-    with World(scan, _backend(cfg, "ray")) as w:
-        assert isinstance(w.renderer, RayRenderer)
+def test_tinyrenderer_draws_a_scan_as_the_ray_caster_does(cfg, exported):
+    """One pybullet shape per material, instance and colour, flat-shaded: the same pixels as the rays."""
+    from pixnav_cli.sim.bullet import BulletScanRenderer
+    from pixnav_cli.sim.scenes import load_scene
+
+    folder, split, indices = exported
+    scans = with_overrides(cfg, **{"scene.source": "scans", "scene.scans": str(folder)})
+    scan = load_scene(scans, split, indices[0])
+    rng = np.random.default_rng(3)
+    with World(scan, scans) as ray, World(scan, _backend(scans, "tiny")) as tiny:
+        assert isinstance(ray.renderer, RayRenderer) and isinstance(tiny.renderer, BulletScanRenderer)
+        for _ in range(3):
+            xy = ray.navgrid.sample(rng)
+            pose = AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), 0.0)
+            a, b = ray.render(pose=pose), tiny.render(pose=pose)
+            assert psnr(a.rgb, b.rgb) >= 40.0
+            assert (a.semantic == b.semantic).mean() >= 0.995

@@ -161,8 +161,7 @@ class MeshRenderer:
         """`z_offset`: the floor's height under the agent (the camera is ``camera_cfg.height_m`` above it)."""
         H, W = int(camera_cfg.height), int(camera_cfg.width)
         near, far = float(camera_cfg.near_m), float(camera_cfg.far_m)
-        t, R = camera_pose(pose, camera_cfg)
-        t = t + np.array([0.0, 0.0, z_offset])
+        t, R = camera_pose(pose, camera_cfg, z_offset)
         d = self._camera_rays(camera_cfg) @ R.T  # world directions whose forward component is 1
         o = t + near * d  # start on the near plane, as a rasteriser clips there
         tf, face, u, v = self.caster.hits(o, d, far - near)

@@ -176,6 +176,15 @@ class Scan:
     def room(self, room_id: int) -> Room:
         return self.rooms[room_id]
 
+    def floor_height_at(self, x: float, y: float) -> float:
+        """The floor under (x, y): the storey's height, or the local step or ramp where the grid has one."""
+        g = self.grid
+        i, j = g.navgrid.to_cell((x, y))
+        H, W = g.floor_z.shape
+        if 0 <= i < H and 0 <= j < W and not np.isnan(g.floor_z[i, j]):
+            return float(g.floor_z[i, j])
+        return self.floor_z_m
+
     @property
     def caster(self) -> RayCaster:
         """Ray queries on the scan's mesh (built on first use)."""
