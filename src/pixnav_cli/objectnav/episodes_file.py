@@ -18,7 +18,7 @@ import numpy as np
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.errors import InputError
-from pixnav_cli.objectnav.goals import ObjectNavEpisode, sample_slot
+from pixnav_cli.objectnav.goals import ObjectNavEpisode, ViewpointRegion, sample_slot
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.scan.categories import map_category
 from pixnav_cli.sim.scan.habitat_episodes import (
@@ -35,7 +35,7 @@ from pixnav_cli.sim.scan.scan import scan_stem
 from pixnav_cli.sim.scenes import scan_list, scene_id
 
 
-class FileViewpoints:
+class FileViewpoints(ViewpointRegion):
     """The success region of an episode from a file: the grid cells of its goals' view points."""
 
     def __init__(self, house, grid, category: str, points_xy: np.ndarray):
@@ -49,18 +49,6 @@ class FileViewpoints:
             ij = grid.to_cell(snapped[found])
             self.mask[ij[:, 0], ij[:, 1]] = True
         self.unplaced = int((~found).sum())  # view points off this grid's free cells
-
-    @property
-    def empty(self) -> bool:
-        return not self.mask.any()
-
-    def distance(self, xy) -> float:
-        if self.empty:
-            return math.inf
-        return float(self.grid.distance_field(np.asarray(xy, float))[self.mask].min())
-
-    def points(self) -> np.ndarray:
-        return self.grid.to_world(np.argwhere(self.mask)).reshape(-1, 2)
 
 
 @lru_cache(maxsize=4)

@@ -52,7 +52,29 @@ class ObjectNavEpisode:
         }
 
 
-class Viewpoints:
+class ViewpointRegion:
+    """A success region on a nav grid: `mask` (H, W) of cells where stopping counts; geodesic distances to it."""
+
+    mask: np.ndarray
+    grid: object
+
+    @property
+    def empty(self) -> bool:
+        return not self.mask.any()
+
+    def distance(self, xy) -> float:
+        """Geodesic distance from xy to the nearest viewpoint, metres (inf if none is reachable)."""
+        if self.empty:
+            return math.inf
+        field = self.grid.distance_field(np.asarray(xy, float))
+        return float(field[self.mask].min())
+
+    def points(self) -> np.ndarray:
+        """(K, 2) world xy of the viewpoint cells (for maps)."""
+        return self.grid.to_world(np.argwhere(self.mask)).reshape(-1, 2)
+
+
+class Viewpoints(ViewpointRegion):
     """The success region of one target category in one house, on the house's nav grid."""
 
     def __init__(self, house, grid, category: str, radius_m: float):
@@ -76,21 +98,6 @@ class Viewpoints:
                 near[ij[seen, 0], ij[seen, 1]] = True
         self.mask = near  # reachable viewpoint cells with no wall between them and the object (H, W)
         self.grid = grid
-
-    @property
-    def empty(self) -> bool:
-        return not self.mask.any()
-
-    def distance(self, xy) -> float:
-        """Geodesic distance from xy to the nearest viewpoint, metres (inf if none is reachable)."""
-        if self.empty:
-            return math.inf
-        field = self.grid.distance_field(np.asarray(xy, float))
-        return float(field[self.mask].min())
-
-    def points(self) -> np.ndarray:
-        """(K, 2) world xy of the viewpoint cells (for maps)."""
-        return self.grid.to_world(np.argwhere(self.mask)).reshape(-1, 2)
 
 
 def wall_mask(house, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:

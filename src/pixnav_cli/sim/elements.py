@@ -169,3 +169,28 @@ def parts_bbox(parts: list[Part]) -> tuple[np.ndarray, np.ndarray]:
             s = np.array([cs * s[0] + sn * s[1], sn * s[0] + cs * s[1], s[2]])
         lo, hi = np.minimum(lo, c - s), np.maximum(hi, c + s)
     return lo, hi
+
+
+class SceneQueries:
+    """What a house and a scan both answer from their `rooms` and `objects` lists (``_by_category`` is a
+    dict field of each, filled on first use)."""
+
+    rooms: list[Room]
+    objects: list[SceneObject]
+    _by_category: dict
+
+    def room(self, room_id: int) -> Room:
+        return self.rooms[room_id]
+
+    def room_at(self, x: float, y: float) -> Room | None:
+        """The room whose rectangle holds (x, y) (on a shared wall line: the lower id), else None."""
+        for r in self.rooms:
+            if r.contains(x, y):
+                return r
+        return None
+
+    def objects_of(self, category: str) -> list[SceneObject]:
+        if not self._by_category:
+            for o in self.objects:
+                self._by_category.setdefault(o.category, []).append(o)
+        return list(self._by_category.get(category, []))

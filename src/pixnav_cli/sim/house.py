@@ -30,6 +30,7 @@ from pixnav_cli.sim.elements import (
     Part,
     Room,
     SceneObject,
+    SceneQueries,
     Wall,
     parts_bbox,
 )
@@ -58,7 +59,7 @@ def house_seed(split: str, index: int) -> int:
 
 
 @dataclass(eq=False)
-class House:
+class House(SceneQueries):
     """One generated house: its rooms, doorways, walls, objects, decoration, surfaces and light."""
 
     seed: int
@@ -87,22 +88,6 @@ class House:
             max(r.x1 for r in self.rooms),
             max(r.y1 for r in self.rooms),
         )
-
-    def room(self, room_id: int) -> Room:
-        return self.rooms[room_id]
-
-    def room_at(self, x: float, y: float) -> Room | None:
-        """The room whose rectangle holds (x, y) (on a shared wall line: the lower id), else None."""
-        for r in self.rooms:
-            if r.contains(x, y):
-                return r
-        return None
-
-    def objects_of(self, category: str) -> list[SceneObject]:
-        if not self._by_category:
-            for o in self.objects:
-                self._by_category.setdefault(o.category, []).append(o)
-        return list(self._by_category.get(category, []))
 
     def object(self, instance_id: int) -> SceneObject:
         return self.objects[instance_id - 1]

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.errors import InputError
-from pixnav_cli.sim.elements import Room, SceneObject
+from pixnav_cli.sim.elements import Room, SceneObject, SceneQueries
 from pixnav_cli.sim.navgrid import NavGrid
 from pixnav_cli.sim.scan.categories import map_category
 from pixnav_cli.sim.scan.gltf import read_mesh
@@ -132,7 +132,7 @@ def _write_json_atomically(path: Path, data) -> None:
 
 
 @dataclass(eq=False)
-class Scan:
+class Scan(SceneQueries):
     """A scan as a scene: what :class:`House` offers, plus its meshes and the chosen storey."""
 
     path: Path
@@ -173,9 +173,6 @@ class Scan:
     def navgrid(self) -> NavGrid:
         return self.grid.navgrid
 
-    def room(self, room_id: int) -> Room:
-        return self.rooms[room_id]
-
     def floor_height_at(self, x: float, y: float) -> float:
         """The floor under (x, y): the storey's height, or the local step or ramp where the grid has one."""
         g = self.grid
@@ -203,18 +200,6 @@ class Scan:
         o = np.r_[a, self.floor_z_m + height_m][None]
         _, face, _, _ = self.caster.hits(o, np.r_[d / length, 0.0][None], length)
         return bool(face[0] < 0)
-
-    def room_at(self, x: float, y: float) -> Room | None:
-        for r in self.rooms:
-            if r.contains(x, y):
-                return r
-        return None
-
-    def objects_of(self, category: str) -> list[SceneObject]:
-        if not self._by_category:
-            for o in self.objects:
-                self._by_category.setdefault(o.category, []).append(o)
-        return list(self._by_category.get(category, []))
 
     def object(self, instance_id: int) -> SceneObject:
         if not self._by_id:
