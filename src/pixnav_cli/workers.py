@@ -63,7 +63,9 @@ def _watch_parent(parent_pid: int) -> None:
 
 def _worker_main(tasks, results, parent_pid: int, initializer) -> None:
     _watch_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops us
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):  # Ctrl-C, and a scheduler's stop sent to the whole process group,
+        if hasattr(signal, name):  # are the parent's to handle: it commits what is done and stops us (SIGKILL last)
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     os.environ["OMP_NUM_THREADS"] = "1"  # one BLAS/OpenMP thread per worker: the workers fill the cores
     os.environ["MKL_NUM_THREADS"] = "1"
     if initializer is not None:

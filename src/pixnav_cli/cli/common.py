@@ -11,6 +11,14 @@ from rich.console import Console
 from typer.core import TyperGroup
 
 from pixnav_cli.errors import PixnavError
+from pixnav_cli.interrupts import (
+    disk_full_error,
+    disk_full_message,
+    exit_code,
+    kept,
+    signal_name,
+    stop_signals,
+)
 
 #: chatter, progress and errors
 console = Console(stderr=True)
@@ -42,19 +50,39 @@ class PixnavGroup(TyperGroup):
 
     def invoke(self, ctx: Any) -> Any:
         try:
-            return super().invoke(ctx)
+            with stop_signals():
+                return super().invoke(ctx)
         except PixnavError as exc:
             show_error(str(exc))
+            _quiet_shutdown()
+            raise typer.Exit(code=2) from None
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: every finally has run (stores committed)
+            note = kept()
+            Console(stderr=True, highlight=False, soft_wrap=True).print(
+                f"stopped by {signal_name(exc)}: {note}" if note else f"stopped by {signal_name(exc)}")
+            _quiet_shutdown()
+            raise typer.Exit(code=exit_code(exc)) from None
+        except Exception as exc:
+            full = disk_full_error(exc)
+            if full is None:
+                raise
+            show_error(disk_full_message(full))
             _quiet_shutdown()
             raise typer.Exit(code=2) from None
 
 
 def _quiet_shutdown() -> None:
-    """After the error line, no more output: zarr reads that the error abandoned are still pending on zarr's
-    event loop, and at exit asyncio would log "Task was destroyed but it is pending!" for each of them."""
+    """After the error line, no more output: zarr reads and writes that the error abandoned are still pending
+    on zarr's event loop, and at exit asyncio would log "Task was destroyed but it is pending!", "Exception
+    ignored in <coroutine ...>: Event loop is closed" and "coroutine ... was never awaited" for them."""
     import logging
+    import sys
+    import warnings
 
     logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+    sys.unraisablehook = lambda *_: None  # the exit is already explained in one line
+    warnings.filterwarnings("ignore", category=RuntimeWarning, message="coroutine .* was never awaited")
+    warnings.filterwarnings("ignore", message="Enable tracemalloc")
 
 
 def global_options(ctx: typer.Context) -> GlobalOptions:

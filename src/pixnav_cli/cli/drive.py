@@ -74,7 +74,7 @@ def drive(
     else:
         out.print(status.summary(result), markup=False, highlight=False)
     if result.reason == "interrupted":
-        raise typer.Exit(130)
+        raise typer.Exit(result.exit_code or 130)
     if not result.ok:
         raise PixnavError(result.message or f"drive ended: {result.reason}")
 

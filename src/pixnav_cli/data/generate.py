@@ -29,6 +29,7 @@ from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, creation_interrupted
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
+from pixnav_cli.interrupts import keeping
 from pixnav_cli.sim.scenes import load_scene, scene_record
 from pixnav_cli.sim.world import World
 from pixnav_cli.workers import check_executor, open_pool
@@ -328,6 +329,20 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
         return stats
     workers = cfg.gen.workers or (os.cpu_count() or 1)
     start_frames = stats.frames
+    with keeping(lambda: _resume_note(writer, out)):
+        _fill(cfg, writer, stats, first, workers, target, done, start_frames, learner, ray_pool, progress)
+    return stats
+
+
+def _resume_note(writer: TrajectoryWriter, out) -> str:
+    n = writer.store.num_episodes
+    return (f"rerun the same command with --resume to continue ({n:,} episodes are committed in {out})" if n else
+            f"rerun the same command with --resume to start again (no episode was committed in {out} yet)")
+
+
+def _fill(cfg, writer, stats: GenStats, first: int, workers: int, target: int, done: int, start_frames: int, learner,
+          ray_pool, progress) -> None:
+    """Append the results of attempts `first`, `first + 1`, ... until `target` episodes are stored."""
     t0 = time.perf_counter()
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
@@ -355,7 +370,6 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
     finally:
         writer.close()
         _record_stats(writer, stats)
-    return stats
 
 
 def _record_stats(writer: TrajectoryWriter, stats: GenStats) -> None:

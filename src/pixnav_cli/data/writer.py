@@ -26,6 +26,7 @@ from pixnav_cli.data.store import (
     creation_interrupted,
 )
 from pixnav_cli.errors import StoreError
+from pixnav_cli.interrupts import human_bytes, writing
 
 
 def _intrinsics(cfg: PixnavConfig) -> dict:
@@ -155,6 +156,15 @@ class TrajectoryWriter:
         self.lock.check()  # a writer that lost its object-storage lease must not write
         if self.store.has_leftovers():  # a flush interrupted earlier in this process (Ctrl-C): start clean
             self.store.repair()
+        nbytes = sum(r.length for r in recs) * int(np.prod(self._hw)) * 3  # the frames, before compression
+        local = None if str(self.store.path).startswith(("s3://", "gs://")) else self.store.path
+        with writing(f"{len(recs)} episodes to {self.store.path} ({human_bytes(nbytes)} of frames before compression)",
+                     None, local):
+            self._write(root, recs)
+        self.store._forget()
+        self._buffer = []
+
+    def _write(self, root, recs: list[EpisodeRecord]) -> None:
         every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
         for name, (dtype, _shape) in DATA_FIELDS.items():
             arr = root[f"data/{name}"].with_config(every)
@@ -169,8 +179,6 @@ class TrajectoryWriter:
         root["meta/episode_ends"].with_config(every).append(ends, axis=0)
         self.lock.check()
         root.attrs["committed_episodes"] = self.store.num_episodes + len(recs)  # the commit record: one atomic write, last
-        self.store._forget()
-        self._buffer = []
 
     def _gather(self, name: str, dtype, recs: list[EpisodeRecord]) -> np.ndarray:
         """The records' `name` arrays end to end, in a buffer kept from one flush to the next: a fresh

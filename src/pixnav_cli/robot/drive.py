@@ -30,6 +30,7 @@ import numpy as np
 
 from pixnav_cli.actions import ACTION_NAMES, Action
 from pixnav_cli.errors import RobotError
+from pixnav_cli.interrupts import exit_code, signal_name
 from pixnav_cli.policy.interface import EpisodeStart, Oracle, PixelGoalPolicy
 from pixnav_cli.robot.base import Robot, RobotEStop
 from pixnav_cli.robot.keys import STOP_KEYS, KeyReader
@@ -77,6 +78,7 @@ class DriveResult:
     final_stop_delivered: bool = True  # the stop sent on leaving the loop landed
     episode_index: int | None = None
     extra: dict = field(default_factory=dict)
+    exit_code: int = 0  # 130, 143 or 129 after Ctrl-C, SIGTERM or SIGHUP (128 + the signal)
 
     @property
     def ok(self) -> bool:
@@ -135,8 +137,9 @@ def drive(
             limits.t0 = time.monotonic()
             with _listening(keys, policy, estop, stopper):
                 _loop(robot, frames, policy, rgb, mask, safety, limits, estop, stopper, result, dry_run, on_step, recorder)
-    except KeyboardInterrupt:
-        result.reason, result.message = "interrupted", "interrupted (Ctrl-C or SIGTERM): the robot was stopped"
+    except KeyboardInterrupt as exc:
+        result.reason, result.message = "interrupted", f"interrupted by {signal_name(exc)}: the robot was stopped"
+        result.exit_code = exit_code(exc)
     except RobotError as exc:  # the camera's faults are RobotErrors too
         result.reason, result.message = next(r for cls, r in _FAULTS if isinstance(exc, cls)), str(exc)
     except Exception as exc:

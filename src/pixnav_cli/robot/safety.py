@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pixnav_cli.interrupts import StopSignal
 from pixnav_cli.robot.camera import Camera, CameraEnded, CameraLost, CameraStalled, FrameAdapter
 
 if TYPE_CHECKING:
@@ -178,7 +179,7 @@ def stop_on_signal(robot: Robot | StopSender, signals: tuple[int, ...] = STOP_SI
     def handler(signum, _frame) -> None:
         received.append(signum)
         robot.stop()
-        raise KeyboardInterrupt(f"signal {signum}")
+        raise KeyboardInterrupt("Ctrl-C") if signum == signal.SIGINT else StopSignal(signum)
 
     previous = {s: signal.getsignal(s) for s in signals}
     for s in signals:
