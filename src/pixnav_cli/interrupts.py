@@ -166,3 +166,40 @@ def writing(what: str, nbytes: int | None = None, where: str | Path | None = Non
         if full is None:
             raise
         raise DiskFullError(disk_full_message(full, what, nbytes, where)) from None
+
+
+def replace_atomically(path: str | Path, write: Callable[[Path], None], what: str | None = None,
+                       nbytes: int | None = None) -> Path:
+    """`write(tmp)` into a temporary file beside `path`, then rename it over `path`: readers see the old file
+    or the new one, never a cut-short one. On a full disk the old file stays, the temporary file goes, and
+    the error is a DiskFullError naming `what` (default: the path)."""
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with writing(what or str(path), nbytes, path.parent):
+            write(tmp)
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def write_bytes_atomically(path: str | Path, data: bytes | str, what: str | None = None) -> Path:
+    raw = data.encode() if isinstance(data, str) else data
+    return replace_atomically(path, lambda tmp: tmp.write_bytes(raw), what, len(raw))
+
+
+def write_image(path: str | Path, rgb, what: str | None = None) -> Path:
+    """An RGB uint8 image as PNG/JPEG (by suffix), atomically. cv2.imwrite only returns False on a full disk;
+    encoding in memory first turns that into a real error."""
+    import cv2
+    import numpy as np
+
+    ok, buf = cv2.imencode(Path(path).suffix or ".png", np.ascontiguousarray(rgb[..., ::-1]))
+    if not ok:
+        raise PixnavError(f"OpenCV cannot encode an image of shape {getattr(rgb, 'shape', '?')} as {Path(path).suffix}: "
+                          "use .png or .jpg")
+    return write_bytes_atomically(path, buf.tobytes(), what)

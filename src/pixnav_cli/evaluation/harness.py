@@ -30,6 +30,7 @@ from pixnav_cli import __version__
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.executor import ExecutorConfig
 from pixnav_cli.evaluation.parallel import run_groups
+from pixnav_cli.interrupts import write_bytes_atomically
 from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
 
@@ -228,15 +229,9 @@ def write_report(report: dict, path: Path) -> Path:
     """Write a report as JSON atomically (temp file in the same folder, then rename); gzip-compressed when
     the name ends in .gz (a 500-episode report is about 1 MB of JSON, 0.2 MB compressed)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     text = json.dumps(finite_json(report), indent=1, allow_nan=False, default=_json_default)
-    if path.suffix == ".gz":
-        tmp.write_bytes(gzip.compress(text.encode(), mtime=0))
-    else:
-        tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    data = gzip.compress(text.encode(), mtime=0) if path.suffix == ".gz" else text.encode()
+    return write_bytes_atomically(path, data, f"the report {path}")
 
 
 def read_report(path: Path) -> object:

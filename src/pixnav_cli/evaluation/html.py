@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from pixnav_cli.errors import InputError
+from pixnav_cli.interrupts import write_bytes_atomically, write_image
 
 OUTCOMES = ("success", "stopped short", "never stopped", "not sampled")
 
@@ -99,9 +100,7 @@ def contact_sheet(video: Path, out: Path, frames: int = 6) -> Path | None:
         return None
     picks = np.unique(np.linspace(0, len(got) - 1, min(frames, len(got))).round().astype(int))
     sheet = np.concatenate([cv2.resize(got[i], None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for i in picks], axis=1)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(out), sheet)
-    return out
+    return write_image(out, sheet[..., ::-1])
 
 
 #: the columns of a pixel-goal episode row: (header, value of a row)
@@ -170,9 +169,7 @@ def _figure(img: Path, out_dir: Path, caption: str) -> str:
 
 
 def _write(out_dir: Path, title: str, body: str) -> Path:
-    page = out_dir / "index.html"
-    page.write_text(_page(title, body))
-    return page
+    return write_bytes_atomically(out_dir / "index.html", _page(title, body), f"the page {out_dir / 'index.html'}")
 
 
 def write_html_report(result: dict, out_dir: str | Path) -> Path:

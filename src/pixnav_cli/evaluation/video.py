@@ -21,6 +21,7 @@ import numpy as np
 
 from pixnav_cli.actions import ACTION_NAMES
 from pixnav_cli.errors import InputError
+from pixnav_cli.interrupts import free_bytes, replace_atomically
 
 PANEL_H = 360  # output height, pixels
 FONT_SCALE = 0.5
@@ -165,15 +166,42 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float, hold_s: float 
     import cv2
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     H, W = frames[0].shape[:2]
-    with _quiet_stderr():  # OpenCV prints that WebM stores no codec tag (true, harmless) on every open
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"VP90"), fps, (W, H))
-    if not writer.isOpened():
-        raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are VP9 in WebM)")
-    try:
-        for f in frames + [frames[-1]] * int(fps * hold_s):
-            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-    finally:
-        writer.release()
-    return path
+    shown = frames + [frames[-1]] * int(fps * hold_s)
+
+    def write(tmp: Path) -> None:
+        video = tmp.with_suffix(VIDEO_SUFFIX)  # OpenCV picks the container by the suffix
+        try:
+            with _quiet_stderr():  # OpenCV prints that WebM stores no codec tag (true, harmless) on every open
+                writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"VP90"), fps, (W, H))
+            if not writer.isOpened():
+                raise InputError(f"OpenCV cannot write {path}: check the folder is writable (videos are VP9 in WebM)")
+            try:
+                for f in shown:
+                    writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+            finally:
+                writer.release()
+            video.replace(tmp)
+        finally:
+            video.unlink(missing_ok=True)
+        _check_frames(tmp, len(shown))
+
+    return replace_atomically(path, write, f"the video {path}", len(shown) * H * W * 3)
+
+
+def _check_frames(path: Path, expected: int) -> None:
+    """OpenCV's writer says nothing when a write fails (a full disk): read the file back and count."""
+    import errno
+
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    n = 0
+    while cap.grab():
+        n += 1
+    cap.release()
+    if n < expected:
+        free = free_bytes(path.parent)
+        if free is not None and free < 1 << 20:  # what a full disk looks like
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        raise InputError(f"OpenCV wrote {n} of {expected} frames of {path}: check the folder (videos are VP9 in WebM)")

@@ -19,6 +19,7 @@ from typing import Any
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.errors import CheckpointError
+from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 
 FORMAT_NAME = "pixnav-policy"
 FORMAT_VERSION = 1
@@ -94,10 +95,8 @@ def _write_weights(path: Path, tensors: dict, cfg: PixnavConfig, meta: dict[str,
     path.parent.mkdir(parents=True, exist_ok=True)
     header = {"format": FORMAT_NAME, "version": str(FORMAT_VERSION),
               "config": json.dumps(cfg.model_dump(mode="json")), "meta": json.dumps(meta)}
-    tmp = path.with_name(path.name + ".tmp")
-    save_file(tensors, str(tmp), metadata=header)
-    tmp.replace(path)
-    return path
+    nbytes = sum(t.numel() * t.element_size() for t in tensors.values())
+    return replace_atomically(path, lambda tmp: save_file(tensors, str(tmp), metadata=header), f"the checkpoint {path}", nbytes)
 
 
 def save_checkpoint(stem: str | Path, model, cfg: PixnavConfig, meta: dict[str, Any] | None = None) -> Path:
@@ -109,8 +108,7 @@ def save_checkpoint(stem: str | Path, model, cfg: PixnavConfig, meta: dict[str, 
     info = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "sha256": _tensor_hash(tensors), "meta": meta,
             "config": cfg.model_dump(mode="json")}
     sidecar = stem.with_name(stem.name + ".json")
-    sidecar.with_name(sidecar.name + ".tmp").write_text(json.dumps(info, indent=2))
-    sidecar.with_name(sidecar.name + ".tmp").replace(sidecar)
+    write_bytes_atomically(sidecar, json.dumps(info, indent=2), f"the checkpoint's sidecar {sidecar}")
     return weights
 
 

@@ -20,6 +20,7 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, StoreError
+from pixnav_cli.interrupts import replace_atomically
 from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
 from pixnav_cli.policy.dataset import (
@@ -143,8 +144,7 @@ def save_training_state(stem: Path, model, opt, sched, step: int, best: float, t
         "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
     }
     path = stem.with_name(stem.name + ".optim.pt")
-    torch.save(state, path.with_name(path.name + ".tmp"))
-    path.with_name(path.name + ".tmp").replace(path)
+    replace_atomically(path, lambda tmp: torch.save(state, tmp), f"the optimizer state {path}")
 
 
 def forward_batch(model, batch: dict) -> dict:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.errors import ConfigError, InputError
+from pixnav_cli.interrupts import write_image
 from pixnav_cli.planner.pipeline import check_target
 from pixnav_cli.policy.interface import PixelGoalPolicy
 from pixnav_cli.policy.registry import make_policy
@@ -45,11 +46,7 @@ def align_to_policy(cfg: Any, policy_cfg: Any) -> tuple[Any, list[str]]:
 
 
 def save_frame(rgb: np.ndarray, path: Path) -> Path:
-    import cv2
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    return path
+    return write_image(path, rgb)
 
 
 def run_drive(

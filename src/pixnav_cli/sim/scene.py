@@ -7,10 +7,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from pixnav_cli.errors import InputError
+from pixnav_cli.interrupts import write_bytes_atomically, write_image
 from pixnav_cli.paths import make_out_dir
 from pixnav_cli.sim.house import House
 from pixnav_cli.sim.scan.export import Exported, export_hm3d, hm3d_name
@@ -39,8 +39,7 @@ class SceneSummary:
 
 
 def _imwrite(path: Path, rgb: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[:, :, ::-1])):
-        raise InputError(f"could not write {path}: check that the folder is writable")
+    write_image(path, rgb)
 
 
 def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per_m: float = 60) -> SceneSummary:
@@ -95,7 +94,7 @@ def export_scene(cfg, out_dir: Path | str, views: int = 4, seed: int = 0, px_per
     gt["views"] = [{"file": f"view_{k}_rgb.png", "pose": {"x": p.x, "y": p.y, "yaw": p.yaw, "pitch": p.pitch}, "target": n}
                    for k, (p, n) in enumerate(zip(poses, names, strict=True))]
     gt_name = "house.json" if isinstance(house, House) else "scene.json"
-    (out / gt_name).write_text(json.dumps(gt, indent=1))
+    write_bytes_atomically(out / gt_name, json.dumps(gt, indent=1))
     summary.files.append(gt_name)
     per_room = Counter(o.room_id for o in house.objects)
     summary.rooms = [{"id": r.id, "type": r.type, "area_m2": round(r.area, 1), "objects": per_room.get(r.id, 0)} for r in house.rooms]
