@@ -25,6 +25,8 @@ from pathlib import Path
 from pixnav_cli.errors import PixnavError
 
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+_DISK_FULL_TEXTS = ((errno.ENOSPC, "No space left on device"), (errno.EDQUOT, "Disk quota exceeded"),
+                    (errno.EFBIG, "File too large"))
 _SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
@@ -115,6 +117,9 @@ def disk_full_error(exc: BaseException | None) -> OSError | None:
         seen.add(id(e))
         if isinstance(e, OSError) and e.errno in DISK_FULL_ERRNOS:
             return e
+        for code, text in _DISK_FULL_TEXTS:  # libraries that report the OS error in words (safetensors' Rust)
+            if text in str(e):
+                return OSError(code, text)
         todo += [e.__cause__, e.__context__, *getattr(e, "exceptions", ())]
     return None
 
@@ -203,3 +208,19 @@ def write_image(path: str | Path, rgb, what: str | None = None) -> Path:
         raise PixnavError(f"OpenCV cannot encode an image of shape {getattr(rgb, 'shape', '?')} as {Path(path).suffix}: "
                           "use .png or .jpg")
     return write_bytes_atomically(path, buf.tobytes(), what)
+
+
+def check_space(where: str | Path, need: int, what: str, force: bool, warn: Callable[[str], None] | None = None) -> None:
+    """Before long work: refuse (DiskFullError) when `where`'s disk has less free than the `need` bytes that
+    `what` will take, unless `force`, which only warns. Object storage (s3://) is not checked."""
+    if str(where).startswith(("s3://", "gs://")):
+        return
+    free = free_bytes(where)
+    if free is None or need <= free:
+        return
+    msg = f"{what} take about {human_bytes(need)}, and {where} has {human_bytes(free)} free"
+    if force:
+        if warn is not None:
+            warn(f"warning: {msg}: going on, it may stop when the disk fills (then free space and --resume)")
+        return
+    raise DiskFullError(f"{msg}: free space or ask for less; --force starts anyway")

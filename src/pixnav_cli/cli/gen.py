@@ -37,7 +37,8 @@ def gen(
     cfg = resolve_config(ctx, gen__episodes=episodes, scene__split=split, gen__workers=workers, gen__seed=seed, gen__houses=houses,
                          gen__relabel_with=relabel_with, gen__relabel_beta=beta, executor__kind=executor, executor__ray_address=ray_address)
     with gen_progress(console, cfg.gen.episodes) as update:
-        stats = generate(cfg, out_path, resume=resume, force=force, progress=update, learner=CHECKPOINT_LEARNER)
+        stats = generate(cfg, out_path, resume=resume, force=force, progress=update, learner=CHECKPOINT_LEARNER,
+                         warn=lambda m: console.print(m, soft_wrap=True))
     if stats.resumed_from >= cfg.gen.episodes:
         console.print(f"{out_path} already holds {stats.resumed_from} episodes, so --episodes {cfg.gen.episodes} asks for no more: "
                       "nothing generated (raise --episodes to extend it)")

@@ -65,7 +65,7 @@ def train(
         train_policy(cfg, data, out_dir, val=val, resume=resume, force=force)
         return
     with train_progress(console, cfg.train.steps) as on_step:
-        summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step, force=force)
+        summary = train_policy(cfg, data, out_dir, val=val, resume=resume, on_step=on_step, force=force, warn=lambda m: console.print(m, soft_wrap=True))
     result = {"step": summary.step, "params": summary.params, "last": str(summary.last),
               "best": str(summary.best) if summary.best else None, "train": summary.train, "val": summary.val}
     if as_json:

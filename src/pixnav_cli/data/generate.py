@@ -29,7 +29,7 @@ from pixnav_cli.data.relabel import LearnerSource, rollout_learner
 from pixnav_cli.data.store import EpisodeRecord, TrajectoryStore, creation_interrupted
 from pixnav_cli.data.writer import TrajectoryWriter
 from pixnav_cli.errors import ConfigError, StoreError, check_resume_force
-from pixnav_cli.interrupts import keeping
+from pixnav_cli.interrupts import DiskFullError, check_space, keeping, writing
 from pixnav_cli.sim.scenes import load_scene, scene_record
 from pixnav_cli.sim.world import World
 from pixnav_cli.workers import check_executor, open_pool
@@ -57,6 +57,16 @@ def _diff_keys(a: dict, b: dict, prefix: str = "") -> list[str]:
         elif va != vb:
             keys.append(f"{prefix}{k} ({va!r} in the store, {vb!r} now)")
     return keys
+
+
+#: measured: 12.8 frames per expert episode (12,000 episodes, 153,938 frames) and 8.0 kB per 160x120 frame on disk
+FRAMES_PER_EPISODE = 12.8
+BYTES_PER_PIXEL = 8000 / (160 * 120)
+
+
+def store_bytes(cfg: PixnavConfig, episodes: int) -> int:
+    """The disk a store of `episodes` more episodes takes, estimated (plus 10 % of slack for metadata)."""
+    return int(1.1 * max(0, episodes) * FRAMES_PER_EPISODE * cfg.camera.width * cfg.camera.height * BYTES_PER_PIXEL)
 
 
 def relabel_attrs(cfg: PixnavConfig, learner: LearnerSource | None) -> dict | None:
@@ -276,16 +286,21 @@ def generate(
     force: bool = False,
     progress: Callable[[GenProgress], None] | None = None,
     learner: LearnerSource | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> GenStats:
     """Generate `cfg.gen.episodes` expert episodes into the store at `out`, a directory or an s3:// URL
-    (see module docstring)."""
+    (see module docstring). Before any work the disk must hold the store's estimated size (`--force`, and
+    any `--resume`, only `warn`)."""
     loc = store_location(out)
     target = cfg.gen.episodes
     check_resume_force(resume, force)
+    have = TrajectoryStore.open(loc).num_episodes if resume and loc.exists() and not creation_interrupted(loc) else 0
+    check_space(out, store_bytes(cfg, target - have), f"{target - have:,} more episodes", force or resume, warn)
     relabel = relabel_attrs(cfg, learner)  # checks the checkpoint before any work starts
     check_executor(cfg.executor)
     # a Ray cluster is joined before the store is touched: a cluster that cannot be joined leaves nothing behind
-    with open_pool(cfg.executor, 0) if cfg.executor.kind == "ray" else nullcontext() as ray_pool:
+    with open_pool(cfg.executor, 0) if cfg.executor.kind == "ray" else nullcontext() as ray_pool, \
+            keeping(lambda: _resume_note(loc)):
         return _generate(cfg, loc, target, resume=resume, force=force, progress=progress, learner=learner,
                          relabel=relabel, ray_pool=ray_pool)
 
@@ -318,9 +333,16 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
             stats.discards["unrecorded"] += lost
         stats.resumed_from = done
     else:
-        writer = TrajectoryWriter.create(loc, cfg, split=cfg.scene.split, overwrite=force, restart_interrupted=resume,
-                                         extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
-                                         flush_frames=cfg.gen.flush_frames)
+        fresh = force or not loc.exists()
+        try:
+            with writing(f"the new store {out}", None, out):
+                writer = TrajectoryWriter.create(loc, cfg, split=cfg.scene.split, overwrite=force, restart_interrupted=resume,
+                                                 extra_attrs={"fingerprint": generation_fingerprint(cfg), "relabel": relabel},
+                                                 flush_frames=cfg.gen.flush_frames)
+        except DiskFullError:
+            if fresh:  # nothing half-written: a store the disk could not even create is taken away again
+                loc.clear()
+            raise
         stats, first, done = GenStats(), 0, 0
     if progress is not None and done:  # a resumed store: the bar starts where it is, not at 0
         progress(GenProgress(done, target, stats.frames, sum(stats.discards.values()), 0.0, done, stats.frames))
@@ -329,13 +351,21 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
         return stats
     workers = cfg.gen.workers or (os.cpu_count() or 1)
     start_frames = stats.frames
-    with keeping(lambda: _resume_note(writer, out)):
-        _fill(cfg, writer, stats, first, workers, target, done, start_frames, learner, ray_pool, progress)
+    _fill(cfg, writer, stats, first, workers, target, done, start_frames, learner, ray_pool, progress)
     return stats
 
 
-def _resume_note(writer: TrajectoryWriter, out) -> str:
-    n = writer.store.num_episodes
+def _resume_note(loc) -> str:
+    """What an interruption keeps: the store's committed episodes (read again, as a resume will)."""
+    import warnings
+
+    out = loc.path
+    try:
+        with warnings.catch_warnings():  # a store cut short in its creation makes zarr warn about its members
+            warnings.simplefilter("ignore")
+            n = TrajectoryStore.open(loc).num_episodes
+    except (StoreError, OSError):
+        n = 0
     return (f"rerun the same command with --resume to continue ({n:,} episodes are committed in {out})" if n else
             f"rerun the same command with --resume to start again (no episode was committed in {out} yet)")
 

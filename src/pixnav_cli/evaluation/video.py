@@ -186,7 +186,7 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float, hold_s: float 
             video.unlink(missing_ok=True)
         _check_frames(tmp, len(shown))
 
-    return replace_atomically(path, write, f"the video {path}", len(shown) * H * W * 3)
+    return replace_atomically(path, write, f"the video {path}")
 
 
 def _check_frames(path: Path, expected: int) -> None:
@@ -195,11 +195,12 @@ def _check_frames(path: Path, expected: int) -> None:
 
     import cv2
 
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while cap.grab():
-        n += 1
-    cap.release()
+    with _quiet_stderr():  # FFmpeg says "File ended prematurely" about a cut-short file: we say it in one line
+        cap = cv2.VideoCapture(str(path))
+        n = 0
+        while cap.grab():
+            n += 1
+        cap.release()
     if n < expected:
         free = free_bytes(path.parent)
         if free is not None and free < 1 << 20:  # what a full disk looks like

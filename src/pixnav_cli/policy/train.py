@@ -20,7 +20,7 @@ from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, StoreError
-from pixnav_cli.interrupts import replace_atomically
+from pixnav_cli.interrupts import check_space, keeping, replace_atomically
 from pixnav_cli.policy.augment import augment_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
 from pixnav_cli.policy.dataset import (
@@ -218,12 +218,26 @@ def train_policy(
     resume: bool = False,
     on_step: Callable[[int, int, dict | None], None] | None = None,
     force: bool = False,
+    warn: Callable[[str], None] | None = None,
 ) -> TrainSummary:
     """Train (or, with resume=True, continue) a policy; writes checkpoints and metrics.jsonl to out_dir.
     force=True starts over in an out_dir that holds a run (its run files are deleted first).
 
     `on_step(step, total, metrics_or_None)` is called after every optimizer step (metrics on log steps).
+    An interruption or a full disk says how to go on from the last checkpoint.
     """
+    with keeping(lambda: _resume_note(Path(out_dir))):
+        return _train(cfg, data, out_dir, val, resume, on_step, force, warn)
+
+
+def _resume_note(out_dir: Path) -> str:
+    last = out_dir / "last.safetensors"
+    if last.exists():
+        return f"rerun the same command with --resume to continue from {last}"
+    return f"no checkpoint was written in {out_dir} yet: rerun the command (with --force to start over there)"
+
+
+def _train(cfg: PixnavConfig, data, out_dir, val, resume: bool, on_step, force: bool, warn) -> TrainSummary:
     import torch
 
     tcfg, out_dir = cfg.train, Path(out_dir)
@@ -241,6 +255,9 @@ def train_policy(
     if device == "cuda" and tcfg.amp:
         model = model.to(memory_format=torch.channels_last)
     opt, sched = make_optimizer(model, tcfg)
+    if dist.main:  # best + last weights, the optimizer state (weights and Adam's two moments), and a temporary copy
+        check_space(out_dir, 8 * 4 * model.num_params(), f"the run's checkpoints ({model.num_params() / 1e6:.1f}M params)",
+                    force or resume, warn)
     start, best, last_metrics = _start_or_resume(model, opt, sched, cfg, out_dir, resume, force, dist)
     train_model = model
     if dist.world > 1:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.errors import ConfigError, InputError
-from pixnav_cli.interrupts import write_image
+from pixnav_cli.interrupts import write_image, writing
 from pixnav_cli.planner.pipeline import check_target
 from pixnav_cli.policy.interface import PixelGoalPolicy
 from pixnav_cli.policy.registry import make_policy
@@ -149,7 +149,8 @@ def _complete(result: DriveResult, robot, policy: PixelGoalPolicy, goal_pixel: t
         result.extra["final_geodesic_m"] = round(truth.geodesic_m(), 3)
     if recorder is not None and len(recorder):
         info = {**_run_info(result, robot.type), "policy": policy.name}
-        result.episode_index = recorder.save(goal_pixel, info, **_goal_meta(truth, robot if sim else None))
+        with writing(f"the recording {recorder.path} (the robot was stopped first)", None, recorder.path):
+            result.episode_index = recorder.save(goal_pixel, info, **_goal_meta(truth, robot if sim else None))
 
 
 def _policy_by_name(cfg: Any, name: str, device: str, on_note: Callable[[str], None]) -> tuple[Any, PixelGoalPolicy]:
