@@ -71,7 +71,7 @@ def test_sweep_camera_command_writes_table_json_and_plot(runner, cli, tmp_path):
 def test_an_unknown_policy_is_refused_before_any_house_is_built(cli, runner, tmp_path):
     res = runner.invoke(cli, ["sweep-camera", "--policy", "no-such-weights", "--height", "0.48",
                               "--report", str(tmp_path / "s.json"), "--plot", str(tmp_path / "s.png")])
-    assert res.exit_code == 2 and "no checkpoint named 'no-such-weights'" in res.output
+    assert res.exit_code == 2 and "unknown policy 'no-such-weights'" in res.output
     assert "cameras:" not in res.output and not (tmp_path / "s.json").exists()
 
 

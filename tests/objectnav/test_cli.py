@@ -54,7 +54,7 @@ def test_task_errors_are_one_line_with_the_fix(cli, runner):
     res = runner.invoke(cli, ["eval", "--task", "objectnav", "--policy", ""])
     assert res.exit_code == 2 and "needs the low-level --policy" in res.output
     res = runner.invoke(cli, ["eval", "--policy", "no-such-weights"])
-    assert res.exit_code == 2 and "no checkpoint named 'no-such-weights'" in res.output
+    assert res.exit_code == 2 and "unknown policy 'no-such-weights'" in res.output
     res = runner.invoke(cli, ["eval", "--task", "objectnav", "--planner", "llm", "--policy", "expert", "-n", "1"])
     assert res.exit_code == 2 and "no LLM endpoint configured" in res.output
 

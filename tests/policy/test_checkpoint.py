@@ -101,3 +101,13 @@ def test_the_shipped_pretrained_skill_loads_and_a_missing_one_names_the_fix(monk
     monkeypatch.setattr(ckpt_mod, "pretrained_path", lambda name: None)  # an install without the file
     with pytest.raises(CheckpointError, match="make pretrained"):
         resolve_checkpoint("pretrained")
+
+
+def test_a_misspelled_policy_name_lists_every_name_and_the_nearest():
+    from pixnav_cli.policy.registry import check_policy_name
+
+    with pytest.raises(CheckpointError, match="unknown policy 'heurstic': did you mean 'heuristic'.*expert, heuristic, random, pretrained"):
+        check_policy_name("heurstic")
+    with pytest.raises(CheckpointError, match="unknown policy 'zzz': use one of"):
+        check_policy_name("zzz")
+    check_policy_name("expert")

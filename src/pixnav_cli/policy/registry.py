@@ -7,9 +7,13 @@
 
 from __future__ import annotations
 
+import difflib
+from pathlib import Path
+
 from pixnav_cli.config import PixnavConfig
+from pixnav_cli.errors import CheckpointError
 from pixnav_cli.policy.baselines import ExpertPolicy, HeuristicPolicy, RandomPolicy
-from pixnav_cli.policy.checkpoint import resolve_checkpoint
+from pixnav_cli.policy.checkpoint import PRETRAINED, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, PixelGoalPolicy
 from pixnav_cli.policy.runner import CheckpointPolicy
 
@@ -35,8 +39,16 @@ def baseline_names() -> list[str]:
 def check_policy_name(name: str) -> None:
     """Raise the one-line CheckpointError now if `name` is neither a baseline nor a resolvable checkpoint,
     so a command refuses before it builds houses or starts workers."""
-    if name not in _REGISTRY:
-        resolve_checkpoint(name)
+    if name in _REGISTRY:
+        return
+    path = Path(name)
+    if not path.exists() and not path.suffix and len(path.parts) == 1 and name not in PRETRAINED:  # a bare name
+        known = sorted(_REGISTRY) + sorted(PRETRAINED)
+        near = difflib.get_close_matches(name, known, n=1)
+        hint = f"did you mean '{near[0]}'? " if near else ""
+        raise CheckpointError(f"unknown policy '{name}': {hint}use one of {', '.join(known)}, or a checkpoint "
+                              "(a .safetensors file or a `pixnav train --out` folder)")
+    resolve_checkpoint(name)
 
 
 def make_policy(name: str, cfg: PixnavConfig, rules: EpisodeRules | None = None, *, device: str = "cpu") -> PixelGoalPolicy:
