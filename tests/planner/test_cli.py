@@ -84,6 +84,17 @@ def test_prompts_list_and_show(runner, cli):
     assert res.exit_code == 2 and "pixnav prompts list" in res.output
 
 
+def test_prompts_show_is_verbatim_in_a_narrow_terminal(runner, cli, monkeypatch):
+    from pathlib import Path
+
+    import pixnav_cli
+
+    monkeypatch.setenv("COLUMNS", "40")  # rich would rewrap the long lines here
+    res = runner.invoke(cli, ["prompts", "show", "plan"])
+    shipped = Path(pixnav_cli.__file__).parent / "planner" / "prompts" / "plan.v1.txt"
+    assert res.exit_code == 0 and res.stdout == shipped.read_text()
+
+
 @pytest.mark.parametrize("target", ["bed"])
 def test_plan_offline_in_the_simulator(runner, cli, tmp_path, target):
     trace, ann = tmp_path / "t.json", tmp_path / "a.png"

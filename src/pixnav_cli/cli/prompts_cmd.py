@@ -27,10 +27,12 @@ def list_cmd(ctx: typer.Context) -> None:
 @app.command("show")
 def show_cmd(ctx: typer.Context, name: str = typer.Argument(..., help="Template name (newest version) or name.vN")) -> None:
     """Print a template file verbatim (header and body)."""
+    import sys
     from pathlib import Path
 
     from pixnav_cli.planner.prompts import get_template
 
     cfg = resolve_config(ctx)
     tpl = get_template(name, cfg.planner.prompts_dir)
-    out.print(Path(tpl.path).read_text(), end="", markup=False, highlight=False)
+    sys.stdout.write(Path(tpl.path).read_text())  # byte for byte: rich would rewrap long lines at the terminal width
+    sys.stdout.flush()
