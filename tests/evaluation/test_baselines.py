@@ -121,7 +121,9 @@ def test_registry_builds_checkpoints_under_the_episode_rules_or_their_own(tiny_c
     assert decision.track is not None and decision.distance is not None  # the tiny preset has both heads
 
 
-def test_unknown_policy_names_fail_as_checkpoints():
-    with pytest.raises(CheckpointError, match="no checkpoint"):
+def test_unknown_policy_names_fail_naming_the_nearest():
+    with pytest.raises(CheckpointError, match="unknown policy 'heuristik': did you mean 'heuristic'"):
         check_policy_name("heuristik")
+    with pytest.raises(CheckpointError, match="no checkpoint at"):  # a path is a checkpoint that is not there
+        check_policy_name("runs/none/best.safetensors")
     check_policy_name("heuristic")
