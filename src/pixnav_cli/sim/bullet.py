@@ -13,6 +13,7 @@ metres so textures tile instead of stretching), each object one multi-link body 
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from pathlib import Path
@@ -22,11 +23,11 @@ import numpy as np
 from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose, depth_from_buffer, projection_matrix, view_matrix
 from pixnav_cli.sim.house import House
-from pixnav_cli.sim.meshes import Mesh
+from pixnav_cli.sim.meshes import Mesh, cached_file
 from pixnav_cli.sim.observation import Observation
 from pixnav_cli.sim.portals import visible_rooms
-from pixnav_cli.sim.semantics import category_id
-from pixnav_cli.sim.textures import cache_dir, period_m, texture_file
+from pixnav_cli.sim.semantics import semantic_lut
+from pixnav_cli.sim.textures import period_m, texture_file
 
 
 def _quat_z(yaw: float) -> list[float]:
@@ -96,10 +97,14 @@ class BulletRenderer:
 
     # -------------------------------------------------------------------------------------- building
     def _texture(self, material) -> int:
-        path = str(texture_file(material))
-        if path not in self._textures:
-            self._textures[path] = self.p.loadTexture(path, physicsClientId=self.client)
-        return self._textures[path]
+        return self._load_texture(texture_file(material))
+
+    def _load_texture(self, path: Path) -> int:
+        """pybullet's texture id of the PNG at `path`, loaded once per client."""
+        key = str(path)
+        if key not in self._textures:
+            self._textures[key] = self.p.loadTexture(key, physicsClientId=self.client)
+        return self._textures[key]
 
     def _mesh_body(self, mesh: Mesh, material) -> int:
         p = self.p
@@ -204,11 +209,8 @@ class BulletRenderer:
         inst = np.zeros(n, np.int32)  # index = body uid + 1 (uid -1 is the background)
         for body, iid in self._instance_of_body.items():
             inst[body + 1] = iid
-        sem_of_inst = np.zeros(len(self.house.objects) + 1, np.int16)
-        for o in self.house.objects:
-            sem_of_inst[o.id] = category_id(o.category)
         self._inst_lut = inst
-        self._sem_lut = sem_of_inst
+        self._sem_lut = semantic_lut(self.house.objects)
 
     # ----------------------------------------------------------------------------------------- camera
     def set_camera(self, cfg) -> None:
@@ -289,24 +291,9 @@ class BulletScanRenderer(BulletRenderer):
                 rgba[:3] *= m.colors[m.faces[faces]].reshape(-1, 4)[:, :3].mean(axis=0)
             vs = self.p.createVisualShape(self.p.GEOM_MESH, fileName=str(_obj_file(m, faces)), physicsClientId=self.client)
             body = self.p.createMultiBody(0, -1, vs, physicsClientId=self.client)
-            kw = {"textureUniqueId": self._scan_texture(mat.texture)} if mat.texture is not None else {}
+            kw = {"textureUniqueId": self._load_texture(_png_file(mat.texture))} if mat.texture is not None else {}
             self.p.changeVisualShape(body, -1, rgbaColor=rgba.tolist(), physicsClientId=self.client, **kw)
             self._instance_of_body[body] = int(inst[faces[0]])
-
-    def _scan_texture(self, image: np.ndarray) -> int:
-        path = str(_png_file(image))
-        if path not in self._textures:
-            self._textures[path] = self.p.loadTexture(path, physicsClientId=self.client)
-        return self._textures[path]
-
-    def _set_luts(self) -> None:
-        n = max(self._instance_of_body) + 2
-        self._inst_lut = np.zeros(n, np.int32)
-        for body, iid in self._instance_of_body.items():
-            self._inst_lut[body + 1] = iid
-        self._sem_lut = np.zeros(max([o.id for o in self.house.objects], default=0) + 1, np.int16)
-        for o in self.house.objects:
-            self._sem_lut[o.id] = category_id(o.category)
 
     def _set_camera_matrices(self) -> None:
         self._proj = projection_matrix(self.cfg.camera)
@@ -319,25 +306,8 @@ class BulletScanRenderer(BulletRenderer):
         return self.house.floor_height_at(pose.x, pose.y)
 
 
-def _cached(name: str, suffix: str, write) -> Path:
-    """A file in the cache folder named by its content's hash, written once (atomically)."""
-    import hashlib
-    import os
-
-    folder = cache_dir().parent / "meshes"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{hashlib.sha1(name.encode()).hexdigest()[:20]}{suffix}"
-    if not path.exists():
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp{suffix}")
-        write(tmp)
-        os.replace(tmp, path)
-    return path
-
-
 def _obj_file(mesh, faces: np.ndarray) -> Path:
     """The faces as a Wavefront OBJ (unshared vertices, uv in OBJ's v-up convention)."""
-    import hashlib
-
     v = mesh.positions[mesh.faces[faces]].reshape(-1, 3)
     uv = mesh.uv[mesh.faces[faces]].reshape(-1, 2) if mesh.uv is not None else np.zeros((len(v), 2), np.float32)
     uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
@@ -350,18 +320,16 @@ def _obj_file(mesh, faces: np.ndarray) -> Path:
             np.savetxt(f, np.repeat(idx, 2, axis=1), fmt="f %d/%d %d/%d %d/%d")
 
     digest = hashlib.sha1(v.tobytes() + uv.tobytes()).hexdigest()
-    return _cached(digest, ".obj", write)
+    return cached_file(digest, ".obj", write)
 
 
 def _png_file(image: np.ndarray) -> Path:
-    import hashlib
-
     import cv2
 
     def write(path: Path) -> None:
         cv2.imwrite(str(path), np.ascontiguousarray(image[:, :, 2::-1]))
 
-    return _cached(hashlib.sha1(image.tobytes()).hexdigest() + str(image.shape), ".png", write)
+    return cached_file(hashlib.sha1(image.tobytes()).hexdigest() + str(image.shape), ".png", write)
 
 
 _EGL_PROBE = """

@@ -16,6 +16,19 @@ import numpy as np
 from pixnav_cli.sim.textures import cache_dir
 
 
+def cached_file(key: str, suffix: str, write) -> Path:
+    """A file in the cache's mesh folder named by the sha1 of `key` (its content), written once by
+    `write(tmp)` and renamed into place (racing processes write identical bytes: the last rename wins)."""
+    folder = cache_dir().parent / "meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{hashlib.sha1(key.encode()).hexdigest()[:20]}{suffix}"
+    if not path.exists():
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp{suffix}")
+        write(tmp)
+        os.replace(tmp, path)
+    return path
+
+
 class Mesh:
     """Accumulates axis-aligned quads with UVs in metres / period."""
 
@@ -46,14 +59,7 @@ class Mesh:
         lines += [f"vn {x:.0f} {y:.0f} {z:.0f}" for x, y, z in self.n]
         lines += [f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in np.array(self.idx).reshape(-1, 3) + 1]
         text = "\n".join(lines) + "\n"
-        folder = cache_dir().parent / "meshes"
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{hashlib.sha1(text.encode()).hexdigest()[:20]}.obj"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(text)
-            os.replace(tmp, path)
-        return path
+        return cached_file(text, ".obj", lambda tmp: tmp.write_text(text))
 
     def box_sides(self, lo, hi, bottom: bool = False, room=None) -> None:
         """The vertical faces of a box (and its underside for lintels), except faces on the room's outline

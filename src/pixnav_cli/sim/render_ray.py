@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from pixnav_cli.errors import SimulatorError
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.house import House
@@ -20,7 +18,7 @@ from pixnav_cli.sim.observation import Observation
 from pixnav_cli.sim.scan.house_mesh import house_mesh
 from pixnav_cli.sim.scan.raycast import MeshRenderer
 from pixnav_cli.sim.scan.scan import Scan
-from pixnav_cli.sim.semantics import category_id
+from pixnav_cli.sim.semantics import semantic_lut
 
 
 class RayRenderer:
@@ -36,10 +34,7 @@ class RayRenderer:
             self._mesh = MeshRenderer(scene.mesh, scene.semantic_mesh)
         else:
             self._mesh = MeshRenderer(house_mesh(scene))
-        n = max([o.id for o in scene.objects], default=0) + 1
-        self._sem_lut = np.zeros(n, np.int16)
-        for o in scene.objects:
-            self._sem_lut[o.id] = category_id(o.category)
+        self._sem_lut = semantic_lut(scene.objects)
         self.build_time_s = time.perf_counter() - t0
 
     def set_camera(self, cfg) -> None:

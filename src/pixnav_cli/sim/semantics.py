@@ -8,6 +8,8 @@ ids 1-6.
 
 from __future__ import annotations
 
+import numpy as np
+
 from pixnav_cli.errors import InputError
 
 #: the six ObjectNav goal categories (Habitat ObjectNav challenge), ids 1-6
@@ -39,6 +41,15 @@ def category_id(name: str) -> int:
         return _IDS[name]
     except KeyError:
         raise InputError(f"unknown object category '{name}': use one of {', '.join(CATEGORIES)}") from None
+
+
+def semantic_lut(objects) -> np.ndarray:
+    """(max instance id + 1,) int16: the semantic id of each object's instance id (0 elsewhere), so an
+    instance image becomes a semantic image by indexing."""
+    lut = np.zeros(max([o.id for o in objects], default=0) + 1, np.int16)
+    for o in objects:
+        lut[o.id] = category_id(o.category)
+    return lut
 
 
 def category_name(cid: int) -> str:
