@@ -34,6 +34,7 @@ from pixnav_cli.sim.scan.gltf import read_mesh
 from pixnav_cli.sim.scan.heightfield import GridSettings, MeshGrid, Storey, build_mesh_grid
 from pixnav_cli.sim.scan.hm3d import face_instances, read_semantic_txt
 from pixnav_cli.sim.scan.mesh import SceneMesh
+from pixnav_cli.sim.scan.mp3d import MP3DHouse, read_house
 from pixnav_cli.sim.scan.raycast import RayCaster
 
 UNKNOWN_ROOM = "unknown"
@@ -239,6 +240,7 @@ def load_scan(files: ScanFiles, cfg, split: str, index: int) -> Scan:
     top = _storey_top(grid.storeys, grid.storey, float(mesh.bounds[1][2]))
     override = cfg.scene.category_map
     semantic = None
+    house = read_house(files.house) if files.house is not None else None
     if files.semantic_glb is not None:
         semantic = read_mesh(files.semantic_glb, up=up)
         entries = read_semantic_txt(files.semantic_txt)
@@ -246,18 +248,18 @@ def load_scan(files: ScanFiles, cfg, split: str, index: int) -> Scan:
         names = {e.instance: e.category for e in entries}
         regions = {e.instance: e.region for e in entries}
         source = "hm3d"
-    elif files.house is not None:
-        raw, names, regions, semantic = _mp3d_instances(files.house, mesh), {}, {}, None
+    elif house is not None:
+        raw, names, regions = _mp3d_instances(house, mesh, override)
         source = "mp3d"
     else:
         raw, names, regions = _name_instances(mesh)
         source = "names"
     target = semantic if semantic is not None else mesh
-    objects, face_inst = _objects(target, raw, names, regions, override, floor_z, top, files.house if source == "mp3d" else None)
+    objects, face_inst = _objects(target, raw, names, regions, override, floor_z, top)
     target.face_instance = face_inst
     if semantic is not None and _same_geometry(mesh, semantic):
         mesh.face_instance, semantic = face_inst, None
-    rooms, typed = _rooms(files, target, raw, regions, floor_z, top, mesh)
+    rooms, typed = _rooms(house, target, raw, regions, floor_z, top, mesh)
     for o in objects:
         r = _room_of(rooms, o)
         o.room_id = r
@@ -329,12 +331,10 @@ def _name_instances(mesh: SceneMesh) -> tuple[np.ndarray, dict[int, str], dict[i
     return np.where(fg >= 0, fg + 1, 0).astype(np.int32), {g + 1: n for g, n in enumerate(mesh.groups)}, {}
 
 
-def _mp3d_instances(house_path: Path, mesh: SceneMesh) -> np.ndarray:
-    """A face belongs to the smallest object box that holds all three of its corners (a .house file has
-    boxes, not faces; habitat's per-face segmentation PLY is not read)."""
-    from pixnav_cli.sim.scan.mp3d import read_house
-
-    h = read_house(house_path)
+def _mp3d_instances(h: MP3DHouse, mesh: SceneMesh, override) -> tuple[np.ndarray, dict[int, str], dict[int, int]]:
+    """(instance per face, name per instance, region per instance): a face belongs to the smallest object box
+    that holds all three of its corners (a .house file has boxes, not faces; habitat's per-face segmentation
+    PLY is not read); an object's name is its raw category where the table knows it, else its mpcat40 one."""
     v = mesh.positions[mesh.faces]  # (F, 3, 3)
     out = np.zeros(mesh.n_faces, np.int32)
     best = np.full(mesh.n_faces, np.inf)
@@ -345,19 +345,13 @@ def _mp3d_instances(house_path: Path, mesh: SceneMesh) -> np.ndarray:
         take = inside & (vol < best)
         out[take] = o.index + 1
         best[take] = vol
-    return out
+    names = {o.index + 1: (o.raw_name if map_category(o.raw_name, override) else o.mpcat40_name) for o in h.objects}
+    return out, names, {o.index + 1: o.region_index for o in h.objects}
 
 
 def _objects(mesh: SceneMesh, raw: np.ndarray, names: dict[int, str], regions: dict[int, int], override,
-             floor_z: float, top: float, house_path: Path | None) -> tuple[list[SceneObject], np.ndarray]:
+             floor_z: float, top: float) -> tuple[list[SceneObject], np.ndarray]:
     """Objects of known categories on the chosen storey, numbered 1..N; (F,) our instance id per face."""
-    if house_path is not None:
-        from pixnav_cli.sim.scan.mp3d import read_house
-
-        h = read_house(house_path)
-        names = {o.index + 1: (o.raw_name if map_category(o.raw_name, override) else o.mpcat40_name)
-                 for o in h.objects}
-        regions = {o.index + 1: o.region_index for o in h.objects}
     ids = np.unique(raw[raw > 0])
     lut = np.zeros(int(raw.max()) + 1 if len(raw) else 1, np.int32)
     objects: list[SceneObject] = []
@@ -380,14 +374,11 @@ def _objects(mesh: SceneMesh, raw: np.ndarray, names: dict[int, str], regions: d
     return objects, lut[raw]
 
 
-def _rooms(files: ScanFiles, mesh: SceneMesh, raw: np.ndarray, regions: dict[int, int], floor_z: float, top: float,
-           visual: SceneMesh) -> tuple[list[Room], bool]:
+def _rooms(h: MP3DHouse | None, mesh: SceneMesh, raw: np.ndarray, regions: dict[int, int], floor_z: float,
+           top: float, visual: SceneMesh) -> tuple[list[Room], bool]:
     """Typed rooms from an MP3D .house; untyped ones from HM3D regions (their faces' extent on this storey);
     else one untyped room over the whole scan."""
-    if files.house is not None:
-        from pixnav_cli.sim.scan.mp3d import read_house
-
-        h = read_house(files.house)
+    if h is not None:
         rooms = []
         for reg in h.regions:
             lo, hi = np.asarray(reg.bbox_lo), np.asarray(reg.bbox_hi)
