@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import nullcontext
@@ -351,28 +352,6 @@ def _generate(cfg: PixnavConfig, loc, target: int, *, resume: bool, force: bool,
         return stats
     workers = cfg.gen.workers or (os.cpu_count() or 1)
     start_frames = stats.frames
-    _fill(cfg, writer, stats, first, workers, target, done, start_frames, learner, ray_pool, progress)
-    return stats
-
-
-def _resume_note(loc) -> str:
-    """What an interruption keeps: the store's committed episodes (read again, as a resume will)."""
-    import warnings
-
-    out = loc.path
-    try:
-        with warnings.catch_warnings():  # a store cut short in its creation makes zarr warn about its members
-            warnings.simplefilter("ignore")
-            n = TrajectoryStore.open(loc).num_episodes
-    except (StoreError, OSError):
-        n = 0
-    return (f"rerun the same command with --resume to continue ({n:,} episodes are committed in {out})" if n else
-            f"rerun the same command with --resume to start again (no episode was committed in {out} yet)")
-
-
-def _fill(cfg, writer, stats: GenStats, first: int, workers: int, target: int, done: int, start_frames: int, learner,
-          ray_pool, progress) -> None:
-    """Append the results of attempts `first`, `first + 1`, ... until `target` episodes are stored."""
     t0 = time.perf_counter()
     committed_discards = Counter(stats.discards)
     pending_discards = Counter()
@@ -400,6 +379,20 @@ def _fill(cfg, writer, stats: GenStats, first: int, workers: int, target: int, d
     finally:
         writer.close()
         _record_stats(writer, stats)
+    return stats
+
+
+def _resume_note(loc) -> str:
+    """What an interruption keeps: the store's committed episodes (read again, as a resume will)."""
+    out = loc.path
+    try:
+        with warnings.catch_warnings():  # a store cut short in its creation makes zarr warn about its members
+            warnings.simplefilter("ignore")
+            n = TrajectoryStore.open(loc).num_episodes
+    except (StoreError, OSError):
+        n = 0
+    return (f"rerun the same command with --resume to continue ({n:,} episodes are committed in {out})" if n else
+            f"rerun the same command with --resume to start again (no episode was committed in {out} yet)")
 
 
 def _record_stats(writer: TrajectoryWriter, stats: GenStats) -> None:
