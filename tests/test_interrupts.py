@@ -70,3 +70,21 @@ def test_replace_atomically_keeps_the_old_file_and_takes_the_temporary_one_away(
         replace_atomically(path, fill_up, "the checkpoint")
     assert path.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["best.safetensors"]
+
+
+def test_a_stop_signal_waits_for_the_end_of_a_deferred_block():
+    import os
+
+    from pixnav_cli.interrupts import deferred_signals, stop_signals
+
+    done = []
+    with stop_signals(), pytest.raises(StopSignal) as e:
+        with deferred_signals():
+            os.kill(os.getpid(), signal.SIGTERM)
+            done.append("the commit finished")  # not cut short by the signal
+    assert done == ["the commit finished"] and e.value.signum == signal.SIGTERM
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_signals():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("again")
+    assert done[-1] == "again"

@@ -70,6 +70,30 @@ def stop_signals() -> Iterator[None]:
             signal.signal(s, h)
 
 
+@contextmanager
+def deferred_signals() -> Iterator[None]:
+    """While active (in the main thread), Ctrl-C, SIGTERM and SIGHUP wait: a signal that arrives is acted on
+    (as the handler outside would) when the block ends. For short writes that must not stop halfway, such as
+    a store's commit: the interrupted command then commits that batch or none of it, never half."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    arrived: list[int] = []
+    watched = (signal.SIGINT, *_SIGNALS)
+    previous = {s: signal.signal(s, lambda signum, frame: arrived.append(signum)) for s in watched}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        for signum in arrived[:1]:  # the first one ends the command; the handler outside decides how
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
+
+
 _KEEPING: list[Callable[[], str | None]] = []
 _LAST: list[str] = []  # the note of the last block an exception left (its `finally` has run by then)
 

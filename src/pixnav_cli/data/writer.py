@@ -26,7 +26,7 @@ from pixnav_cli.data.store import (
     creation_interrupted,
 )
 from pixnav_cli.errors import StoreError
-from pixnav_cli.interrupts import human_bytes, writing
+from pixnav_cli.interrupts import deferred_signals, human_bytes, writing
 
 
 def _intrinsics(cfg: PixnavConfig) -> dict:
@@ -158,11 +158,11 @@ class TrajectoryWriter:
             self.store.repair()
         nbytes = sum(r.length for r in recs) * int(np.prod(self._hw)) * 3  # the frames, before compression
         local = None if str(self.store.path).startswith(("s3://", "gs://")) else self.store.path
-        with writing(f"{len(recs)} episodes to {self.store.path} ({human_bytes(nbytes)} of frames before compression)",
-                     None, local):
-            self._write(root, recs)
-        self.store._forget()
-        self._buffer = []
+        with deferred_signals(), writing(f"{len(recs)} episodes to {self.store.path} ({human_bytes(nbytes)} of frames "
+                                         "before compression)", None, local):
+            self._write(root, recs)  # a stop signal waits for the commit record and the buffer's reset
+            self.store._forget()
+            self._buffer = []
 
     def _write(self, root, recs: list[EpisodeRecord]) -> None:
         every = {"write_empty_chunks": True}  # a missing chunk file can then only mean damage
