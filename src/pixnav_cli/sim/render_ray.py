@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 
 from pixnav_cli.errors import SimulatorError
+from pixnav_cli.sim.bullet import BulletRenderer, BulletScanRenderer
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.house import House
 from pixnav_cli.sim.observation import Observation
@@ -58,8 +59,6 @@ class RayRenderer:
 def renderer_for(scene: House | Scan, cfg):
     """The renderer ``render.backend`` names; ``auto``: pybullet for procedural houses, rays for scans."""
     backend = cfg.render.backend
-    from pixnav_cli.sim.bullet import BulletRenderer, BulletScanRenderer
-
     if isinstance(scene, Scan):
         if backend in ("tiny", "egl"):
             if scene.semantic_mesh is not None:

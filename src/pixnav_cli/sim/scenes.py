@@ -13,6 +13,7 @@ import json
 from functools import lru_cache
 from pathlib import Path
 
+from pixnav_cli.config import PixnavConfig
 from pixnav_cli.errors import InputError
 from pixnav_cli.sim.house import House, generate_house
 from pixnav_cli.sim.navgrid import NavGrid
@@ -38,8 +39,6 @@ _LAST: dict = {}
 
 def _load_cached(files: ScanFiles, cfg_json: str, split: str, index: int) -> Scan:
     """The last scan loaded, again (a worker reuses it for every episode of that scan)."""
-    from pixnav_cli.config import PixnavConfig
-
     key = (files, cfg_json, content_hash(files))
     if _LAST.get("key") != key:
         cfg = PixnavConfig.model_validate(json.loads(cfg_json))

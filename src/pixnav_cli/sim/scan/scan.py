@@ -36,6 +36,7 @@ from pixnav_cli.sim.scan.hm3d import face_instances, read_semantic_txt
 from pixnav_cli.sim.scan.mesh import SceneMesh
 from pixnav_cli.sim.scan.mp3d import MP3DHouse, read_house
 from pixnav_cli.sim.scan.raycast import RayCaster
+from pixnav_cli.sim.textures import cache_dir
 
 UNKNOWN_ROOM = "unknown"
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply")
@@ -92,8 +93,6 @@ _HASHES: dict[str, str] = {}
 
 
 def _hash_cache_file() -> Path:
-    from pixnav_cli.sim.textures import cache_dir
-
     return cache_dir().parent / "scan-hashes.json"
 
 
@@ -286,8 +285,6 @@ def _same_geometry(a: SceneMesh, b: SceneMesh) -> bool:
 
 def _cached_grid(files: ScanFiles, digest: str, caster: RayCaster, s: GridSettings, storey: int, up: str) -> MeshGrid:
     """The grid, from ``<scan>.pixnav-grid-<key>.npz`` beside the scan (or the cache folder) when it is there."""
-    from pixnav_cli.sim.textures import cache_dir
-
     key = hashlib.sha256(json.dumps([GRID_CACHE_VERSION, digest, s.__dict__, storey, up], sort_keys=True).encode()).hexdigest()[:16]
     name = f"{scan_stem(files.mesh)}.pixnav-grid-{key}.npz"
     for folder in (files.mesh.parent, cache_dir().parent / "grids"):
