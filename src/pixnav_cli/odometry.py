@@ -30,6 +30,9 @@ SIDESTEP_MAX_TURNS = 5
 GUESSED_ARRIVE_WALK_M = 1.0
 #: bumps this close to each other (dead-reckoned) count as the same spot for GuessWalker's bump_stop, metres
 SAME_SPOT_M = 0.3
+#: the heuristic policy's bump_stop when model.runner.walk_bump_stop is unset: chosen on train-split houses
+#: (strict, 100 episodes per level: off 60 / 37 %, 2: 79 / 37 %, 3: 78 / 38 %, 4: 75 / 38 % at 1-3 / 3-5 m)
+HEURISTIC_BUMP_STOP = 3
 #: features per step (see DeadReckoner.features) and the metres that scale them to about [-1, 1]
 FEATURES = 6
 FEATURE_SCALE_M = 5.0
@@ -103,7 +106,7 @@ class GuessWalker:
         self.bumps, self.free_moves = 0, 0
         self.arrived = False
         self.queue: list[Action] = []
-        self.bump_stop = bump_stop
+        self.bump_stop = bump_stop or None  # 0 = off, as None
         self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far (for bump_stop)
 
     def observe(self, action: int, collided: bool) -> None:

@@ -84,10 +84,12 @@ def test_the_walk_stops_at_a_bump_back_at_the_same_spot_only_with_walk_bump_stop
         walker.observe(Action.MOVE_AHEAD, False)
         walker.observe(Action.MOVE_AHEAD, True)
         assert walker.decide() != Action.STOP
-    cfg = small_cfg(**{"model.runner.walk_bump_stop": 2})
-    pol = HeuristicPolicy(cfg, EvalProtocol.from_config(cfg))
-    pol.reset(EpisodeStart(np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8), (80.0, 100.0), seed=0), None)
-    assert pol.walker.bump_stop == 2 and pol.describe()["walk_bump_stop"] == 2
+    # the heuristic's default is the rule chosen on train houses (3); 0 turns it off; a model's walk keeps its own
+    for value, want in ((2, 2), (None, odometry.HEURISTIC_BUMP_STOP), (0, None)):
+        cfg = small_cfg(**{"model.runner.walk_bump_stop": value})
+        pol = HeuristicPolicy(cfg, EvalProtocol.from_config(cfg))
+        pol.reset(EpisodeStart(np.zeros((cfg.camera.height, cfg.camera.width, 3), np.uint8), (80.0, 100.0), seed=0), None)
+        assert pol.walker.bump_stop == want and pol.describe()["walk_bump_stop"] == want
 
 
 def test_random_is_reproducible_and_registry_lists_baselines():

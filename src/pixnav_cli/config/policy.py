@@ -49,10 +49,11 @@ class RunnerOptions(Section):
                     "(ending early at a bump), then Stop (null or 0 = Stop at once)",
     )
     walk_bump_stop: int | None = Field(
-        None, ge=1, le=64,
+        None, ge=0, le=64,
         description="Not in the paper: the goal-guess walk (odometry.GuessWalker: the heuristic policy, and a "
                     "model's walk after handover_after) Stops at a bump with this many earlier bumps within 0.3 m "
-                    "of it, dead-reckoned (null = never)",
+                    "of it, dead-reckoned (0 = never; null = each policy's own: the heuristic's 3, chosen on train "
+                    "houses, and a checkpoint's stored value, off in the shipped file)",
     )
     handover_after: int | None = Field(
         None, ge=2, le=64,

@@ -106,8 +106,8 @@ class HeuristicPolicy:
     the guessed range is left (or, for the fixed 3 m guess, after walking a metre): goals lie on surfaces,
     and the range guess is too long for goals above the floor. Other bumps make it sidestep: turns toward
     the goal's side (one more after each bump that did not get it free, up to five), then two steps
-    ahead. With `model.runner.walk_bump_stop: N` (not in the paper; off unless set) it also stops at a bump
-    with N earlier bumps within 0.3 m of it. It uses no depth, no map, no true pose, and never looks at the
+    ahead. It also stops at a bump with N earlier bumps within 0.3 m of it (`model.runner.walk_bump_stop`, not
+    in the paper: N = 3 unless set, chosen on train houses; 0 turns the rule off). It uses no depth, no map, no true pose, and never looks at the
     frames after the first. Its constants were chosen on train-split houses, not on the evaluation splits.
     It only turns and walks, which every robot can do.
     """
@@ -120,7 +120,8 @@ class HeuristicPolicy:
         self.cam = cfg.camera
         self.fwd = cfg.actions.forward_m
         self.turn = math.radians(cfg.actions.turn_deg)
-        self.bump_stop = cfg.model.runner.walk_bump_stop  # not in the paper; the same option as a model's walk
+        n = cfg.model.runner.walk_bump_stop  # not in the paper; the same option as a model's walk (0 = off)
+        self.bump_stop = odometry.HEURISTIC_BUMP_STOP if n is None else (n or None)
 
     def describe(self) -> dict:
         return {"name": self.name, "kind": "baseline", "privileged": False, "uses": "first RGB frame size + goal pixel + camera calibration + own actions",
