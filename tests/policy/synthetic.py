@@ -46,7 +46,7 @@ def synthetic_episode(rng: np.random.Generator, width: int = 160, height: int = 
         collided=np.zeros(t_len, bool),
         goal_pixel=np.asarray(tracks[0], np.float32),
         goal_point=np.zeros(3, np.float32),
-        goal_target=np.zeros(2, np.float32),
+        goal_target=np.array([0.25 * t_len, 0.5], np.float32),  # metric-head targets that are not all zero
         geodesic_m=1.0,
         scene_seed=0,
         episode_seed=int(rng.integers(1 << 30)),

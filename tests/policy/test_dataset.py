@@ -107,3 +107,20 @@ def test_odometry_in_training_is_what_the_runner_computes_on_the_robot(tmp_path)
             np.testing.assert_allclose(runner.reckoner.features(), item["odometry"][t], atol=1e-6)
             runner.executed(int(done[t]) if done[t] >= 0 else 0)
         assert np.abs(np.diff(item["odometry"][:, 2])).max() > 0  # the robot did move toward or away from the goal
+
+
+def test_metric_targets_are_the_goal_range_and_bearing_in_the_robot_frame(stores):
+    from pixnav_cli.policy.dataset import goal_metrics
+
+    # a robot at the origin facing +x (yaw 0), then facing +y: a goal at (0, 2) is 90 deg to the left, then ahead
+    pose = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, np.pi / 2, 0.0], [1.0, 2.0, 0.0, 0.0]], np.float32)
+    m = goal_metrics(pose, np.array([0.0, 2.0], np.float32))
+    np.testing.assert_allclose(m["goal_range"], [2.0, 2.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(m["goal_bearing"], [[1.0, 0.0], [0.0, 1.0], [0.0, -1.0]], atol=1e-6)  # (sin, cos)
+    # the dataset computes them from each step's stored pose and the episode's navigable target
+    ds, store = EpisodeDataset(stores[0], max_steps=64), TrajectoryStore.open(stores[0])
+    rec, item = store.read_episode(3), ds[3]
+    want = np.hypot(*(rec.goal_target[None] - rec.pose[:, :2]).T)
+    np.testing.assert_allclose(item["goal_range"], want, rtol=1e-5)
+    batch = collate_episodes([ds[i] for i in range(4)])
+    assert batch["goal_range"].shape == batch["valid"].shape and batch["goal_bearing"].shape[-1] == 2

@@ -208,3 +208,17 @@ def test_handover_walks_by_the_goal_guess_once_the_model_moved_nowhere_for_the_g
     bumpy = PolicyRunner(model, tiny_cfg, options=RunnerOptions(handover_after=3, walk_bump_stop=2))
     bumpy.reset(frame, goal)
     assert bumpy.walker.bump_stop == 2 and runner.walker.bump_stop is None  # the walk's option, off unless set
+
+
+def test_metric_gate_masks_stop_while_the_metric_head_puts_the_goal_far(tiny_cfg):
+    cfg = with_overrides(tiny_cfg, **{"model.metric_heads": True})
+    model = make(cfg)
+    with torch.no_grad():  # a model that always wants to Stop and always puts the goal 2 m away
+        model.action_head.bias[Action.STOP] = 50.0
+        model.metric_head.proj.weight.zero_()
+        model.metric_head.proj.bias.copy_(torch.tensor([2.0 / model.metric_head.RANGE_SCALE_M, 0.0, 1.0]))
+    goal_rgb, gp, rgb = inputs(4)
+    for reach, stops in ((3.0, True), (1.0, False)):
+        runner = PolicyRunner(model, cfg, options=RunnerOptions(stop_max_range_m=reach))
+        runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+        assert (runner.step(rgb[0, 0].numpy()).action == Action.STOP) is stops

@@ -168,3 +168,31 @@ def test_init_from_a_checkpoint_without_dead_reckoning_starts_with_the_same_outp
     other = with_overrides(tiny_cfg, **{"model.dead_reckoning": True, "model.keypoints": 4})
     with pytest.raises(CheckpointError, match="model config differs"):
         _load_init(PixNavPolicy(PixNavSizes.from_section(other.model)), str(path), other)
+
+
+def test_metric_heads_train_from_simulator_truth_and_grow_from_a_checkpoint_without_them(tiny_cfg, stores, tmp_path):
+    import torch
+
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.train import _load_init, forward_batch, policy_loss
+
+    torch.manual_seed(0)
+    old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
+    path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
+    cfg = with_overrides(tiny_cfg, **{"model.metric_heads": True})
+    grown = PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval()
+    _load_init(grown, str(path), cfg)  # the new head is the only thing missing
+    ds = EpisodeDataset(stores[0], max_steps=64)
+    batch = collate_episodes([ds[i] for i in range(4)])
+    with torch.no_grad():
+        a, b = forward_batch(old, batch), forward_batch(grown, batch)
+    torch.testing.assert_close(a["action_logits"], b["action_logits"])
+    base, _ = policy_loss(a, batch, cfg.train, 160, 120)
+    loss, m = policy_loss(b, batch, cfg.train, 160, 120)
+    assert loss > base and m["range_mae_m"] > 0 and "bearing_mse" in m
+    # with the true range and bearing as the head's output the term vanishes
+    b["goal_range"], b["goal_bearing"] = batch["goal_range"], batch["goal_bearing"]
+    same, _ = policy_loss(b, batch, cfg.train, 160, 120)
+    torch.testing.assert_close(same, base)

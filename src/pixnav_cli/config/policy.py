@@ -37,6 +37,11 @@ class RunnerOptions(Section):
         description="Not in the paper: mask Stop while the distance head predicts more than this many steps to go "
                     "(null = never; needs a distance head)",
     )
+    stop_max_range_m: float | None = Field(
+        None, ge=0.0, le=100.0,
+        description="Not in the paper: mask Stop while the metric head (model.metric_heads) predicts the goal farther "
+                    "than this many metres (null = never; needs the metric head)",
+    )
     stop_reckoned_fraction: float | None = Field(
         None, ge=0.0, le=1.0,
         description="Not in the paper: mask Stop while the dead-reckoned goal guess (odometry.goal_guess from the "
@@ -64,7 +69,7 @@ class RunnerOptions(Section):
 
 
 #: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
-RUN_OPTIONS = ("stop_max_distance", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop")
+RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop")
 
 
 class ModelConfig(Section):
@@ -115,6 +120,12 @@ class ModelConfig(Section):
         "the floor plane from the camera calibration, then moved by the robot's own executed actions; pixnav_cli.odometry, "
         "what the heuristic walks by). No depth, map or true pose",
     )
+    metric_heads: bool = Field(
+        False,
+        description="Not in the paper (Marza et al., arXiv 2107.06011): a head trained on simulator truth for the goal's "
+        "floor-plane range (metres) and bearing in the robot frame, on every token (train.metric_weight); the runner "
+        "can gate Stop on its range (model.runner.stop_max_range_m)",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")
@@ -148,6 +159,9 @@ class TrainConfig(Section):
     grad_clip: float = Field(1.0, ge=0.0, description="Clip the gradient norm to this; 0 turns clipping off")
     tracking_weight: float = Field(1.0, ge=0.0, description="Weight of MSE(tracking) in the loss (normalised image coordinates)")
     distance_weight: float = Field(0.1, ge=0.0, description="Weight of MSE(distance in steps) in the loss (the paper's /10)")
+    metric_weight: float = Field(
+        1.0, ge=0.0, description="Weight of the metric head's loss (model.metric_heads): MSE of the range / 5 m plus MSE "
+                                 "of the bearing's (sin, cos)")
     seed: int = Field(0, ge=0, description="Seed for init, data order and dropout")
     num_workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0 reads in the training process)")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="Where to train: auto picks cuda when available")

@@ -50,8 +50,8 @@ class EpisodeDataset:
         self.goal_pixel = store.read("meta/goal_pixel", slice(0, self.num_episodes)).astype(np.float32)
         # DAgger stores label states the learner visited: the executed actions are not the labels
         self.relabelled = bool(store.attrs.get("relabel"))
-        if self.relabelled:
-            self.pose = store.read("data/pose", rows).astype(np.float32)
+        self.pose = store.read("data/pose", rows).astype(np.float32)  # executed actions of DAgger stores; metric targets
+        self.goal_target = store.read("meta/goal_target", slice(0, self.num_episodes)).astype(np.float32)
         self.collided = store.read("data/collided", rows).astype(bool)
         # (E, 2) camera height and FOV per episode (a version-1 store's come from its config)
         self.camera = np.stack([store.meta(k)[: self.num_episodes].astype(np.float64) for k in ("camera_height_m", "camera_hfov_deg")], 1)
@@ -116,6 +116,7 @@ class EpisodeDataset:
             "track_visible": self.visible[s:e],
             "distance": self.distance[s:e],
             "goal_pixel": self.goal_pixel[i],
+            **goal_metrics(self.pose[s:e], self.goal_target[i]),
         }
 
 
@@ -124,6 +125,16 @@ class EpisodeDataset:
         if self.relabelled:
             return executed_actions(self.pose[s:e], self.collided[s:e])
         return self.action[s:e].copy()
+
+
+def goal_metrics(pose: np.ndarray, goal_xy: np.ndarray) -> dict:
+    """Simulator truth for the metric head (model.metric_heads): pose (T, 4) x, y, yaw, pitch and the goal's
+    navigable target (2,) -> goal_range (T,) metres on the floor plane and goal_bearing (T, 2) the (sin, cos) of
+    its bearing in the robot frame (left of straight ahead = positive, as odometry's)."""
+    d = goal_xy[None, :].astype(np.float64) - pose[:, :2]
+    bearing = np.arctan2(d[:, 1], d[:, 0]) - pose[:, 2]
+    return {"goal_range": np.hypot(d[:, 0], d[:, 1]).astype(np.float32),
+            "goal_bearing": np.stack([np.sin(bearing), np.cos(bearing)], 1).astype(np.float32)}
 
 
 class ConcatEpisodes:
@@ -160,13 +171,16 @@ def collate_episodes(items: list[dict]) -> dict:
     valid = np.zeros((B, T), bool)
     prev = np.full((B, T), START_ACTION, np.int64)
     odo = np.zeros((B, T, odometry.FEATURES), np.float32)
+    goal_range = np.zeros((B, T), np.float32)
+    goal_bearing = np.zeros((B, T, 2), np.float32)
     for b, it in enumerate(items):
         t = len(it["action"])
         rgb[b, :t], action[b, :t], track[b, :t] = it["rgb"], it["action"], it["track"]
         visible[b, :t], distance[b, :t], valid[b, :t] = it["track_visible"], it["distance"], True
         prev[b, :t], odo[b, :t] = it["prev_action"], it["odometry"]
+        goal_range[b, :t], goal_bearing[b, :t] = it["goal_range"], it["goal_bearing"]
     batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev,
-                 odometry=odo)
+                 odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing)
     batch = {k: torch.from_numpy(v) for k, v in batch.items()}
     batch["goal_rgb"] = torch.from_numpy(np.stack([it["goal_rgb"] for it in items]))
     batch["goal_pixel"] = torch.from_numpy(np.stack([it["goal_pixel"] for it in items]))

@@ -29,7 +29,8 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 #: fields of PixNavSizes taken from the `model` section as they are (the sizes come from its preset)
 _SECTION_FIELDS = ("dropout", "max_steps", "goal_delta_px", "use_tracking", "use_distance", "use_fusion", "goal_coords",
-                   "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning")
+                   "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning",
+                   "metric_heads")
 
 
 @dataclass
@@ -55,6 +56,7 @@ class PixNavSizes:
     keypoints: int = 0
     prev_action: bool = False
     dead_reckoning: bool = False
+    metric_heads: bool = False
 
     @classmethod
     def from_section(cls, section) -> PixNavSizes:
@@ -283,6 +285,21 @@ class TemporalDistanceHead(nn.Module):
         return self.proj(h).squeeze(-1) * self.scale  # (B, T)
 
 
+class MetricHead(nn.Module):
+    """Not in the paper (Marza et al., arXiv 2107.06011): the goal's floor-plane range in metres and its
+    bearing in the robot frame as (sin, cos), from simulator truth. The range is predicted / RANGE_SCALE_M."""
+
+    RANGE_SCALE_M = 5.0
+
+    def __init__(self, cfg: PixNavSizes):
+        super().__init__()
+        self.proj = nn.Linear(cfg.d_model, 3)
+
+    def forward(self, h):  # (B, T, C) -> (B, T) metres, (B, T, 2) sin and cos of the bearing
+        y = self.proj(h)
+        return y[..., 0] * self.RANGE_SCALE_M, y[..., 1:]
+
+
 # ----------------------------------------------------------------------------------------------------
 # Pixels and frames
 
@@ -351,6 +368,7 @@ class PixNavPolicy(nn.Module):
         self.action_head = nn.Linear(cfg.d_model, NUM_ACTIONS)
         self.tracking_head = TrackingHead(cfg) if cfg.use_tracking else None
         self.distance_head = TemporalDistanceHead(cfg) if cfg.use_distance else None
+        self.metric_head = MetricHead(cfg) if cfg.metric_heads else None
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         self.apply(self._init_weights)
@@ -420,6 +438,8 @@ class PixNavPolicy(nn.Module):
             out["track"] = self.tracking_head(h)  # (B, T, 2) normalised
         if self.distance_head is not None:
             out["distance"] = self.distance_head(h)  # (B, T) steps
+        if self.metric_head is not None:
+            out["goal_range"], out["goal_bearing"] = self.metric_head(h)  # (B, T) metres, (B, T, 2) sin, cos
         return out
 
     # -- the full-sequence forward ----------------------------------------------------------------

@@ -116,6 +116,9 @@ class PolicyRunner:
         gate = self.options.stop_max_distance
         if gate is not None and out["distance"] is not None and out["distance"] > gate:  # not in the paper: no Stop while the goal looks far
             allowed[Action.STOP] = False
+        reach = self.options.stop_max_range_m
+        if reach is not None and out["range_m"] is not None and out["range_m"] > reach:  # not in the paper (metric head)
+            allowed[Action.STOP] = False
         if self._far_by_reckoning():  # not in the paper: no Stop before most of the guessed range is walked
             allowed[Action.STOP] = False
         if not allowed.any():
@@ -179,7 +182,9 @@ class PolicyRunner:
             u, v = heads["track"][0, -1].float().cpu().numpy()
             track = (float(u) * (W - 1), float(v) * (H - 1))
         distance = float(heads["distance"][0, -1]) if "distance" in heads else None
-        return {"logits": heads["action_logits"][0, -1].float().cpu().numpy(), "track": track, "distance": distance}
+        range_m = float(heads["goal_range"][0, -1]) if "goal_range" in heads else None
+        return {"logits": heads["action_logits"][0, -1].float().cpu().numpy(), "track": track, "distance": distance,
+                "range_m": range_m}
 
 
 def _masked_softmax(logits: np.ndarray, allowed: np.ndarray) -> np.ndarray:

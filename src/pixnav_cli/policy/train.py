@@ -1,6 +1,7 @@
 """Training the PixNav policy on a trajectory store (`pixnav train`).
 
-Loss = CE(action) + tracking_weight * MSE(tracking, visible steps) + distance_weight * MSE(distance),
+Loss = CE(action) + tracking_weight * MSE(tracking, visible steps) + distance_weight * MSE(distance)
+(+ metric_weight * (MSE(range / 5 m) + MSE(bearing sin, cos)) with model.metric_heads, not in the paper),
 all masked to real (unpadded) steps. AdamW with linear warmup and cosine decay, gradient clipping, one
 seed for init, data order and dropout. Under `torchrun` (WORLD_SIZE set) it runs DDP, one process per GPU.
 
@@ -29,7 +30,7 @@ from pixnav_cli.policy.dataset import (
 from pixnav_cli.policy.devices import autocast_factory, init_distributed, pick_device
 from pixnav_cli.policy.loading import prefetch, train_and_val_loaders, use_prefetch
 from pixnav_cli.policy.loggers import make_loggers, resolve_logger
-from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+from pixnav_cli.policy.model import MetricHead, PixNavPolicy, PixNavSizes
 from pixnav_cli.policy.pictures import val_track_pictures
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
@@ -89,6 +90,13 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
         d_mse = (d_err**2).mean()
         loss = loss + tcfg.distance_weight * d_mse
         m["distance_mse"], m["distance_mae"] = d_mse.detach(), d_err.detach().abs().mean()
+    if "goal_range" in out:  # not in the paper (model.metric_heads): range and bearing from simulator truth
+        r_err = (out["goal_range"][valid].float() - batch["goal_range"][valid]) / MetricHead.RANGE_SCALE_M
+        b_err = out["goal_bearing"][valid].float() - batch["goal_bearing"][valid]
+        r_mse, b_mse = (r_err**2).mean(), (b_err**2).sum(-1).mean()
+        loss = loss + tcfg.metric_weight * (r_mse + b_mse)
+        m["range_mae_m"] = r_err.detach().abs().mean() * MetricHead.RANGE_SCALE_M
+        m["bearing_mse"] = b_mse.detach()
     m["loss"] = loss.detach()
     return loss, {k: float(v) for k, v in m.items()} | {"frames": int(valid.sum())}
 
@@ -354,19 +362,25 @@ def _start_or_resume(model, opt, sched, cfg: PixnavConfig, out_dir: Path, resume
 
 def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     """Copy a checkpoint's weights into `model` (train.init_from); its model config must be this run's, or
-    this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs)."""
+    this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs) or
+    without model.metric_heads (a new head, trained from its init)."""
     from safetensors.torch import load_file
 
 
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
-    grown = cfg.model.dead_reckoning and not stored.model.dead_reckoning
-    if stored.model.model_copy(update={"dead_reckoning": cfg.model.dead_reckoning}) != cfg.model:
+    new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads}
+    may_miss = set()
+    if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
+        may_miss |= {"fusion.wodo.weight", "fusion.wodo.bias"}
+    if cfg.model.metric_heads and not stored.model.metric_heads:
+        may_miss |= {"metric_head.proj.weight", "metric_head.proj.bias"}
+    if stored.model.model_copy(update=new) != cfg.model:
         raise CheckpointError(f"cannot start from {path}: its model config differs from this run's; "
                               "use the same model settings (--config of that run) or drop train.init_from")
     tensors = load_file(str(path), device=str(next(model.parameters()).device))
     missing, unexpected = model.load_state_dict(tensors, strict=False)
-    if unexpected or set(missing) - ({"fusion.wodo.weight", "fusion.wodo.bias"} if grown else set()):
+    if unexpected or set(missing) - may_miss:
         raise CheckpointError(f"cannot start from {path}: its weights do not fit this model (missing {missing[:3]}, "
                               f"unexpected {unexpected[:3]}): use the checkpoint's own model settings")
 
