@@ -194,6 +194,11 @@ class TrainConfig(Section):
         description="Collate and augment the next batch in a background thread while the model steps (num_workers=0 "
         "only). auto: on when torch uses fewer threads than there are cores (a free core for the thread)",
     )
+    random_shift: float = Field(
+        0.0, ge=0.0, le=0.25,
+        description="Not in the paper (DrQ/RAD): shift every frame by up to this fraction of its size, whole pixels with "
+        "edges replicated, the goal pixel and tracking labels moved alike; 0 turns it off",
+    )
     augment: float = Field(
         0.0, ge=0.0, le=0.8,
         description="Not in the paper: photometric jitter per episode (brightness and contrast +-augment, colour gain "

@@ -1,9 +1,15 @@
-"""Photometric augmentation of training batches (not in the paper).
+"""Augmentation of training batches (neither is in the paper).
 
-Each episode gets one brightness, contrast and per-channel colour gain, applied to its goal frame and to
-every observation alike (one camera, one lighting per episode). Geometry is never changed, so the goal
-pixel and the tracking labels stay exact. The draw is a pure function of (seed, step): a resumed run sees
-the same augmented batches as an uninterrupted one.
+Photometric (`train.augment`): each episode gets one brightness, contrast and per-channel colour gain,
+applied to its goal frame and to every observation alike (one camera, one lighting per episode); geometry
+is not changed.
+
+Random shift (`train.random_shift`, DrQ / RAD: Kostrikov et al. arXiv 2004.13649, Laskin et al. arXiv
+2004.14990): every frame is moved by a few whole pixels (edges replicated), the goal frame with its goal
+pixel and each observation with its tracking label, so the labels stay exact for the shifted pixels. No
+flips: a flip would need Left and Right swapped.
+
+Every draw is a pure function of (seed, step): a resumed run sees the same batches as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -33,4 +39,32 @@ def augment_batch(batch: dict, seed: int, step: int, strength: float) -> dict:
         view = (B,) + (1,) * (x.dim() - 2) + (3,)
         y = torch.addcmul(offset.view(view), x.float(), scale.view(view))
         out[key] = y.clamp_(0, 255).to(torch.uint8)
+    return out
+
+
+def shift_batch(batch: dict, seed: int, step: int, fraction: float) -> dict:
+    """Return `batch` with every frame shifted by up to +-`fraction` of its size (0 = off): `goal_rgb`
+    (B,H,W,3) with `goal_pixel` (B,2) pixels, and `rgb` (B,T,h,w,3) with `track` (B,T,2) normalised by (w-1, h-1)."""
+    import torch
+    import torch.nn.functional as F
+
+    if fraction <= 0:
+        return batch
+    g = torch.Generator().manual_seed(seed * 1_000_033 + step + 7)
+    out = dict(batch)
+
+    def shifted(x, n):  # (N, H, W, 3) u8 -> the same frames shifted, and the (N, 2) shifts (dx, dy) in pixels
+        H, W = x.shape[1:3]
+        px, py = max(1, round(fraction * W)), max(1, round(fraction * H))
+        d = torch.stack([torch.randint(-px, px + 1, (n,), generator=g), torch.randint(-py, py + 1, (n,), generator=g)], 1)
+        padded = F.pad(x.permute(0, 3, 1, 2).float(), (px, px, py, py), mode="replicate")  # (N, 3, H+2py, W+2px)
+        crops = [padded[i, :, py - dy : py - dy + H, px - dx : px - dx + W] for i, (dx, dy) in enumerate(d.tolist())]
+        return torch.stack(crops).permute(0, 2, 3, 1).to(torch.uint8), d
+
+    out["goal_rgb"], d = shifted(batch["goal_rgb"], batch["goal_rgb"].shape[0])
+    out["goal_pixel"] = batch["goal_pixel"] + d.to(batch["goal_pixel"].dtype)
+    B, T, h, w = batch["rgb"].shape[:4]
+    frames, d = shifted(batch["rgb"].reshape(B * T, h, w, 3), B * T)
+    out["rgb"] = frames.view(B, T, h, w, 3)
+    out["track"] = batch["track"] + (d.view(B, T, 2).float() / d.new_tensor([w - 1, h - 1]).float())
     return out

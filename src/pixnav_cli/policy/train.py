@@ -22,7 +22,7 @@ from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, StoreError
 from pixnav_cli.interrupts import check_space, keeping, replace_atomically
-from pixnav_cli.policy.augment import augment_batch
+from pixnav_cli.policy.augment import augment_batch, shift_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
 from pixnav_cli.policy.dataset import (
     collate_episodes,
@@ -286,7 +286,8 @@ def _train(cfg: PixnavConfig, data, out_dir, val, resume: bool, on_step, force: 
     step = start
     model.train()
     t_wait = time.perf_counter()
-    batches = (augment_batch(b, tcfg.seed, s, tcfg.augment) for s, b in enumerate(loader, start))
+    batches = (augment_batch(shift_batch(b, tcfg.seed, s, tcfg.random_shift), tcfg.seed, s, tcfg.augment)
+               for s, b in enumerate(loader, start))
     for batch in prefetch(batches) if use_prefetch(tcfg) else batches:
         batch = to_device(batch, dev)
         wait += time.perf_counter() - t_wait

@@ -1,0 +1,37 @@
+import torch
+
+from pixnav_cli.policy.augment import augment_batch, shift_batch
+
+
+def _batch(B=3, T=4, H=120, W=160, h=48, w=64):
+    g = torch.Generator().manual_seed(0)
+    return {"goal_rgb": torch.randint(0, 255, (B, H, W, 3), dtype=torch.uint8, generator=g),
+            "goal_pixel": torch.tensor([[80.0, 60.0]] * B),
+            "rgb": torch.randint(0, 255, (B, T, h, w, 3), dtype=torch.uint8, generator=g),
+            "track": torch.tensor([32.0 / (w - 1), 24.0 / (h - 1)]).expand(B, T, 2).clone()}
+
+
+def test_a_shift_moves_each_frame_and_its_label_together():
+    b = _batch()
+    s = shift_batch(b, seed=1, step=2, fraction=0.06)
+    for i in range(3):  # the goal pixel's colour is where the shifted goal pixel now points
+        x, y = b["goal_pixel"][i].long().tolist()
+        sx, sy = s["goal_pixel"][i].long().tolist()
+        assert torch.equal(s["goal_rgb"][i, sy, sx], b["goal_rgb"][i, y, x])
+    moved = 0
+    for i in range(3):
+        for t in range(4):
+            x, y = (b["track"][i, t] * torch.tensor([63.0, 47.0])).round().long().tolist()
+            sx, sy = (s["track"][i, t] * torch.tensor([63.0, 47.0])).round().long().tolist()
+            assert torch.equal(s["rgb"][i, t, sy, sx], b["rgb"][i, t, y, x])
+            moved += (sx, sy) != (x, y)
+    assert moved > 6  # frames get their own shifts
+    assert max(abs(sx - 80) for sx in s["goal_pixel"][:, 0].tolist()) <= round(0.06 * 160)
+
+
+def test_shifts_are_a_function_of_seed_and_step_and_zero_is_off():
+    b = _batch()
+    assert shift_batch(b, 0, 0, 0.0) is b and augment_batch(b, 0, 0, 0.0) is b
+    one, two = shift_batch(b, 3, 5, 0.1), shift_batch(b, 3, 5, 0.1)
+    assert all(torch.equal(one[k], two[k]) for k in b)
+    assert not torch.equal(one["rgb"], shift_batch(b, 3, 6, 0.1)["rgb"])
