@@ -24,7 +24,9 @@ def test_plan_bad_inputs_exit_2(runner, cli, tmp_path):
     res = runner.invoke(cli, ["plan", "--sim-seed", "1", "--target", "bed", "--pose", "1,2"])
     assert res.exit_code == 2 and "exactly 3 numbers" in res.output
     res = runner.invoke(cli, ["plan", "--replay", str(tmp_path / "t.json")])
-    assert res.exit_code == 2 and "trace" in res.output
+    assert res.exit_code == 2 and "trace" in res.output  # a replay needs no --target
+    res = runner.invoke(cli, ["plan", "--sim-seed", "7", "--planner", "prior", "--trace", str(tmp_path / "p.json")])
+    assert res.exit_code == 2 and "missing option --target" in res.output and not (tmp_path / "p.json").exists()
     res = runner.invoke(cli, ["plan", "--sim-seed", "1", "--target", "bed", "--planner", "llm"])
     assert res.exit_code == 2 and "no LLM endpoint configured" in res.output  # before building the house
     bad = tmp_path / "memory.json"

@@ -6,12 +6,25 @@ import json
 from pathlib import Path
 
 import typer
+from typer.core import TyperGroup
 
 from pixnav_cli.cli.common import console, out, parse_numbers, resolve_config
 from pixnav_cli.errors import InputError, PixnavError
 
+
+class PlanGroup(TyperGroup):
+    """`pixnav plan` without --target (and without --replay) is refused while its flags are parsed, so a
+    parse-only check (tests/test_docs_commands.py) sees it as it sees a missing required option."""
+
+    def parse_args(self, ctx, args: list[str]) -> list[str]:
+        rest = super().parse_args(ctx, args)
+        if not ctx.resilient_parsing and not ctx.params.get("target") and ctx.params.get("replay") is None:
+            raise InputError("missing option --target: name the object to find, e.g. pixnav plan view.png --target bed")
+        return rest
+
+
 # a group (so `pixnav plan IMAGE --target bed` works with a callback) must allow options after arguments
-app = typer.Typer(context_settings={"allow_interspersed_args": True})
+app = typer.Typer(cls=PlanGroup, context_settings={"allow_interspersed_args": True})
 
 
 def stage_panel(stage: str, value) -> None:
@@ -148,8 +161,6 @@ def plan_cmd(
         result, _ = traces.replay(tr, on_stage=hook)
         panorama = panorama_from_json(tr.panorama)
     else:
-        if not target:
-            raise InputError("no target given: pass --target, e.g. pixnav plan view.png --target bed")
         xyyaw = _floats(pose, "--pose", 3)
         cfg = resolve_config(
             ctx, scene__seed=sim_seed, scene__split=split, planner__type=planner, planner__perception=perception,
