@@ -310,3 +310,47 @@ def test_other_keys_do_not_stop():
     robot = FakeRobot()
     result = run(robot, ScriptedPolicy([M, M, L, S]), keys=PressWhen("w", None))
     assert result.reason == "stop" and result.steps == 4
+
+
+class BumpingRobot(FakeRobot):
+    """A FakeRobot whose `bump_on`-th motions (1-based) hit something: no motion, `bumped` set."""
+
+    def __init__(self, bump_on: set[int], **kw) -> None:
+        super().__init__(**kw)
+        self.bump_on = bump_on
+
+    def act(self, action):
+        from pixnav_cli.robot.base import ActResult
+
+        if sum(c in MOTIONS for c in self.calls) + 1 in self.bump_on:
+            self.calls.append(Action(action).name)
+            return ActResult(Action(action), bumped=True, hazard="bump", pose=self.odometry())
+        return super().act(action)
+
+
+def test_each_step_line_shows_its_action_its_bump_and_the_pose_after_it(tmp_path):
+    """A bump is reported on the step whose action bumped (the policy and the recording hear of it on the next
+    step, as in training); the pose is the one after the action; units are named in the text and the JSON."""
+    from rich.console import Console
+
+    from pixnav_cli.cli.drive import LiveStatus
+
+    steps, rec = [], DriveRecorder(tmp_path / "runs", PixnavConfig())
+    result = run(BumpingRobot({1}), ScriptedPolicy([M, L, M, S]), on_step=steps.append, recorder=rec)
+    assert [s.bumped for s in steps] == [True, False, False, False] and result.collisions == 1
+    after = [(0, 0, 0), (0, 0, 30), (0.25 * math.cos(math.radians(30)), 0.125, 30)]
+    np.testing.assert_allclose([(x, y, math.degrees(yaw)) for x, y, yaw, _ in (s.pose for s in steps)], [*after, after[-1]],
+                               atol=1e-9)
+    assert rec.collided == [False, True, False, False]  # what the policy was told before each action
+    lines = [LiveStatus(Console(stderr=True)).line(s) for s in steps]
+    assert lines[0].startswith("step   1  MoveAhead  BUMP    -> x 0.00 m  y 0.00 m  yaw 0 deg  track (-, -)"), lines[0]
+    assert lines[1].startswith("step   2  TurnLeft   ok      -> x 0.00 m  y 0.00 m  yaw 30 deg"), lines[1]
+    assert lines[2].startswith("step   3  MoveAhead  ok      -> x 0.22 m  y 0.12 m  yaw 30 deg"), lines[2]
+    assert "BUMP" not in "".join(lines[1:])
+    data = result.as_dict()
+    assert data["final_pose"] == pytest.approx([0.2165, 0.125, math.radians(30), 0.0], abs=1e-4)  # kept: [x_m, y_m, yaw_rad, pitch_rad]
+    assert data["final_odometry"] == pytest.approx({"x_m": 0.2165, "y_m": 0.125, "yaw_rad": math.radians(30),
+                                                    "yaw_deg": 30.0, "pitch_rad": 0.0}, abs=1e-4)
+    dry = []
+    run(FakeRobot(), ScriptedPolicy([M, S]), on_step=dry.append, dry_run=True)
+    assert "MoveAhead  dry run -> x 0.00 m" in LiveStatus(Console(stderr=True)).line(dry[0])

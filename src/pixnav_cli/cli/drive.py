@@ -44,7 +44,7 @@ def drive(
     max_steps: int | None = typer.Option(None, "--max-steps", help="Stop after N actions (robot.safety.max_steps)"),
     max_duration: float | None = typer.Option(None, "--max-duration", help="Stop after S seconds (robot.safety.max_duration_s)"),
     record: Path | None = typer.Option(None, "--record", help="Append this run to a trajectory store in DIR"),
-    first_frame: Path | None = typer.Option(None, "--first-frame", help="Save the first frame here (always saved, to ./pixnav_first_frame.png, when --pixel is missing)"),
+    first_frame: Path | None = typer.Option(None, "--first-frame", help="Save the first frame here (always saved, to ./pixnav_first_frame.png, when --pixel is missing: then enlarged, with pixel coordinates every 20 px)"),
     device: str = typer.Option("cpu", "--device", help="Torch device for a checkpoint policy"),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON"),
 ) -> None:
@@ -116,6 +116,13 @@ def _fmt(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{v:.1f}"
 
 
+def pose_text(pose: tuple | None) -> str:
+    """An odometry pose (x_m, y_m, yaw_rad, ...) with its units: 'x 0.25 m  y 0.00 m  yaw 30 deg'."""
+    if pose is None:
+        return "no odometry"
+    return f"x {pose[0]:.2f} m  y {pose[1]:.2f} m  yaw {math.degrees(pose[2]):.0f} deg"
+
+
 class LiveStatus:
     """rich Live status on a terminal; one line per step otherwise (logs, CI)."""
 
@@ -132,11 +139,11 @@ class LiveStatus:
             self.live.__exit__(*exc)
 
     def line(self, s: StepInfo) -> str:
-        pose = "-" if s.pose is None else f"({s.pose[0]:.2f}, {s.pose[1]:.2f}, {math.degrees(s.pose[2]):.0f} deg)"
-        bump = " BUMP" if s.collided else ""
-        dry = " (dry run)" if not s.moved else ""
-        return (f"step {s.step:3d}  {s.action_name:<10} track ({_fmt(s.track[0])}, {_fmt(s.track[1])})  "
-                f"distance {_fmt(s.distance)}  {s.fps:.1f} fps  pose {pose}{bump}{dry}")
+        """One step once done: the action, how it went (BUMP, ok, or not run in a dry run), the pose after it,
+        then what the policy predicted (goal pixel, temporal distance) and the control rate."""
+        outcome = "BUMP" if s.bumped else "ok" if s.moved else "dry run"
+        return (f"step {s.step:3d}  {s.action_name:<10} {outcome:<7} -> {pose_text(s.pose)}  "
+                f"track ({_fmt(s.track[0])}, {_fmt(s.track[1])})  distance {_fmt(s.distance)}  {s.fps:.1f} fps")
 
     def update(self, s: StepInfo) -> None:
         self.last = s
@@ -156,7 +163,7 @@ class LiveStatus:
         self.console.print(f"[bold red]{escape(msg)}[/]", highlight=False, soft_wrap=True)
 
     def summary(self, r: DriveResult) -> str:
-        pose = "" if r.final_pose is None else f" final pose ({r.final_pose[0]:.2f}, {r.final_pose[1]:.2f}, {math.degrees(r.final_pose[2]):.0f} deg)"
+        pose = "" if r.final_pose is None else f", final pose {pose_text(r.final_pose)}"
         extra = "".join(f" {k}={v}" for k, v in r.extra.items())
         rec = f" recorded as episode {r.episode_index}" if r.episode_index is not None else ""
         lost = f", {r.stops_undelivered} stops NOT delivered" if r.stops_undelivered else ""
@@ -172,9 +179,11 @@ def pick_pixel(rgb: Any) -> tuple[float, float] | None:
         return None
     import cv2
 
+    from pixnav_cli.robot.pixel_grid import view_scale
+
     title = "pixnav: click the goal (Esc cancels)"
     clicked: list[tuple[float, float]] = []
-    scale = max(1, 640 // max(1, rgb.shape[1]))
+    scale = view_scale(rgb.shape[1])
     big = cv2.resize(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
     try:
         cv2.namedWindow(title)

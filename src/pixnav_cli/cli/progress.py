@@ -10,21 +10,37 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    ProgressColumn,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Column
+from rich.text import Text
+
+
+class DescriptionColumn(ProgressColumn):
+    """The task's description on one line, cut short with an ellipsis when the terminal is narrow."""
+
+    def __init__(self) -> None:
+        super().__init__(table_column=Column(no_wrap=False, overflow="ellipsis"))  # wrapable: rich narrows it first
+
+    def render(self, task) -> Text:
+        return Text(task.description, style="bold", no_wrap=True, overflow="ellipsis")
 
 
 def bar(console: Console) -> Progress:
+    """Description, bar, done/total, the caller's text, elapsed time, ETA. In a narrow terminal only the
+    description and the bar give way (rich narrows the wrapable columns first); the numbers keep their digits."""
+    whole = Column(no_wrap=True)
     return Progress(
-        TextColumn("[bold]{task.description}"),
+        DescriptionColumn(),
         BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[extra]}"),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
+        MofNCompleteColumn(table_column=whole),
+        TextColumn("{task.fields[extra]}", table_column=whole),
+        TimeElapsedColumn(table_column=whole),
+        TextColumn("ETA", table_column=whole),
+        TimeRemainingColumn(table_column=whole),
         console=console,
         transient=False,
     )

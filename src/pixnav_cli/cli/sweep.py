@@ -14,6 +14,7 @@ from pixnav_cli.cli.common import console, out, resolve_config
 from pixnav_cli.cli.eval import POLICY_HELP, Split, episode_flags, eval_overrides
 from pixnav_cli.cli.progress import eval_progress
 from pixnav_cli.cli.tables import sweep_table
+from pixnav_cli.errors import InputError
 from pixnav_cli.paths import check_out_file, make_out_dir
 
 app = typer.Typer()
@@ -35,10 +36,8 @@ def sweep_cmd(
     **flags: Any,
 ) -> None:
     """Evaluate one policy under the baseline camera and each height/FOV variation; the model is not retrained."""
-    from pixnav_cli.evaluation.harness import write_report
     from pixnav_cli.evaluation.html import write_sweep_html
-    from pixnav_cli.evaluation.plot import plot_sweep
-    from pixnav_cli.evaluation.sweep import camera_grid, sweep_camera
+    from pixnav_cli.evaluation.sweep import camera_grid, run_sweep, sweep_plan
     from pixnav_cli.policy.registry import check_policy_name
 
     cfg = resolve_config(ctx, **eval_overrides(split, episodes, flags))
@@ -46,13 +45,16 @@ def sweep_cmd(
     cameras = camera_grid(cfg, height, hfov)
     check_out_file(report, "--report")  # checked before the first camera is evaluated
     check_out_file(plot, "--plot")
+    if plot.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise InputError(f"--plot {plot}: the plot is an image, end its name in .png")
     if html_dir is not None:
         make_out_dir(html_dir, "--html")
     console.print("cameras: " + ", ".join(c.label + (" (baseline)" if c.baseline else "") for c in cameras))
-    with eval_progress(console, f"sweep {policy}", len(cameras) * cfg.eval.episodes * len(cfg.eval.levels)) as update:
-        result = sweep_camera(cfg, policy, cameras, progress=update)
-    console.print(f"report: {write_report(result, report)}")
-    console.print(f"plot: {plot_sweep(result, plot)}")
+    console.print(f"plan: {sweep_plan(cfg, cameras)}")
+    with eval_progress(console, "sweep", len(cameras) * cfg.eval.episodes * len(cfg.eval.levels)) as update:
+        result = run_sweep(cfg, policy, cameras, report, plot, progress=update)  # both rewritten after each camera
+    console.print(f"report: {report}")
+    console.print(f"plot: {plot}")
     if html_dir is not None:
         console.print(f"html: {write_sweep_html(result, html_dir, plot)}")
     if as_json:

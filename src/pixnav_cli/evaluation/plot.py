@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pixnav_cli.errors import InputError
+from pixnav_cli.interrupts import write_image
 
 PANEL_W, PANEL_H = 420, 300
 MARGIN_L, MARGIN_B, MARGIN_T = 48, 70, 34
@@ -79,8 +79,4 @@ def plot_sweep(report: dict, path: Path) -> Path:
         cv2.rectangle(legend, (x + 90 * j, 9), (x + 90 * j + 14, 23), LEVEL_COLORS[j % len(LEVEL_COLORS)], -1)
         cv2.putText(legend, f"{lv} m", (x + 90 * j + 18, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     img = np.concatenate([legend, img], axis=0)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), img):
-        raise InputError(f"could not write {path}: check the folder exists and the name ends in .png")
-    return path
+    return write_image(path, img[..., ::-1], f"the plot {path}")  # atomically: a sweep rewrites it after each camera

@@ -14,7 +14,9 @@ The same loop drives the simulated robot and a real one (sim-to-real parity). It
   `on_warning` at once, and a final stop that did not land fails the run (`stop_undelivered`);
 - a `TeleopPolicy` gets the keys instead: space/q still stop the robot at once, then end the run with the
   demonstration's Stop;
-- every step is handed to `on_step` (live status) and to the recorder.
+- every step is handed to the recorder (the frame the policy saw, the pose it was taken at, whether the
+  action before bumped) and, once its action is done, to `on_step` (live status: the action, whether it
+  bumped, the pose after it).
 """
 
 from __future__ import annotations
@@ -49,18 +51,28 @@ from pixnav_cli.robot.teleop import TeleopPolicy
 
 @dataclass
 class StepInfo:
+    """One control step, handed over once its action is done: the action, how it went, the pose after it."""
+
     step: int  # 1-based
     action: Action
     track: tuple[float, float]  # (nan, nan) where the policy predicts none (the status line prints "-")
     distance: float  # nan where the policy predicts none
     fps: float  # control steps per second so far
-    collided: bool  # the previous action bumped
-    pose: tuple | None
+    bumped: bool  # this action was cut short (bumper, cliff, collision)
+    pose: tuple | None  # odometry after this action (x_m, y_m, yaw_rad, pitch_rad); None without odometry
     moved: bool  # False in a dry run
 
     @property
     def action_name(self) -> str:
         return ACTION_NAMES[int(self.action)]
+
+
+def odometry_dict(pose: tuple | None) -> dict | None:
+    """An odometry pose with its units in its keys (and the yaw in degrees too), for JSON."""
+    if pose is None:
+        return None
+    x, y, yaw, pitch = (float(v) for v in pose)
+    return {"x_m": x, "y_m": y, "yaw_rad": yaw, "yaw_deg": math.degrees(yaw), "pitch_rad": pitch}
 
 
 @dataclass
@@ -91,7 +103,8 @@ class DriveResult:
             "actions": [ACTION_NAMES[a] for a in self.actions],
             "collisions": self.collisions,
             "duration_s": round(self.duration_s, 3),
-            "final_pose": list(self.final_pose) if self.final_pose is not None else None,
+            "final_pose": list(self.final_pose) if self.final_pose is not None else None,  # [x_m, y_m, yaw_rad, pitch_rad]
+            "final_odometry": odometry_dict(self.final_pose),
             "message": self.message,
             "dry_run": self.dry_run,
             "episode_index": self.episode_index,
@@ -185,36 +198,43 @@ def _loop(robot: Robot, frames: FrameSource, policy: PixelGoalPolicy, rgb: np.nd
           limits: Limits, estop: EStop, stopper: StopSender, result: DriveResult, dry_run: bool,
           on_step: Callable[[StepInfo], None] | None, recorder: Any) -> None:
     """Steps until the policy's Stop, a limit or the e-stop; fills `result`. Faults raise."""
-    collided = False
+    collided = False  # the last action bumped: the policy's next step is told
+    pose = robot.odometry()
     while True:
         if estop.pressed.is_set():
             result.reason, result.message = "estop", "e-stop key pressed: the robot was stopped"
             return
-        pose = robot.odometry()
         action, track, distance = _decide(policy, rgb, collided, mask)
         result.steps += 1
         result.actions.append(int(action))
         if recorder is not None:
-            recorder.add(rgb, int(action), track, distance, pose, collided)
-        if on_step is not None:
-            fps = result.steps / max(limits.elapsed_s, 1e-6)
-            on_step(StepInfo(result.steps, action, track, distance, fps, collided, pose, moved=not dry_run))
+            recorder.add(rgb, int(action), track, distance, pose, collided)  # what the policy saw, where it was
         if action == Action.STOP:
             stopper.stop("on the policy's Stop")
             result.reason = "stop"
+            if on_step is not None:
+                on_step(StepInfo(result.steps, action, track, distance, _fps(result, limits), False, pose, not dry_run))
             return
+        collided = False
         if not dry_run:
             with estop.acting() as go:
                 if not go:
                     continue  # pressed between the check above and here: the top of the loop ends the run
-                res = robot.act(action)
-            collided = res.bumped
-            result.collisions += int(res.bumped)
+                collided = robot.act(action).bumped
+            result.collisions += int(collided)
+            pose = robot.odometry()
+        if on_step is not None:  # the step once done: its action, whether it bumped, the pose after it
+            on_step(StepInfo(result.steps, action, track, distance, _fps(result, limits), collided, pose, not dry_run))
         reason = limits.check(result.steps)
         if reason is not None:
             result.reason, result.message = reason, _limit_message(reason, safety)
             return
         rgb = frames.read()
+
+
+def _fps(result: DriveResult, limits: Limits) -> float:
+    """Control steps per second so far."""
+    return result.steps / max(limits.elapsed_s, 1e-6)
 
 
 #: how a fault ends a run: the reason of the first class that matches

@@ -22,6 +22,7 @@ from pixnav_cli.robot.base import OfflineRobot, make_robot
 from pixnav_cli.robot.camera import frame_adapter, make_camera
 from pixnav_cli.robot.drive import DriveResult, StepInfo, drive
 from pixnav_cli.robot.keys import KeyReader
+from pixnav_cli.robot.pixel_grid import pixel_grid_picture
 from pixnav_cli.robot.recording import DriveRecorder, SimGoalTruth
 from pixnav_cli.robot.safety import FrameSource, StopSender, stop_on_signal
 from pixnav_cli.robot.sim import sim_oracle
@@ -45,8 +46,9 @@ def align_to_policy(cfg: Any, policy_cfg: Any) -> tuple[Any, list[str]]:
     return (cfg.model_copy(update=update) if update else cfg), notes
 
 
-def save_frame(rgb: np.ndarray, path: Path) -> Path:
-    return write_image(path, rgb)
+def save_frame(rgb: np.ndarray, path: Path, grid: bool = False) -> Path:
+    """The frame as an image file; `grid`: enlarged, with pixel ticks and coordinates to pick `--pixel` from."""
+    return write_image(path, pixel_grid_picture(rgb) if grid else rgb)
 
 
 def run_drive(
@@ -167,12 +169,13 @@ def _policy_by_name(cfg: Any, name: str, device: str, on_note: Callable[[str], N
 def _goal_in(first: np.ndarray, goal_pixel: tuple[float, float] | None, pick: Callable | None,
              first_frame_path: str | Path | None, on_note: Callable[[str], None]) -> tuple[float, float]:
     """The goal pixel in the first frame: the given one, else a picked one; the frame is saved when asked for
-    or when there is no goal (so one can be picked on it)."""
+    or when there is no goal (then with a pixel grid, so one can be picked on it)."""
     if goal_pixel is None and pick is not None:
         goal_pixel = pick(first)
     if goal_pixel is None or first_frame_path:
-        frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"))
-        on_note(f"first frame saved to {frame_file}")
+        grid = goal_pixel is None
+        frame_file = save_frame(first, Path(first_frame_path or "pixnav_first_frame.png"), grid=grid)
+        on_note(f"first frame saved to {frame_file}" + (" (enlarged; its ticks and numbers are frame pixels)" if grid else ""))
     if goal_pixel is None:
         raise InputError(f"no goal: pick a pixel on {frame_file} ({first.shape[1]}x{first.shape[0]}) and pass --pixel X,Y")
     x, y = goal_pixel
