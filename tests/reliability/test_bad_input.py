@@ -48,7 +48,7 @@ def test_bad_config_values(cli, runner, setting, fragment):
     (["gen", "--episodes", "-1"], "gen.episodes=-1 (from --episodes)"),
     (["eval", "--level", "9-10"], "fix the value of --level"),
     (["--set", "gen.episodes=5", "gen", "--episodes", "0"], "fix the value of --episodes"),  # the flag wins over --set
-    (["eval", "--task", "objectnav", "--planner", "foo", "--policy", "expert"], "fix the value of --planner"),
+    (["eval", "--task", "objectnav", "--planner", "foo", "--policy", "expert"], "unknown --planner 'foo': use one of llm, prior, random"),
     (["eval", "--task", "planner", "-n", "0"], "planner_panoramas=0 (from --episodes)"),  # a key not named like its flag
     (["plan", "--sim-seed", "-5", "--target", "bed", "--planner", "prior"], "fix the value of --sim-seed"),
 ])

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import re
+import sys
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import typer
 from rich.console import Console
-from typer.core import TyperGroup
+from rich.markup import escape
+from typer.core import TyperGroup, TyperOption
 
-from pixnav_cli.errors import PixnavError
+from pixnav_cli.errors import PixnavError, set_form_error
 from pixnav_cli.interrupts import (
     disk_full_error,
     disk_full_message,
@@ -46,11 +50,35 @@ def show_error(message: str) -> None:
 
 
 class PixnavGroup(TyperGroup):
-    """Root group: a PixnavError from any subcommand becomes one red line and exit code 2."""
+    """Root group: a PixnavError from any subcommand becomes one red line and exit code 2; the root's options
+    may also follow the subcommand (`hoist_root_options`); help shows switches without a `<bool>` and the
+    config's value as the default of an option that takes it from there (`show_config_defaults`)."""
+
+    help_asked = False
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        for command in commands_of(self):
+            for option in [*(p for p in command.params if isinstance(p, TyperOption)), command.get_help_option(ctx)]:
+                if option is not None and not takes_value(option):  # no `<bool>` beside a switch, no `<int>` beside -v
+                    option.metavar = ""
+        return super().parse_args(ctx, args)
+
+    def main(self, args: Sequence[str] | None = None, *rest: Any, **kwargs: Any) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
+        try:
+            argv = hoist_root_options(self, argv)
+        except PixnavError as exc:
+            show_error(str(exc))
+            sys.exit(2)
+        words = argv[: argv.index("--")] if "--" in argv else argv
+        self.help_asked = any(w in self.context_settings.get("help_option_names", ["--help"]) for w in words)
+        return super().main(argv, *rest, **kwargs)
 
     def invoke(self, ctx: Any) -> Any:
         try:
             with stop_signals():
+                if self.help_asked:
+                    show_config_defaults(self, config_file=ctx.params.get("config"), sets=ctx.params.get("set_"))
                 return super().invoke(ctx)
         except PixnavError as exc:
             show_error(str(exc))
@@ -69,6 +97,67 @@ class PixnavGroup(TyperGroup):
             show_error(disk_full_message(full))
             _quiet_shutdown()
             raise typer.Exit(code=2) from None
+
+
+def takes_value(option: TyperOption) -> bool:
+    """False for a switch (--json) and a counter (-vv)."""
+    return not (option.is_flag or option.count)
+
+
+def commands_of(command: Any) -> Iterator[Any]:
+    """A command and its subcommands, all the way down."""
+    yield command
+    for sub in getattr(command, "commands", {}).values():
+        yield from commands_of(sub)
+
+
+#: the root's --set, as typed
+SET_FLAGS = ("--set", "-s")
+
+
+def hoist_root_options(root: TyperGroup, argv: list[str]) -> list[str]:
+    """`config show --set K=V -v` -> `--set K=V -v config show`: the root's options (but --help) may also
+    follow the subcommand, where that command has no option of the same name; `--` ends the search. Raises
+    the one-line ConfigError for a --set without '=' (`--set camera.hfov_deg 90`: "--set camera.hfov_deg=90")."""
+    ours = {o: p for p in root.params if isinstance(p, TyperOption) and p.name != "help" for o in p.opts}
+    i = _skip_options(argv, 0, ours, root)  # the root's own options, before the subcommand
+    cmd, j = root, i
+    while isinstance(cmd, TyperGroup) and j < len(argv) and argv[j] in cmd.commands:
+        cmd, j = cmd.commands[argv[j]], j + 1
+    theirs = {o: p for p in cmd.params if isinstance(p, TyperOption) for o in [*p.opts, *p.secondary_opts]}
+    rest, hoisted = argv[j:], []
+    k = 0
+    while k < len(rest) and rest[k] != "--":
+        word = rest[k]
+        name = word.split("=", 1)[0] if word.startswith("--") else word
+        if name in theirs:
+            k += 1 + (theirs[name].nargs if takes_value(theirs[name]) and "=" not in word else 0)
+        elif name in ours:
+            end = _skip_options(rest, k, ours, root, once=True)
+            hoisted += rest[k:end]
+            del rest[k:end]
+        else:
+            k += 1
+    return argv[:i] + hoisted + argv[i:j] + rest
+
+
+def _skip_options(argv: list[str], i: int, ours: dict[str, TyperOption], root: TyperGroup, once: bool = False) -> int:
+    """The index after the root's options from `i` on (after one of them with `once`), checking each --set."""
+    while i < len(argv) and argv[i].startswith("-") and argv[i] != "--":
+        word = argv[i]
+        name, eq, value = word.partition("=") if word.startswith("--") else (word, "", "")
+        takes = name in ours and takes_value(ours[name]) and not eq
+        if name in SET_FLAGS:
+            at = i if eq else i + 1  # where its KEY=VALUE is
+            item = value if eq else (argv[at] if at < len(argv) else None)
+            after = argv[at + 1] if at + 1 < len(argv) else None
+            if item is not None and "=" not in item:
+                plausible = after is not None and not after.startswith("-") and after not in root.commands
+                raise set_form_error(item, after if plausible else None)
+        i += 2 if takes else 1
+        if once:
+            break
+    return i
 
 
 def _quiet_shutdown() -> None:
@@ -106,10 +195,12 @@ def resolve_config(ctx: typer.Context, **flags: Any):
 def _flag_names(ctx: typer.Context, dotted: dict[str, Any]) -> dict[str, str]:
     """Dotted key -> the command's flag that gave it (`gen.episodes` -> `--episodes`), for error messages:
     the flag whose value it is (or the first of whose repeated values), and where several flags hold that
-    value, the one named like the key (`eval.levels` <- `--level`)."""
+    value, the one named like the key (`eval.levels` <- `--level`; `planner.grounding.type` <- `--grounding`)."""
     names = {}
     for key, value in dotted.items():
-        if value is None:
+        if isinstance(value, dict):  # a section a flag gives whole (`planner.grounding` <- --grounding, --grounding-url)
+            names |= _flag_names(ctx, {f"{key}.{sub}": v for sub, v in value.items()})
+        if value is None or isinstance(value, dict):
             continue
         holders = []
         for p in ctx.command.params:
@@ -145,3 +236,31 @@ def parse_pixel(text: str) -> tuple[float, float]:
     """Parse 'X,Y' into a pixel tuple."""
     x, y = parse_numbers(text, "--pixel", 2, "80,60")
     return x, y
+
+
+#: an option's help that ends in the config key it sets: "Episodes to store (gen.episodes)"
+_CONFIG_KEY = re.compile(r"\s*\(([a-z_][a-z0-9_]*(?:\.[a-z_][a-z0-9_]*)+)\)$")
+
+
+def show_config_defaults(command: Any, config_file: Path | None = None, sets: list[str] | None = None) -> None:
+    """Help for options whose default is the config's (the flag's own default is None; its help ends in the
+    key): "Episodes to store  [default: 1000 (gen.episodes)]", from the config a run would use (--config, --set)."""
+    from pixnav_cli.config import load_config
+
+    tree = load_config(config_file, sets).model_dump(mode="json")
+    for option in (p for c in commands_of(command) for p in c.params if isinstance(p, TyperOption)):
+        found = _CONFIG_KEY.search(option.help or "")
+        if not takes_value(option) or not found or option.default not in (None, [], ()):
+            continue
+        value: Any = tree
+        for part in found.group(1).split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        if value in (None, "", [], {}):
+            continue
+        shown = ", ".join(map(_plain, value)) if isinstance(value, list) else _plain(value)
+        option.help = option.help[: found.start()] + f"\n\n[dim]\\[default: {escape(shown)} ({found.group(1)})][/dim]"
+
+
+def _plain(value: Any) -> str:
+    """A config value as a user would type it (true, not True)."""
+    return str(value).lower() if isinstance(value, bool) else str(value)

@@ -14,7 +14,7 @@ from pixnav_cli.cli import plan as plan_cmd
 from pixnav_cli.cli import scene as scene_cmd
 from pixnav_cli.cli import sweep as sweep_cmd
 from pixnav_cli.cli import train as train_cmd
-from pixnav_cli.cli.common import GlobalOptions, PixnavGroup
+from pixnav_cli.cli.common import SET_FLAGS, GlobalOptions, PixnavGroup
 
 app = typer.Typer(
     cls=PixnavGroup,
@@ -38,7 +38,7 @@ def _version(value: bool) -> None:
 def root(
     ctx: typer.Context,
     config: Path | None = typer.Option(None, "--config", "-c", help="YAML config file (sections as in `pixnav config show`)"),
-    set_: list[str] = typer.Option([], "--set", "-s", help="Override one key, e.g. --set camera.hfov_deg=90 (repeatable)"),
+    set_: list[str] = typer.Option([], *SET_FLAGS, metavar="KEY=VALUE", help="Override one key, e.g. --set camera.hfov_deg=90 (repeatable)"),
     verbose: int = typer.Option(0, "--verbose", "-v", count=True, help="More log output (-vv for debug)"),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version"),
 ) -> None:

@@ -7,11 +7,10 @@
 
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig
-from pixnav_cli.errors import CheckpointError
+from pixnav_cli.errors import CheckpointError, unknown_name
 from pixnav_cli.policy.baselines import ExpertPolicy, HeuristicPolicy, RandomPolicy
 from pixnav_cli.policy.checkpoint import PRETRAINED, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, PixelGoalPolicy
@@ -43,11 +42,8 @@ def check_policy_name(name: str) -> None:
         return
     path = Path(name)
     if not path.exists() and not path.suffix and len(path.parts) == 1 and name not in PRETRAINED:  # a bare name
-        known = sorted(_REGISTRY) + sorted(PRETRAINED)
-        near = difflib.get_close_matches(name, known, n=1)
-        hint = f"did you mean '{near[0]}'? " if near else ""
-        raise CheckpointError(f"unknown policy '{name}': {hint}use one of {', '.join(known)}, or a checkpoint "
-                              "(a .safetensors file or a `pixnav train --out` folder)")
+        raise CheckpointError(unknown_name("policy", name, sorted(_REGISTRY) + sorted(PRETRAINED),
+                                           also=", or a checkpoint (a .safetensors file or a `pixnav train --out` folder)"))
     resolve_checkpoint(name)
 
 

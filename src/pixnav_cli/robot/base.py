@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from pixnav_cli.actions import NUM_ACTIONS, Action
-from pixnav_cli.errors import ConfigError, RobotError
+from pixnav_cli.errors import ConfigError, RobotError, unknown_name
 
 if TYPE_CHECKING:
     from pixnav_cli.config import PixnavConfig
@@ -167,9 +167,12 @@ def register_robot(type_: str) -> Callable[[type[Robot]], type[Robot]]:
 
 def make_robot(cfg: PixnavConfig, **kwargs: Any) -> Robot:
     """Build (but do not connect) the robot `cfg.robot.backend` selects; kwargs go to the backend."""
-    import pixnav_cli.robot  # noqa: F401  (registers the built-in backends)
+    check_robot_type(cfg.robot.backend.type)
+    return ROBOTS[cfg.robot.backend.type](cfg, cfg.robot.backend, **kwargs)
 
-    type_ = cfg.robot.backend.type
+
+def check_robot_type(type_: str, flag: str = "--robot") -> None:
+    """Raise the one-line ConfigError (every robot type, the nearest one) unless `type_` names a robot (the
+    built-in backends register themselves when the `pixnav_cli.robot` package is imported, before this module)."""
     if type_ not in ROBOTS:
-        raise ConfigError(f"unknown robot type '{type_}': use one of {', '.join(sorted(ROBOTS))} (--robot)")
-    return ROBOTS[type_](cfg, cfg.robot.backend, **kwargs)
+        raise ConfigError(unknown_name(flag, type_, sorted(ROBOTS)))

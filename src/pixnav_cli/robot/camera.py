@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from pixnav_cli.errors import ConfigError, InputError, RobotError, missing_extra
+from pixnav_cli.errors import ConfigError, InputError, RobotError, missing_extra, unknown_name
 
 if TYPE_CHECKING:
     from pixnav_cli.robot.base import Robot
@@ -92,7 +92,7 @@ def register_camera(type_: str) -> Callable[[type[Camera]], type[Camera]]:
 def make_camera(cfg, robot: Robot | None = None) -> Camera:
     ccfg = cfg.robot.camera
     if ccfg.type not in CAMERAS:
-        raise ConfigError(f"unknown camera type '{ccfg.type}': use one of {', '.join(sorted(CAMERAS))} (--camera)")
+        raise ConfigError(unknown_name("camera type", ccfg.type, sorted(CAMERAS), source=" (--camera)"))
     cls = CAMERAS[ccfg.type]
     return cls(cfg, ccfg, robot=robot) if cls is SimCamera else cls(cfg, ccfg)
 
