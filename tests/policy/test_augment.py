@@ -35,3 +35,27 @@ def test_shifts_are_a_function_of_seed_and_step_and_zero_is_off():
     one, two = shift_batch(b, 3, 5, 0.1), shift_batch(b, 3, 5, 0.1)
     assert all(torch.equal(one[k], two[k]) for k in b)
     assert not torch.equal(one["rgb"], shift_batch(b, 3, 6, 0.1)["rgb"])
+
+
+def test_position_offsets_fit_each_episode_inside_max_steps_and_move_the_outputs():
+    from pixnav_cli.config import PixnavConfig, with_overrides
+    from pixnav_cli.policy.augment import offset_positions
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+
+    valid = torch.zeros(64, 10, dtype=torch.bool)
+    lengths = torch.randint(1, 11, (64,), generator=torch.Generator().manual_seed(0))
+    for b, n in enumerate(lengths.tolist()):
+        valid[b, :n] = True
+    t0 = offset_positions({"valid": valid}, seed=0, step=1, max_steps=12)["t0"]
+    assert (t0 >= 0).all() and (t0 + lengths <= 12).all() and len(set(t0.tolist())) > 3
+    cfg = with_overrides(PixnavConfig(), **{"model.preset": "tiny", "model.max_steps": 12, "model.runner.step_budget": 12})
+    torch.manual_seed(0)
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval()
+    b = _batch(B=2, T=4)
+    with torch.no_grad():
+        zero = model(b["goal_rgb"], b["goal_pixel"], b["rgb"])["action_logits"]
+        same = model(b["goal_rgb"], b["goal_pixel"], b["rgb"], t0=torch.zeros(2, dtype=torch.long))["action_logits"]
+        moved = model(b["goal_rgb"], b["goal_pixel"], b["rgb"], t0=torch.tensor([0, 5]))["action_logits"]
+    torch.testing.assert_close(zero, same)
+    torch.testing.assert_close(moved[0], zero[0])
+    assert not torch.allclose(moved[1], zero[1])

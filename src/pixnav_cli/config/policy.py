@@ -194,6 +194,11 @@ class TrainConfig(Section):
         description="Collate and augment the next batch in a background thread while the model steps (num_workers=0 "
         "only). auto: on when torch uses fewer threads than there are cores (a free core for the thread)",
     )
+    position_offsets: bool = Field(
+        False,
+        description="Not in the paper: start each training episode's learned positions at a random step in "
+        "[0, model.max_steps - its length], so Stop cannot be keyed to the step number (inference starts at 0)",
+    )
     random_shift: float = Field(
         0.0, ge=0.0, le=0.25,
         description="Not in the paper (DrQ/RAD): shift every frame by up to this fraction of its size, whole pixels with "

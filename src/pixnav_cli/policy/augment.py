@@ -9,6 +9,11 @@ Random shift (`train.random_shift`, DrQ / RAD: Kostrikov et al. arXiv 2004.13649
 pixel and each observation with its tracking label, so the labels stay exact for the shifted pixels. No
 flips: a flip would need Left and Right swapped.
 
+Position offsets (`train.position_offsets`, issue #29's step-index check): each episode's learned positions
+start at a random step in [0, max_steps - its length] instead of 0, so the position cannot tell how far
+an episode has come and Stop cannot be keyed to the step number. At inference positions start at 0, one
+of the offsets seen in training.
+
 Every draw is a pure function of (seed, step): a resumed run sees the same batches as an uninterrupted one.
 """
 
@@ -67,4 +72,15 @@ def shift_batch(batch: dict, seed: int, step: int, fraction: float) -> dict:
     frames, d = shifted(batch["rgb"].reshape(B * T, h, w, 3), B * T)
     out["rgb"] = frames.view(B, T, h, w, 3)
     out["track"] = batch["track"] + (d.view(B, T, 2).float() / d.new_tensor([w - 1, h - 1]).float())
+    return out
+
+
+def offset_positions(batch: dict, seed: int, step: int, max_steps: int) -> dict:
+    """Return `batch` with `t0` (B,) i64: each episode's first position, uniform in [0, max_steps - length]."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed * 1_000_037 + step + 11)
+    room = max_steps - batch["valid"].sum(1)  # (B,) >= 0: episodes are cut to max_steps
+    out = dict(batch)
+    out["t0"] = (torch.rand(room.shape, generator=g) * (room + 1).float()).long().clamp_(max=room)
     return out

@@ -247,11 +247,14 @@ class GoalFusion(nn.Module):
     def memory(self, goal):  # (B, d_goal) -> (B, 1, d_model)
         return self.memory_proj(goal).unsqueeze(1)
 
-    def forward(self, obs, goal, t0: int = 0, prev=None, odo=None):  # (B,T,d_obs), (B,d_goal), (B,T), (B,T,F) -> (B,T,d_model)
+    def forward(self, obs, goal, t0=0, prev=None, odo=None):  # (B,T,d_obs), (B,d_goal), int or (B,), (B,T), (B,T,F) -> (B,T,d_model)
         B, T, _ = obs.shape
         if self.use_fusion:
             obs = torch.cat([obs, goal.unsqueeze(1).expand(B, T, goal.size(-1))], dim=-1)
-        pos = torch.arange(t0, t0 + T, device=obs.device)
+        if isinstance(t0, torch.Tensor):  # a first position per episode (train.position_offsets)
+            pos = t0.view(B, 1) + torch.arange(T, device=obs.device)  # (B, T)
+        else:
+            pos = torch.arange(t0, t0 + T, device=obs.device)
         x = obs + self.wpe(pos)
         if self.wae is not None:
             assert prev is not None, "model.prev_action needs the previous actions (see previous_actions)"
@@ -443,10 +446,11 @@ class PixNavPolicy(nn.Module):
         return out
 
     # -- the full-sequence forward ----------------------------------------------------------------
-    def forward(self, goal_rgb, goal_pixel, rgb, valid=None, prev_action=None, odometry=None) -> dict:
+    def forward(self, goal_rgb, goal_pixel, rgb, valid=None, prev_action=None, odometry=None, t0=None) -> dict:
         """goal_rgb (B,H,W,3) u8, goal_pixel (B,2), rgb (B,T,H,W,3) u8, valid (B,T) bool (right padding),
         prev_action (B,T) ids (`previous_actions(action)`; only used with cfg.prev_action), odometry (B,T,F)
-        f32 (`odometry.episode_features`; only used with cfg.dead_reckoning)."""
+        f32 (`odometry.episode_features`; only used with cfg.dead_reckoning), t0 (B,) i64 each episode's
+        first position (None: 0, as at inference)."""
         B, T = rgb.shape[:2]
         assert T <= self.cfg.max_steps, f"sequence of {T} steps is longer than model.max_steps={self.cfg.max_steps}"
         planes = self.goal_planes(goal_rgb, goal_pixel)  # (B, goal_channels, h, w)
@@ -459,5 +463,5 @@ class PixNavPolicy(nn.Module):
             keep = valid.reshape(-1)
             enc = self.encode_frames(flat[keep], planes, episode[keep])
             obs = enc.new_zeros(B * T, enc.size(-1)).index_copy(0, keep.nonzero().squeeze(1), enc)
-        tokens = self.fusion(obs.view(B, T, -1), goal, prev=prev_action, odo=odometry)  # (B, T, d_model)
+        tokens = self.fusion(obs.view(B, T, -1), goal, t0=0 if t0 is None else t0, prev=prev_action, odo=odometry)  # (B, T, d_model)
         return self.heads(self.decode(tokens, self.fusion.memory(goal)))

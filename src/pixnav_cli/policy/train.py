@@ -22,7 +22,7 @@ from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, StoreError
 from pixnav_cli.interrupts import check_space, keeping, replace_atomically
-from pixnav_cli.policy.augment import augment_batch, shift_batch
+from pixnav_cli.policy.augment import augment_batch, offset_positions, shift_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
 from pixnav_cli.policy.dataset import (
     collate_episodes,
@@ -157,7 +157,8 @@ def save_training_state(stem: Path, model, opt, sched, step: int, best: float, t
 
 def forward_batch(model, batch: dict) -> dict:
     """The model's outputs on a collated batch (teacher forcing: the previous actions are the executed ones)."""
-    return model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"], batch["prev_action"], batch["odometry"])
+    return model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"], batch["prev_action"], batch["odometry"],
+                 batch.get("t0"))
 
 
 def predict_track(model, item: dict, device):
@@ -286,8 +287,11 @@ def _train(cfg: PixnavConfig, data, out_dir, val, resume: bool, on_step, force: 
     step = start
     model.train()
     t_wait = time.perf_counter()
-    batches = (augment_batch(shift_batch(b, tcfg.seed, s, tcfg.random_shift), tcfg.seed, s, tcfg.augment)
-               for s, b in enumerate(loader, start))
+    def augmented(b, s):  # not in the paper, each off unless set: positions, shifts, photometric jitter
+        b = offset_positions(b, tcfg.seed, s, cfg.model.max_steps) if tcfg.position_offsets else b
+        return augment_batch(shift_batch(b, tcfg.seed, s, tcfg.random_shift), tcfg.seed, s, tcfg.augment)
+
+    batches = (augmented(b, s) for s, b in enumerate(loader, start))
     for batch in prefetch(batches) if use_prefetch(tcfg) else batches:
         batch = to_device(batch, dev)
         wait += time.perf_counter() - t_wait
