@@ -50,12 +50,13 @@ def test_a_misspelled_name_gets_every_name_and_the_nearest(cli, runner, args, li
 
 
 def test_drive_robot_names_every_robot_and_the_nearest(cli, runner):
-    """drive checks --robot with robot.base.check_robot_type (drive.py's own check until it calls that)."""
+    """drive checks --robot with robot.base.check_robot_type: the command's line suggests the nearest too."""
     from pixnav_cli.robot.base import check_robot_type
 
     with pytest.raises(ConfigError, match=r"^unknown --robot 'creat3': did you mean 'create3'\? use one of create3, ros2, sim$"):
         check_robot_type("creat3")
-    one_line(runner.invoke(cli, ["drive", "--robot", "creat3", "--dry-run"]), "unknown --robot 'creat3'", "create3, ros2, sim")
+    one_line(runner.invoke(cli, ["drive", "--robot", "creat3", "--dry-run"]), "unknown --robot 'creat3'", "did you mean 'create3'",
+             "create3, ros2, sim")
 
 
 def test_an_unknown_key_in_a_config_file_is_named_without_the_union_tag(tmp_path):

@@ -18,7 +18,7 @@ from rich.markup import escape
 from rich.text import Text
 
 from pixnav_cli.cli.common import console, out, parse_pixel, resolve_config
-from pixnav_cli.errors import ConfigError, PixnavError
+from pixnav_cli.errors import PixnavError
 
 if TYPE_CHECKING:
     from pixnav_cli.robot.drive import DriveResult, StepInfo
@@ -94,11 +94,11 @@ def _confirm(cfg, keys: bool):
 def choose_sources(cfg: Any, robot: str | None, camera: str | None) -> Any:
     """Apply --robot / --camera. A --robot equal to the configured type keeps its settings (from --config)."""
     from pixnav_cli.config import with_overrides
-    from pixnav_cli.robot.base import ROBOTS
+    from pixnav_cli.robot.base import check_robot_type
     from pixnav_cli.robot.camera import camera_config_from_source
 
-    if robot is not None and robot not in ROBOTS:
-        raise ConfigError(f"unknown --robot '{robot}': use one of {', '.join(sorted(ROBOTS))}")
+    if robot is not None:
+        check_robot_type(robot)
     if robot is not None and robot != cfg.robot.backend.type:
         cfg = with_overrides(cfg, **{"robot.backend": {"type": robot}})
     if camera is not None:
