@@ -11,7 +11,7 @@ import inspect
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -20,6 +20,9 @@ from pixnav_cli.cli.progress import eval_progress
 from pixnav_cli.cli.tables import objectnav_table, planner_table, results_table
 from pixnav_cli.errors import ConfigError
 from pixnav_cli.paths import check_out_file, make_out_dir
+
+if TYPE_CHECKING:
+    from pixnav_cli.evaluation.harness import EpisodeTask
 
 app = typer.Typer()
 
@@ -162,12 +165,22 @@ def save_outputs(result: dict, report: Path | None, videos: Path | None, html_di
         console.print(f"html: {write_html(result, html_dir)}")
 
 
+def note_videos(task: EpisodeTask, cfg, videos: Path | None, html_dir: Path | None, setting: str) -> None:
+    """One line before a run that writes videos: how many episodes get one, and what they cost."""
+    n = len(task.video_slots(cfg, None)) if videos is not None else 0
+    if n:
+        flag = "--html" if html_dir is not None else "--videos"
+        console.print(f"note: {flag} records videos of {n} of {len(task.slots(cfg))} episodes only (--max-videos, "
+                      f"{setting}), and drawing and VP9-encoding each takes several times as long as its episode")
+
+
 def run_pixelnav(cfg, policy: str, report: Path | None, videos: Path | None, html_dir: Path | None, as_json: bool) -> dict:
-    from pixnav_cli.evaluation.evaluate import evaluate
+    from pixnav_cli.evaluation.evaluate import PixelGoalTask, evaluate
     from pixnav_cli.evaluation.html import write_html_report
 
     if cfg.eval.split == "train":
         console.print("[yellow]warning:[/] evaluating in training houses (--split train): use val or test for held-out numbers")
+    note_videos(PixelGoalTask(cfg.model_dump_json(), policy), cfg, videos, html_dir, "eval.max_videos")
     with eval_progress(console, f"eval {policy}", cfg.eval.episodes * len(cfg.eval.levels)) as update:
         result = evaluate(cfg, policy, video_dir=videos, progress=update)
     missing = sum(s["unsampled"] for s in result["levels"].values())
@@ -186,11 +199,12 @@ def run_objectnav(cfg, policy: str | None, report: Path | None, videos: Path | N
                   as_json: bool) -> dict:
     from pixnav_cli.evaluation.harness import finite_json
     from pixnav_cli.evaluation.html import write_objectnav_html
-    from pixnav_cli.objectnav.benchmark import evaluate_objectnav
+    from pixnav_cli.objectnav.benchmark import ObjectNavTask, evaluate_objectnav
 
     if not policy:
         raise ConfigError("--task objectnav needs the low-level --policy: pretrained, expert, heuristic or a checkpoint")
     note_untyped_rooms(cfg, cfg.objectnav.split)
+    note_videos(ObjectNavTask(cfg.model_dump_json(), policy), cfg, videos, html_dir, "objectnav.max_videos")
     with eval_progress(console, f"objectnav {cfg.objectnav.planner}+{policy}", cfg.objectnav.episodes) as update:
         result = evaluate_objectnav(cfg, policy, video_dir=videos, progress=update)
     save_outputs(result, report, videos, html_dir, write_objectnav_html)

@@ -1,14 +1,123 @@
-"""Rich tables for results printed on stdout."""
+"""Rich tables for results printed on stdout.
+
+A results table is a `FittedTable`: its columns, each with a long and a short header, and cells that may
+be a value with its interval. It picks its layout when printed, from the console's width (the terminal,
+or COLUMNS, or `Console(width=...)`), and never cuts a number short.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+from rich.console import Console, ConsoleOptions, RenderResult
+from rich.measure import Measurement
 from rich.table import Table
+from rich.text import Text
+
+#: a cell: its text, or (value, interval) that a wide layout writes on one line and a narrow one stacks
+Cell = str | tuple[str, str]
+
+
+@dataclass(frozen=True)
+class Column:
+    header: str  # wide layouts: one line
+    short: str  # narrow layouts: short lines ("SR %\n95% CI")
+    cells: Sequence[Cell]
+    group: str = ""  # the narrowest layout prints each group of columns as its own table
+
+
+@dataclass(frozen=True)
+class Layout:
+    inline: bool = True  # an interval in brackets after its value (False: on the line below it)
+    short: bool = False  # the columns' short headers
+    drop_blank: bool = False  # leave out a column that holds the same 0 or - in every row (the caption says so)
+    split: bool = False  # one table per column group, each with the key columns
+
+
+#: widest first; a table prints in the first that fits the console
+LAYOUTS = (Layout(), Layout(short=True), Layout(short=True, drop_blank=True),
+           Layout(inline=False, short=True, drop_blank=True), Layout(inline=False, short=True, drop_blank=True, split=True))
+
+
+def cell_text(cell: Cell, inline: bool = True) -> str:
+    if isinstance(cell, str):
+        return cell
+    value, interval = cell
+    return f"{value} ({interval})" if inline else f"{value}\n{interval}"
+
+
+def _blank(cell: Cell) -> bool:
+    """0 or '-' (nothing to read in it)."""
+    if not isinstance(cell, str):
+        return False
+    try:
+        return cell == "-" or float(cell) == 0
+    except ValueError:
+        return False
+
+
+class FittedTable:
+    """A table that prints in the first of `LAYOUTS` whose natural width fits the console. Too wide even
+    then (a very narrow terminal), rich narrows its columns and folds their cells onto more lines: every
+    column has overflow='fold', so no digit is ever replaced by an ellipsis. The first `keys` columns name
+    the rows: left-aligned, and repeated in every table of a split layout."""
+
+    def __init__(self, title: str, columns: Sequence[Column], *, keys: int = 1, caption: str = "",
+                 row_styles: Sequence[str | None] | None = None) -> None:
+        self.title, self.columns, self.keys, self.caption = title, list(columns), keys, caption
+        self.row_styles = list(row_styles) if row_styles is not None else None
+
+    def tables(self, layout: Layout) -> list[Table]:
+        """The tables of one layout (more than one only when split)."""
+        keys, rest = self.columns[: self.keys], self.columns[self.keys :]
+        notes = [self.caption] if self.caption else []
+        if layout.drop_blank:
+            blank = [c for c in rest if len(set(c.cells)) == 1 and _blank(c.cells[0])]
+            if blank:
+                rest = [c for c in rest if all(c is not b for b in blank)]
+                notes.append("the same in every row: " + ", ".join(f"{c.header} {c.cells[0]}" for c in blank))
+        groups = list(dict.fromkeys(c.group for c in rest)) if layout.split else [None]
+        tables = []
+        for i, group in enumerate(groups):
+            cols = keys + [c for c in rest if group is None or c.group == group]
+            title = self.title if group is None else (f"{self.title}\n{group}" if i == 0 else group)
+            t = Table(title=title, title_justify="left", caption="\n".join(notes) if i == len(groups) - 1 else None,
+                      caption_justify="left")
+            for k, c in enumerate(cols):
+                t.add_column(c.short if layout.short else c.header, justify="left" if k < self.keys else "right",
+                             overflow="fold")
+            for r in range(len(cols[0].cells)):
+                t.add_row(*(cell_text(c.cells[r], layout.inline) for c in cols),
+                          style=self.row_styles[r] if self.row_styles else None)
+            tables.append(t)
+        return tables
+
+    def layouts(self) -> Iterator[list[Table]]:
+        for layout in LAYOUTS:
+            if layout.split and len({c.group for c in self.columns[self.keys :]}) < 2:
+                continue
+            yield self.tables(layout)
+
+    def fitting(self, console: Console, options: ConsoleOptions) -> list[Table]:
+        """The tables of the first layout whose natural width fits `options.max_width` (else the narrowest)."""
+        unbounded = options.update_width(10_000)
+        for tables in self.layouts():
+            if all(Measurement.get(console, unbounded, t).maximum <= options.max_width for t in tables):
+                break
+        return tables
+
+    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
+        for i, t in enumerate(self.fitting(console, options)):
+            if i:
+                yield Text()
+            yield t
 
 
 def info_table(info: dict) -> Table:
     t = Table(title=f"dataset {info['path']}", show_header=False, title_justify="left")
-    t.add_column("key", style="bold")
-    t.add_column("value")
+    t.add_column("key", style="bold", overflow="fold")
+    t.add_column("value", overflow="fold")
     t.add_row("split", str(info["split"]))
     t.add_row("episodes", f"{info['episodes']:,}")
     t.add_row("frames", f"{info['frames']:,} (mean length {info['mean_length']:.1f})")
@@ -37,131 +146,120 @@ def _ok(x) -> bool:
     return x is not None and x == x
 
 
-def pct(x, ci=None, *, inline: bool = False) -> str:
-    """A rate as a percentage; with `ci`, its interval below it (or in brackets after it: `inline`)."""
+def pct(x, ci=None) -> Cell:
+    """A rate as a percentage; with `ci`, (value, interval)."""
     if not _ok(x):
         return "-"
-    text = f"{100 * x:.1f}"
     if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f" ({100 * ci[0]:.1f}-{100 * ci[1]:.1f})" if inline else f"\n{100 * ci[0]:.1f}-{100 * ci[1]:.1f}"
-    return text
+        return f"{100 * x:.1f}", f"{100 * ci[0]:.1f}-{100 * ci[1]:.1f}"
+    return f"{100 * x:.1f}"
 
 
-def num(x, ci=None, digits: int = 2) -> str:
-    """A number; with `ci`, its interval below it."""
+def num(x, ci=None, digits: int = 2) -> Cell:
+    """A number; with `ci`, (value, interval)."""
     if not _ok(x):
         return "-"
-    text = f"{x:.{digits}f}"
     if ci is not None and _ok(ci[0]) and _ok(ci[1]):
-        text += f"\n{ci[0]:.2f}-{ci[1]:.2f}"
-    return text
+        return f"{x:.{digits}f}", f"{ci[0]:.2f}-{ci[1]:.2f}"
+    return f"{x:.{digits}f}"
 
 
-def results_table(result: dict) -> Table:
+def results_table(result: dict) -> FittedTable:
     """`pixnav eval` (pixel goals): SR, SPL and DTG with intervals per level."""
-    proto = result["protocol"]
-    t = Table(title=f"{result['policy']['name']}: {proto['name']} protocol, {proto['split']} split, seed {proto['seed']}",
-              title_justify="left")
-    for col in ("level", "n", "SR %\n95% CI", "SPL %\n95% CI", "DTG m\n95% CI", "steps", "bumps", "stop %"):
-        t.add_column(col, justify="right")
-    for name, s in result["levels"].items():
-        t.add_row(
-            f"{name} m",
-            str(s["episodes"]),
-            pct(s["sr"], s["sr_ci95"]),
-            pct(s["spl"], s["spl_ci95"]),
-            num(s["dtg_m"], s["dtg_ci95"]),
-            num(s["mean_steps"], digits=1),
-            num(s["mean_collisions"], digits=1),
-            pct(s["stop_rate"]),
-        )
-    return t
+    proto, levels = result["protocol"], result["levels"].items()
+    outcome, walk = "success and path", "steps, bumps, stops"
+    cols = [
+        Column("level", "level", [f"{name} m" for name, _ in levels]),
+        Column("n", "n", [str(s["episodes"]) for _, s in levels], outcome),
+        Column("SR % (95% CI)", "SR %\n95% CI", [pct(s["sr"], s["sr_ci95"]) for _, s in levels], outcome),
+        Column("SPL % (95% CI)", "SPL %\n95% CI", [pct(s["spl"], s["spl_ci95"]) for _, s in levels], outcome),
+        Column("DTG m (95% CI)", "DTG m\n95% CI", [num(s["dtg_m"], s["dtg_ci95"]) for _, s in levels], outcome),
+        Column("steps", "steps", [num(s["mean_steps"], digits=1) for _, s in levels], walk),
+        Column("bumps", "bumps", [num(s["mean_collisions"], digits=1) for _, s in levels], walk),
+        Column("stop %", "stop %", [pct(s["stop_rate"]) for _, s in levels], walk),
+    ]
+    return FittedTable(f"{result['policy']['name']}: {proto['name']} protocol, {proto['split']} split, seed {proto['seed']}", cols)
 
 
-def sweep_table(result: dict) -> Table:
+def sweep_table(result: dict) -> FittedTable:
     """The paper's Table 2 layout: one row per camera, SR/SPL/DTG per level, change vs the baseline."""
-    proto = result["protocol"]
-    levels = list(result["cameras"][0]["levels"])
-    t = Table(title=f"camera sweep: {result['policy']['name']} ({proto['name']} protocol, {proto['split']} split, "
-              f"{proto['episodes_per_level']} episodes per level)", title_justify="left")
-    t.add_column("height\nm", justify="right")
-    t.add_column("HFOV\ndeg", justify="right")
-    for lv in levels:
-        for m in ("SR %", "SPL %", "DTG m"):
-            t.add_column(f"{lv} m\n{m}", justify="right")
-    for cam in result["cameras"]:
-        cells = [f"{cam['height_m']:.2f}", f"{cam['hfov_deg']:g}"]
-        for lv in levels:
-            s, rel = cam["levels"][lv], cam["relative_to_baseline"][lv]
-            for key, scale in (("sr", 100), ("spl", 100), ("dtg_m", 1)):
-                v = s[key]
-                text = "-" if v is None or v != v else (f"{scale * v:.1f}" if scale == 100 else f"{v:.2f}")
-                if not cam["baseline"] and rel[key] is not None:
-                    text += f"\n{100 * rel[key]:+.0f}%"
-                cells.append(text)
-        t.add_row(*cells, style="bold" if cam["baseline"] else None)
-    return t
+    proto, cams = result["protocol"], result["cameras"]
+    cols = [Column("height m", "height\nm", [f"{c['height_m']:.2f}" for c in cams]),
+            Column("HFOV deg", "HFOV\ndeg", [f"{c['hfov_deg']:g}" for c in cams])]
+    for lv in cams[0]["levels"]:
+        for key, name in (("sr", "SR %"), ("spl", "SPL %"), ("dtg_m", "DTG m")):
+            cells = []
+            for cam in cams:
+                v, rel = cam["levels"][lv][key], cam["relative_to_baseline"][lv][key]
+                text = "-" if not _ok(v) else (f"{v:.2f}" if key == "dtg_m" else f"{100 * v:.1f}")
+                cells.append((text, f"{100 * rel:+.0f}%") if not cam["baseline"] and rel is not None else text)
+            cols.append(Column(f"{lv} m {name}", f"{lv} m\n{name}", cells, f"{lv} m"))
+    return FittedTable(f"camera sweep: {result['policy']['name']} ({proto['name']} protocol, {proto['split']} split, "
+                       f"{proto['episodes_per_level']} episodes per level)", cols, keys=2,
+                       row_styles=["bold" if c["baseline"] else None for c in cams])
 
 
-def objectnav_table(result: dict) -> Table:
+def objectnav_table(result: dict) -> FittedTable:
     """`pixnav eval --task objectnav`: SR, SPL, DTG and the planner's cost, overall and per target."""
     a, proto = result["agent"], result["protocol"]
-    t = Table(title=f"objectnav: planner {a['planner']}, perception {a['perception']}, policy {a['policy']['name']}; "
-                    f"{proto['name']} protocol (Stop < {proto['success_distance_m']:g} m of a viewpoint), "
-                    f"{proto['split']} split, seed {proto['seed']}", title_justify="left")
-    for col in ("target", "episodes", "SR % (95% CI)", "SPL % (95% CI)", "DTG m", "steps", "cycles", "plan calls",
-                "model calls", "tokens", "model s"):
-        t.add_column(col, justify="right")
-    rows = [("all", result["summary"])] + list(result["per_category"].items())
-    for name, s in rows:
-        if not s.get("episodes"):
-            continue
-        t.add_row(name, str(s["episodes"]), pct(s["sr"], s["sr_ci95"], inline=True),
-                  pct(s["spl"], s["spl_ci95"], inline=True), num(s["dtg_m"]),
-                  num(s["mean_steps"], digits=0), num(s["mean_plans"], digits=1),
-                  num(s.get("mean_planner_calls"), digits=1), num(s["mean_model_calls"], digits=1),
-                  num(s["mean_prompt_tokens"] + s["mean_completion_tokens"], digits=0), num(s["mean_model_latency_s"]))
-    other = {p: b["overall"] for p, b in result["protocols"].items() if p != proto["name"]}
-    for p, s in other.items():
-        if s.get("episodes"):
-            t.caption = (f"same rollouts under {p}: SR {pct(s['sr'], s['sr_ci95'], inline=True)} %, "
-                         f"SPL {pct(s['spl'], s['spl_ci95'], inline=True)} %")
-    return t
+    rows = [(name, s) for name, s in [("all", result["summary"]), *result["per_category"].items()] if s.get("episodes")]
+
+    def col(header: str, short: str, cell, group: str) -> Column:
+        return Column(header, short, [cell(s) for _, s in rows], group)
+
+    outcome, cost = "success and path", "planner cost"
+    cols = [
+        Column("target", "target", [name for name, _ in rows]),
+        col("episodes", "n", lambda s: str(s["episodes"]), outcome),
+        col("SR % (95% CI)", "SR %\n95% CI", lambda s: pct(s["sr"], s["sr_ci95"]), outcome),
+        col("SPL % (95% CI)", "SPL %\n95% CI", lambda s: pct(s["spl"], s["spl_ci95"]), outcome),
+        col("DTG m", "DTG\nm", lambda s: num(s["dtg_m"]), outcome),
+        col("steps", "steps", lambda s: num(s["mean_steps"], digits=0), outcome),
+        col("cycles", "cycles", lambda s: num(s["mean_plans"], digits=1), cost),
+        col("plan calls", "plan\ncalls", lambda s: num(s.get("mean_planner_calls"), digits=1), cost),
+        col("model calls", "model\ncalls", lambda s: num(s["mean_model_calls"], digits=1), cost),
+        col("tokens", "tokens", lambda s: num(s["mean_prompt_tokens"] + s["mean_completion_tokens"], digits=0), cost),
+        col("model s", "model\ns", lambda s: num(s["mean_model_latency_s"]), cost),
+    ]
+    caption = "\n".join(f"same rollouts under {p}: SR {cell_text(pct(b['overall']['sr'], b['overall']['sr_ci95']))} %, "
+                         f"SPL {cell_text(pct(b['overall']['spl'], b['overall']['spl_ci95']))} %"
+                         for p, b in result["protocols"].items() if p != proto["name"] and b["overall"].get("episodes"))
+    return FittedTable(f"objectnav: planner {a['planner']}, perception {a['perception']}, policy {a['policy']['name']}; "
+                       f"{proto['name']} protocol (Stop < {proto['success_distance_m']:g} m of a viewpoint), "
+                       f"{proto['split']} split, seed {proto['seed']}", cols, caption=caption)
 
 
-def planner_table(result: dict) -> Table:
+def planner_table(result: dict) -> FittedTable:
     """`pixnav eval --task planner`: each baseline's room localization and clustering scores."""
-    p = result["protocol"]
-    t = Table(title=f"planner cluster stage: {p['panoramas']} panoramas, {p['split']} split, seed {p['seed']}, "
-                    f"perception {p['perception']} (view room types {pct(result['view_type_accuracy'])} % right)",
-              title_justify="left")
-    t.add_column("metric")
-    for name in result["summary"]:
-        t.add_column(name, justify="right")
+    p, summary = result["protocol"], result["summary"]
     rows = [
-        ("room localization % (95% CI)", lambda s: pct(s["localization"]["rate"], s["localization"]["ci95"], inline=True)),
-        ("room clustering % (95% CI)", lambda s: pct(s["clustering"]["rate"], s["clustering"]["ci95"], inline=True)),
+        ("room localization % (95% CI)", lambda s: pct(s["localization"]["rate"], s["localization"]["ci95"])),
+        ("room clustering % (95% CI)", lambda s: pct(s["clustering"]["rate"], s["clustering"]["ci95"])),
         ("view-pair Rand index", lambda s: num(s["rand_index"], digits=3)),
         ("mean |room count error|", lambda s: num(s["mean_abs_room_count_error"])),
         ("model calls / panorama", lambda s: num(s["mean_calls"], digits=1)),
         ("tokens / panorama", lambda s: num(s["mean_tokens"], digits=0)),
         ("failed calls", lambda s: str(s["failed_calls"])),
     ]
-    for label, cell in rows:
-        t.add_row(label, *(cell(s) for s in result["summary"].values()))
-    return t
+    cols = [Column("metric", "metric", [label for label, _ in rows])]
+    cols += [Column(name, name, [cell(s) for _, cell in rows], name) for name, s in summary.items()]
+    return FittedTable(f"planner cluster stage: {p['panoramas']} panoramas, {p['split']} split, seed {p['seed']}, "
+                       f"perception {p['perception']} (view room types {pct(result['view_type_accuracy'])} % right)", cols)
 
 
-def runs_table(summaries: list[dict]) -> Table:
+#: `pixnav runs show`'s columns: (header, short header, summary key, format, group)
+RUN_COLUMNS = (("steps", "steps", "steps", "{}", "train"), ("train loss", "train\nloss", "train_loss", "{:.3f}", "train"),
+               ("train acc", "train\nacc", "train_acc", "{:.3f}", "train"),
+               ("train track px", "train\ntrack\npx", "train_track_px", "{:.1f}", "train"),
+               ("val step", "val\nstep", "val_best_step", "{}", "val"), ("val loss", "val\nloss", "val_loss", "{:.3f}", "val"),
+               ("val acc", "val\nacc", "val_acc", "{:.3f}", "val"), ("val track px", "val\ntrack\npx", "val_track_px", "{:.1f}", "val"),
+               ("val t=0 px", "val\nt=0\npx", "val_track_px_t0", "{:.1f}", "val"),
+               ("frames/s", "frames\n/s", "frames_per_s", "{:.0f}", "train"), ("data wait", "data\nwait", "data_wait_frac", "{:.2f}", "train"))
+
+
+def runs_table(summaries: list[dict]) -> FittedTable:
     """`pixnav runs show`: one row per training run (val: the best validation by loss)."""
-    t = Table(title="training runs (val: the best validation by loss)", title_justify="left")
-    cols = [("run", "run", "{}"), ("steps", "steps", "{}"), ("train loss", "train_loss", "{:.3f}"),
-            ("train acc", "train_acc", "{:.3f}"), ("train track px", "train_track_px", "{:.1f}"),
-            ("val step", "val_best_step", "{}"), ("val loss", "val_loss", "{:.3f}"), ("val acc", "val_acc", "{:.3f}"),
-            ("val track px", "val_track_px", "{:.1f}"), ("val t=0 px", "val_track_px_t0", "{:.1f}"),
-            ("frames/s", "frames_per_s", "{:.0f}"), ("data wait", "data_wait_frac", "{:.2f}")]
-    for title, *_ in cols:
-        t.add_column(title, justify="left" if title == "run" else "right")
-    for s in summaries:
-        t.add_row(*[("-" if s[key] is None or s[key] != s[key] else fmt.format(s[key])) for _, key, fmt in cols])
-    return t
+    cols = [Column("run", "run", [s["run"] for s in summaries])]
+    cols += [Column(header, short, ["-" if not _ok(s[key]) else fmt.format(s[key]) for s in summaries], group)
+             for header, short, key, fmt, group in RUN_COLUMNS]
+    return FittedTable("training runs (val: the best validation by loss)", cols)
