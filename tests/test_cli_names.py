@@ -181,3 +181,8 @@ def test_config_show_is_never_rewrapped(cli, runner):
     for extra in ([], ["--explain"]):
         res = runner.invoke(cli, ["--set", f"planner.prompts_dir={long}", "config", "show", *extra], terminal_width=60)
         assert yaml.safe_load(res.stdout)["planner"]["prompts_dir"] == long
+
+
+def test_eval_task_names_every_task_and_the_nearest(cli, runner):
+    one_line(runner.invoke(cli, ["eval", "--task", "objnav", "--episodes", "1"]), "unknown --task 'objnav'",
+             "did you mean 'objectnav'", "pixelnav, objectnav, planner")

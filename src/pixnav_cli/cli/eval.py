@@ -18,7 +18,7 @@ import typer
 from pixnav_cli.cli.common import EXECUTOR_HELP, RAY_ADDRESS_HELP, console, out, resolve_config
 from pixnav_cli.cli.progress import eval_progress
 from pixnav_cli.cli.tables import objectnav_table, planner_table, results_table
-from pixnav_cli.errors import ConfigError
+from pixnav_cli.errors import ConfigError, unknown_name
 from pixnav_cli.paths import check_out_file, make_out_dir
 
 if TYPE_CHECKING:
@@ -131,7 +131,7 @@ def task_flags(task: str, *, planner: list[str], perception: str | None, split: 
                ray_address: str | None = None) -> dict[str, Any]:
     """`resolve_config` keyword flags ('__' for '.') of the objectnav and planner tasks."""
     if task not in TASKS[1:]:
-        raise ConfigError(f"unknown --task '{task}': use one of {', '.join(TASKS)}")
+        raise ConfigError(unknown_name("--task", task, TASKS))
     if level:
         raise ConfigError(f"--level picks pixel-goal distances (--task pixelnav); --task {task} has no levels: drop it")
     flags: dict[str, Any] = {"objectnav__split": split, "objectnav__seed": seed, "objectnav__houses": houses,
