@@ -22,6 +22,7 @@ import pytest
 import typer
 from typer.core import TyperGroup
 
+from pixnav_cli.cli.common import hoist_root_options
 from pixnav_cli.cli.main import app
 from pixnav_cli.config import load_config
 from pixnav_cli.errors import PixnavError
@@ -145,9 +146,11 @@ def doc_commands() -> list[DocCommand]:
 
 def parse_error(args: list[str] | tuple[str, ...], synopsis: tuple[str, ...] = ()) -> str | None:
     """Run click's parser (typer's copy of it) on `pixnav ARGS` down the group chain as `TyperGroup.invoke`
-    does, invoking nothing, then the config loader on the values that name a config key; None or the error."""
+    does, invoking nothing, then the config loader on the values that name a config key; None or the error.
+    The root's options may follow the command, as `PixnavGroup.main` allows (`hoist_root_options`)."""
     cmd, name, rest, ctxs = PIXNAV, "pixnav", list(args), []
     try:
+        rest = hoist_root_options(PIXNAV, rest)
         while True:
             ctxs.append(cmd.make_context(name, rest, parent=ctxs[-1] if ctxs else None))
             if not isinstance(cmd, TyperGroup):
