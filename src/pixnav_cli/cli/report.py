@@ -45,14 +45,14 @@ def compare_cmd(
     html_dir: Path = typer.Option(Path("compare"), "--html", help="Folder to write index.html into"),
 ) -> None:
     """Paired per-episode outcomes of two evaluations on the same episode set."""
-    from pixnav_cli.evaluation.html import compare_reports
+    from pixnav_cli.evaluation.html import compare_reports, write_comparison
 
     ra, rb = _load(a), _load(b)
-    make_out_dir(html_dir, "--html")
     names = (ra.get("policy", {}).get("name", a.stem), rb.get("policy", {}).get("name", b.stem))
     if names[0] == names[1]:
         names = (f"{names[0]} ({a.stem})", f"{names[1]} ({b.stem})")
-    page, counts = compare_reports(ra, rb, html_dir, names)
-    for k, v in counts.items():
+    comparison = compare_reports(ra, rb, names)  # refuses unpaired reports before --html is created
+    page = write_comparison(comparison, make_out_dir(html_dir, "--html"))
+    for k, v in comparison.counts.items():
         out.print(f"{k:>40}: {v}")
     console.print(f"html: {page}")

@@ -4,7 +4,7 @@ The page shows the protocol, the aggregate table with 95 % intervals, and one ro
 level, start geodesic, outcome, steps, SPL, DTG) that sorts by any column and filters by outcome, with
 the episode's video (VP9 WebM: first-person view with the goal pixel, the predicted track and distance,
 beside the top-down map) and, for failures, a contact sheet. `compare_reports` pairs two reports on the
-same episode set. Every script and style is inline.
+same episode set (`write_comparison` writes its page). Every script and style is inline.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 import html
 import json
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -248,8 +249,18 @@ def write_planner_html(result: dict, out_dir: str | Path) -> Path:
     return _write(out_dir, title, page_body)
 
 
-def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str] = ("A", "B")) -> tuple[Path, dict]:
-    """Paired outcomes of two reports on the same episode set: where one succeeds and the other fails."""
+@dataclass(frozen=True)
+class Comparison:
+    """Two reports paired episode by episode: the page's title and body, and the count of each outcome pair."""
+
+    title: str
+    body: str
+    counts: dict[str, int]
+
+
+def compare_reports(a: dict, b: dict, names: tuple[str, str] = ("A", "B")) -> Comparison:
+    """Paired outcomes of two reports on the same episode set: where one succeeds and the other fails.
+    Reports of different episodes or protocols are refused here, before anything is written."""
     keys = ("split", "seed", "episodes_per_level", "levels", "houses", "success_distance_m", "stop_required", "max_steps")
     diff = [k for k in keys if a["protocol"].get(k) != b["protocol"].get(k)]
     if diff:
@@ -269,8 +280,6 @@ def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str
             body_rows += (f"<tr class=ep data-key={k[0].replace('-', '_')}_{k[1]} data-outcome='{label}'><td>{k[0]}</td>"
                           f"<td>{k[1]}</td><td>{ra.get('house_index', '-')}</td><td>{_fmt(ra.get('geodesic_m'))}</td>"
                           f"<td>{label}</td><td>{outcome(ra)}</td><td>{outcome(rows_b[k])}</td></tr>")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     opts = "".join(f"<option value='{o}'>{o}</option>" for o in ("all", f"only {names[0]}", f"only {names[1]}"))
     summary = "".join(f"<tr><td>{html.escape(k)}</td><td>{v}</td></tr>" for k, v in counts.items())
     body = (f"<h1>{html.escape(names[0])} vs {html.escape(names[1])}</h1><h2>Protocol</h2>{_protocol_table(a)}"
@@ -279,6 +288,9 @@ def compare_reports(a: dict, b: dict, out_dir: str | Path, names: tuple[str, str
             f"<span id=shown data-noun=episodes></span></div><table id=episodes><thead><tr><th>level</th><th>#</th><th>house</th>"
             f"<th>start geodesic m</th><th>who succeeds</th><th>{html.escape(names[0])}</th><th>{html.escape(names[1])}</th>"
             f"</tr></thead><tbody>{body_rows}</tbody></table>")
-    page = out_dir / "index.html"
-    page.write_text(_page(f"{names[0]} vs {names[1]}", body))
-    return page, counts
+    return Comparison(f"{names[0]} vs {names[1]}", body, counts)
+
+
+def write_comparison(comparison: Comparison, out_dir: str | Path) -> Path:
+    """Write `out_dir/index.html` of a comparison (the folder must exist); returns the page."""
+    return _write(Path(out_dir), comparison.title, comparison.body)
