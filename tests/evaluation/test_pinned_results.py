@@ -58,8 +58,10 @@ PINNED_TINY_CHECKPOINT = [
 ]
 
 #: objectnav, planner prior, low-level heuristic without its bump-stop rule, 2 episodes: (index, target, steps, end, sha256[:16] of the actions)
+#: re-pinned for issue #32: a tie between views goes to the one nearest the robot's heading whose floor is
+#: open, not to the lowest id (episode 0 now finds its tv monitor in 284 steps; it ran out of steps before)
 PINNED_OBJECTNAV = [
-    (0, "tv_monitor", 500, "step_limit", "0ecbb74f26d899f5"),
+    (0, "tv_monitor", 284, "stop", "9dc8d66bc0a880dc"),
     (1, "plant", 500, "step_limit", "36a04ef7c3e0c0d6"),
 ]
 

@@ -116,7 +116,7 @@ def plan(
     hook("summarize", summary)
     graph = room_planner.cluster(summary)
     hook("cluster", graph)
-    decision = room_planner.decide(target, summary, graph, memory)
+    decision = room_planner.decide(target, summary, graph, memory, panorama)
     hook("plan", decision)
     goal = ground(decision, panorama, cfg, session)
     hook("ground", goal)

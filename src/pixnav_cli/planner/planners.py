@@ -5,7 +5,9 @@ agent also picks `random`, `objectnav.planner`):
 - `llm`: the LLM clusters and plans (prompts `cluster` and `plan`), replies validated and repaired.
 - `prior`: no model. Adjacent views of the same room type form one room; each view is scored by the
   object-room prior of its room plus an exploration bonus for room types not in the memory; a visible
-  target always wins (exploit). Ties go to the lowest view id, and the reason states the scores.
+  target always wins (exploit). A tie goes to a view with an open doorway, then to the view nearest the
+  robot's heading whose floor is open (the floor masks, where the panorama has them), else to the most
+  free floor (`break_tie`); the reason states the scores and the rule that broke the tie.
 - `random`: the exploration baseline. The `prior` planner's clusters and its rule for a target in sight,
   but otherwise a uniformly random view's floor, drawn from the caller's random stream (no commonsense,
   no memory).
@@ -24,13 +26,25 @@ from pixnav_cli.planner.client import user_message
 from pixnav_cli.planner.priors import canonical_room, mentions, room_prior
 from pixnav_cli.planner.schemas import assignment_schema, decision_schema, room_labels
 from pixnav_cli.planner.session import LLMSession
-from pixnav_cli.planner.types import Decision, PlanMemory, RoomAssignment, RoomGraph, RoomNode, Summary
+from pixnav_cli.planner.types import (
+    Decision,
+    Panorama,
+    PlanMemory,
+    RoomAssignment,
+    RoomGraph,
+    RoomNode,
+    Summary,
+    ViewRecord,
+)
 
 
 class RoomPlanner(Protocol):
     def cluster(self, summary: Summary) -> RoomGraph: ...
 
-    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision: ...
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory,
+               panorama: Panorama | None = None) -> Decision:
+        """Where to go; `panorama` (the views the summary describes) is there for planners that look at
+        more than the records (the `prior` planner's tie rule reads the floor masks)."""
 
     #: score per view id of the last decision, when the planner has them
     scores: dict[int, float] | None
@@ -99,7 +113,8 @@ class LLMPlanner:
             **extra,
         )
 
-    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision:
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory,
+               panorama: Panorama | None = None) -> Decision:
         tpl = self.session.prompts.get("plan")
         ids = [v.id for v in summary.views]
         request_schema = decision_schema(Decision, ids)
@@ -155,6 +170,50 @@ def cluster_by_adjacency(summary: Summary) -> RoomGraph:
     return RoomGraph(current_room=current.id, rooms=rooms, edges=edges)
 
 
+def shows_doorway(view: ViewRecord) -> bool:
+    return "doorway" in view.objects or "door" in view.objects
+
+
+#: a view whose floor mask covers less of the image than this faces a wall or furniture up close
+OPEN_FLOOR = 0.05
+
+
+def off_heading_deg(view: ViewRecord) -> float:
+    """How far the view turns from the robot's heading (view 0 looks straight ahead), degrees either way."""
+    a = view.angle_deg % 360.0
+    return min(a, 360.0 - a)
+
+
+def break_tie(tied: list[int], summary: Summary, panorama: Panorama | None) -> tuple[int, str]:
+    """The pick among equally scored views and the reason's words for it. A view showing an open doorway
+    first (it leads on). Then the view nearest the robot's heading whose floor is open (>= OPEN_FLOOR of the
+    image, from the floor masks where every tied view has one): going on the way it faces, not turning back,
+    keeps the robot from pacing between two spots. If none is open, the most free floor. (Always the most
+    free floor did worse in ObjectNav: docs/planner.md has the measurement.)"""
+    if len(tied) == 1:
+        return tied[0], ""
+    records = {v.id: v for v in summary.views}
+    doors = [i for i in tied if shows_doorway(records[i])]
+    among = doors or tied
+    floors = {i: panorama.views[i].free_floor for i in among} if panorama is not None else {}
+    floors = floors if floors and None not in floors.values() else {}
+    open_ = [i for i in among if floors.get(i, 1.0) >= OPEN_FLOOR]
+    if open_:
+        pick = min(open_, key=lambda i: (off_heading_deg(records[i]), i))
+        rule = f"the nearest to the robot's heading ({off_heading_deg(records[pick]):g} deg off)"
+        rule += f" with open floor ({floors[pick]:.0%} of the image)" if floors else " (no floor masks to compare)"
+    else:
+        pick = max(among, key=lambda i: (floors[i], -i))
+        shares = ", ".join(f"view {i} {floors[i]:.0%}" for i in among)
+        rule = (f"none has open floor ({shares}): the most" if len(set(floors.values())) > 1 else
+                f"none has open floor ({shares}): the lowest id")
+    if len(doors) == 1:
+        rule = "it shows an open doorway"
+    elif doors:
+        rule = f"views {doors} show open doorways; of them {rule}"
+    return pick, f"; tied with views {[i for i in tied if i != pick]}, view {pick} taken: {rule}"
+
+
 @register_planner("prior")
 class PriorPlanner:
     """Commonsense object-room priors plus an exploration bonus; deterministic, no model."""
@@ -173,7 +232,8 @@ class PriorPlanner:
     def cluster(self, summary: Summary) -> RoomGraph:
         return cluster_by_adjacency(summary)
 
-    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision:
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory,
+               panorama: Panorama | None = None) -> Decision:
         visible = [v for v in summary.views if mentions(v.objects, target)]
         if visible:
             best = min(visible, key=lambda v: v.id)
@@ -200,15 +260,14 @@ class PriorPlanner:
             elif room is None or room.id != graph.current_room:
                 score += self.cfg.exploration_bonus
                 why.append(f"unexplored +{self.cfg.exploration_bonus:g}")
-            if "doorway" in v.objects or "door" in v.objects:
+            if shows_doorway(v):
                 score += self.DOORWAY_BONUS
                 why.append(f"doorway +{self.DOORWAY_BONUS:g}")
             scores[v.id], notes[v.id] = round(score, 4), why
-        best_id = max(scores, key=lambda i: (scores[i], -i))
+        top = max(scores.values())
+        best_id, tie = break_tie([i for i in scores if abs(scores[i] - top) < 1e-9], summary, panorama)
         self.scores = scores
         view = next(v for v in summary.views if v.id == best_id)
-        tied = [i for i in scores if i != best_id and abs(scores[i] - scores[best_id]) < 1e-9]
-        tie = f"; tied with views {tied}, lowest id taken" if tied else ""
         return Decision(
             view_id=best_id,
             goal="floor",
@@ -231,9 +290,10 @@ class RandomPlanner:
     def cluster(self, summary: Summary) -> RoomGraph:
         return self.prior.cluster(summary)
 
-    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory) -> Decision:
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory,
+               panorama: Panorama | None = None) -> Decision:
         if any(mentions(v.objects, target) for v in summary.views):
-            decision = self.prior.decide(target, summary, graph, memory)
+            decision = self.prior.decide(target, summary, graph, memory, panorama)
             self.scores = self.prior.scores
             return decision
         ids = [v.id for v in summary.views]

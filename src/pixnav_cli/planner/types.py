@@ -42,6 +42,11 @@ class View(BaseModel):
         """(width, height)"""
         return int(self.rgb.shape[1]), int(self.rgb.shape[0])
 
+    @property
+    def free_floor(self) -> float | None:
+        """Fraction of the image that is walkable floor (the floor mask), None where no mask is known."""
+        return None if self.floor is None else float(self.floor.mean())
+
 
 class Panorama(BaseModel):
     """Views taken by turning in place (or images given with their angles)."""
