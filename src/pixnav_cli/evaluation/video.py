@@ -22,6 +22,7 @@ import numpy as np
 from pixnav_cli.actions import ACTION_NAMES
 from pixnav_cli.errors import InputError
 from pixnav_cli.interrupts import free_bytes, replace_atomically
+from pixnav_cli.sim.labels import draw_label
 
 PANEL_H = 360  # output height, pixels
 FONT_SCALE = 0.5
@@ -30,13 +31,9 @@ PX_PER_M = 40.0  # top-down maps are drawn at this scale, then fitted to PANEL_H
 
 # -- the composer: panels both episode videos (pixel goals, ObjectNav) are made of ----------------------
 def label(img: np.ndarray, lines: list[str], org_y: int = 18) -> None:
-    """White text with a black outline, one line per 18 px from `org_y` down."""
-    import cv2
-
+    """Light text on a dark box (readable on light walls), one line per 18 px from `org_y` down."""
     for i, text in enumerate(lines):
-        org = (6, org_y + 18 * i)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, FONT_SCALE, (255, 255, 255), 1, cv2.LINE_AA)
+        draw_label(img, text, (6, org_y + 18 * i), FONT_SCALE)
 
 
 def first_person_panel(rgb: np.ndarray, goal_uv, lines: list[str], track=None) -> np.ndarray:

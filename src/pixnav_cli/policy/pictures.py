@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pixnav_cli.sim.labels import draw_label
+
 
 def track_picture(frames: np.ndarray, true_xy: np.ndarray, pred_xy: np.ndarray, visible: np.ndarray,
                   columns: int = 6, scale: int = 2) -> np.ndarray:
@@ -23,7 +25,7 @@ def track_picture(frames: np.ndarray, true_xy: np.ndarray, pred_xy: np.ndarray, 
             cv2.circle(img, tuple(int(round(c * scale)) for c in true_xy[i]), 6, (40, 220, 40), 2, cv2.LINE_AA)
         if np.all(np.isfinite(pred_xy[i])):
             cv2.circle(img, tuple(int(round(c * scale)) for c in pred_xy[i]), 3, (230, 40, 40), -1, cv2.LINE_AA)
-        cv2.putText(img, f"t={i}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        draw_label(img, f"t={i}", (4, 14))
         tiles.append(img)
     while len(tiles) < columns:
         tiles.append(np.zeros_like(tiles[0]))

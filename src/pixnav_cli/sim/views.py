@@ -11,6 +11,7 @@ import numpy as np
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.elements import SceneObject
 from pixnav_cli.sim.house import House
+from pixnav_cli.sim.labels import draw_label
 from pixnav_cli.sim.semantics import CATEGORIES, PALETTE
 
 
@@ -112,9 +113,7 @@ def contact_sheet(obs, title: str = "", scale: int = 2, max_depth_m: float = 6.0
             if len(xs) < 12:
                 continue
             c = (int(np.median(xs) * scale), int(np.median(ys) * scale))
-            name = CATEGORIES[cid - 1].replace("_", " ")
-            cv2.putText(sem, name, (c[0] - 4 * len(name), c[1]), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 3, cv2.LINE_AA)
-            cv2.putText(sem, name, (c[0] - 4 * len(name), c[1]), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+            draw_label(sem, CATEGORIES[cid - 1].replace("_", " "), c, centre=True)
         panels.append(sem)
     sep = np.full((size[1], 4, 3), 255, np.uint8)
     row = panels[0]
