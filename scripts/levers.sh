@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Issue #29's levers, one at a time, each measured on val against the same control (docs/results.md, "Levers").
+# Every variant fine-tunes the shipped weights for $STEPS steps on the same stores (an expert store with the
+# recipe's camera ranges and one DAgger round driven by the shipped skill), with the shipped runner options;
+# the control is that fine-tuning with no lever, so a lever's effect is not confused with more data. Then a
+# strict val evaluation on the 500 episodes per level of the shipped file's own report
+# (docs/results/eval-500-pretrained.json), and the expert on the same episodes for scripts/stop-steps.py.
+#   scripts/levers.sh                 # every variant below, in order
+#   VARIANTS="control metric" scripts/levers.sh
+# Resumable like make pretrained: rerun it and finished stages are skipped. One thread per process.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PIX=${PIX:-.venv/bin/pixnav}
+PYTHON=${PYTHON:-.venv/bin/python}
+OUT=${LEVER_OUT:-lever-out}
+CFG=configs/pretrained.yaml
+EPISODES=${EPISODES:-8000}
+DAGGER=${DAGGER:-2000}
+STEPS=${STEPS:-1000}
+EVAL_EPISODES=${EVAL_EPISODES:-500}
+WORKERS=${WORKERS:-2}
+VARIANTS=${VARIANTS:-control metric offsets shift}
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+mkdir -p "$OUT"
+step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
+SHIPPED=(--set model.dead_reckoning=true --set model.runner.stop_ahead_steps=2 --set model.runner.handover_after=8)
+FT=(--set train.init_from=pretrained --set train.warmup_steps=50 --set train.lr=0.001)
+
+lever() {  # lever NAME: the --set arguments of one variant (all not in the paper)
+  case $1 in
+    control) ;;
+    metric) echo "--set model.metric_heads=true" ;;        # range and bearing heads from simulator truth
+    offsets) echo "--set train.position_offsets=true" ;;   # the step-index shortcut removed
+    shift) echo "--set train.random_shift=0.06" ;;         # DrQ/RAD random shift, labels moved alike
+    *) echo "unknown variant $1: use control, metric, offsets or shift" >&2; exit 2 ;;
+  esac
+}
+train() {  # train RUN_DIR [--set ...]: start the fine-tuning, or resume it
+  local run=$1; shift
+  if [ -f "$run/last.json" ] && $PYTHON -c "import json,sys; sys.exit(json.load(open('$run/last.json'))['meta']['step'] < $STEPS)"; then
+    return
+  fi
+  if [ -f "$run/last.safetensors" ]; then
+    $PIX train --out "$run" --resume --data "$OUT/train.zarr" --data "$OUT/dagger.zarr" --val "$OUT/val.zarr"
+  else
+    $PIX --config $CFG "${SHIPPED[@]}" "${FT[@]}" "$@" train --out "$run" --steps "$STEPS" --force \
+      --data "$OUT/train.zarr" --data "$OUT/dagger.zarr" --val "$OUT/val.zarr"
+  fi
+}
+evaluate() {  # evaluate POLICY REPORT [--set ...]: skipped when the report exists
+  local policy=$1 report=$2; shift 2
+  [ -f "$report" ] || $PIX "$@" eval --policy "$policy" --episodes "$EVAL_EPISODES" --workers "$WORKERS" --report "$report"
+}
+
+step "data: $EPISODES expert episodes (the recipe's camera ranges), a val store, a DAgger round of $DAGGER driven by the shipped skill"
+$PIX --config $CFG gen --episodes "$EPISODES" --workers "$WORKERS" --out "$OUT/train.zarr" --resume
+$PIX gen --split val --seed 1 --episodes 300 --workers "$WORKERS" --out "$OUT/val.zarr" --resume
+$PIX --config $CFG gen --relabel-with pretrained --beta 0.3 --seed 4000 --episodes "$DAGGER" --workers "$WORKERS" \
+  --out "$OUT/dagger.zarr" --resume
+evaluate expert "$OUT/eval-500-expert.json"
+for v in $VARIANTS; do
+  step "$v: fine-tune the shipped weights $STEPS steps ($(lever "$v")), then evaluate on val (strict, $EVAL_EPISODES per level)"
+  # shellcheck disable=SC2046
+  train "$OUT/$v" $(lever "$v")
+  evaluate "$OUT/$v/best.safetensors" "$OUT/eval-500-$v.json"
+  $PYTHON scripts/stop-steps.py "$OUT/eval-500-$v.json" "$OUT/eval-500-expert.json" "$OUT/stop-steps-$v" >/dev/null
+done
+echo "done: $OUT/eval-500-*.json"
