@@ -59,3 +59,23 @@ def test_position_offsets_fit_each_episode_inside_max_steps_and_move_the_outputs
     torch.testing.assert_close(zero, same)
     torch.testing.assert_close(moved[0], zero[0])
     assert not torch.allclose(moved[1], zero[1])
+
+
+def test_position_offsets_train_on_padded_batches(stores, tiny_cfg):
+    """Episodes shorter than the batch's longest are padded; their offsets may push padding past max_steps."""
+    from pixnav_cli.config import with_overrides
+    from pixnav_cli.policy.augment import offset_positions
+    from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.train import forward_batch, policy_loss
+
+    cfg = with_overrides(tiny_cfg, **{"model.max_steps": 8, "model.runner.step_budget": 8})
+    ds = EpisodeDataset(stores[0], max_steps=8)
+    batch = collate_episodes([ds[i] for i in range(8)])
+    assert batch["valid"].sum(1).min() < batch["valid"].shape[1]  # some padding
+    torch.manual_seed(0)
+    model = PixNavPolicy(PixNavSizes.from_section(cfg.model))
+    for step in range(5):
+        b = offset_positions(batch, seed=0, step=step, max_steps=8)
+        loss, _ = policy_loss(forward_batch(model, b), b, cfg.train, 160, 120)
+        assert torch.isfinite(loss)

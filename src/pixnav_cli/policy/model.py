@@ -252,7 +252,8 @@ class GoalFusion(nn.Module):
         if self.use_fusion:
             obs = torch.cat([obs, goal.unsqueeze(1).expand(B, T, goal.size(-1))], dim=-1)
         if isinstance(t0, torch.Tensor):  # a first position per episode (train.position_offsets)
-            pos = t0.view(B, 1) + torch.arange(T, device=obs.device)  # (B, T)
+            # (B, T); an episode shorter than T is right-padded, and its padding may run past the last position
+            pos = (t0.view(B, 1) + torch.arange(T, device=obs.device)).clamp_(max=self.wpe.num_embeddings - 1)
         else:
             pos = torch.arange(t0, t0 + T, device=obs.device)
         x = obs + self.wpe(pos)
