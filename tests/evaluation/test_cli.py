@@ -80,7 +80,7 @@ def test_eval_runs_a_checkpoint_and_records_its_hash(runner, cli, tmp_path, tiny
 @pytest.mark.parametrize("args, message", [
     (["--policy", "no/such/ckpt"], "no checkpoint at"),
     (["--policy", "random", "--level", "2-4"], "--level 1-3"),
-    (["--policy", "random", "--protocol", "loose"], "eval.protocol"),
+    (["--policy", "random", "--protocol", "loose"], "unknown --protocol 'loose': use one of strict, pixnav-official"),  # the flag as typed
 ])
 def test_bad_arguments_are_one_red_line(runner, cli, args, message):
     result = runner.invoke(cli, ["eval", *args, "--episodes", "1"])
