@@ -74,7 +74,7 @@ def eval_cmd(
     ctx: typer.Context,
     policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
     task: str = typer.Option("pixelnav", "--task", help="pixelnav (pixel goals), objectnav (the hierarchical agent) or planner (room localization/clustering)"),
-    planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior or random (objectnav.planner); planner: geometric and/or llm, repeatable"),
+    planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior, random or frontier (objectnav.planner); planner: geometric and/or llm, repeatable"),
     perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
     split: Split = None,
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level (eval.episodes)"),
@@ -138,7 +138,7 @@ def task_flags(task: str, *, planner: list[str], perception: str | None, split: 
                              "planner__perception": perception}
     if task == "objectnav":
         if len(planner) > 1:
-            raise ConfigError("--task objectnav takes one --planner: llm, prior or random")
+            raise ConfigError("--task objectnav takes one --planner: llm, prior, random or frontier")
         flags.update(objectnav__planner=planner[0] if planner else None, objectnav__episodes=episodes,
                      objectnav__protocol=protocol, objectnav__max_steps=max_steps, objectnav__workers=workers,
                      objectnav__max_videos=max_videos, executor__kind=executor, executor__ray_address=ray_address)

@@ -45,10 +45,11 @@ class ObjectNavConfig(Section):
         description="View memory: an exploration goal this close to a place the robot already stood is withheld "
         "from the planner and it is asked again without that view, metres (0 turns the memory off)",
     )
-    planner: Literal["llm", "prior", "random"] = Field(
+    planner: Literal["llm", "prior", "random", "frontier"] = Field(
         "prior",
         description="llm: the LLM clusters rooms and plans; prior: object-room priors, no model; random: a random "
-        "view's floor when the target is not in sight (--planner)",
+        "view's floor when the target is not in sight; frontier: the nearest frontier of a depth occupancy map, "
+        "no model and no priors (--planner)",
     )
     episodes_file: str | None = Field(
         None, description="A habitat ObjectNav dataset ({split}.json.gz) to run instead of sampling episodes; needs "

@@ -32,7 +32,7 @@ from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.evaluation.metrics import path_length, spl
 from pixnav_cli.objectnav.goals import ObjectNavEpisode, Viewpoints
 from pixnav_cli.objectnav.rules import ObjectNavProtocol
-from pixnav_cli.planner.panorama import capture_panorama
+from pixnav_cli.planner.panorama import capture_panorama, view_camera
 from pixnav_cli.planner.pipeline import build_session, plan
 from pixnav_cli.planner.types import Panorama, PlanMemory, VisitedRoom
 from pixnav_cli.policy.interface import start_episode
@@ -155,7 +155,7 @@ def turning_panorama(run: EpisodeRunner):
         views.append(view.model_copy(update={"angle_deg": k * cfg.planner.view_spacing_deg}))
     house = run.world.house
     return Panorama(views=views, source="sim", pose=[float(start.x), float(start.y), float(start.yaw)],
-                    meta={"split": house.split, "index": house.index, "seed": house.seed})
+                    camera=view_camera(cfg.camera, start.pitch), meta={"split": house.split, "index": house.index, "seed": house.seed})
 
 
 def face_view(run: EpisodeRunner, from_angle_deg: float, to_angle_deg: float) -> int:
@@ -173,8 +173,8 @@ def face_view(run: EpisodeRunner, from_angle_deg: float, to_angle_deg: float) ->
 
 def planner_config(cfg: PixnavConfig):
     """The planner config the agent plans with: `planner.*` with the type of `objectnav.planner` (the
-    `random` planner runs with the `prior` planner's: its stages need no model beyond those)."""
-    kind = "prior" if cfg.objectnav.planner == "random" else cfg.objectnav.planner
+    `random` and `frontier` planners run with the `prior` planner's: their stages need no model beyond those)."""
+    kind = "prior" if cfg.objectnav.planner in ("random", "frontier") else cfg.objectnav.planner
     return cfg.planner.model_copy(update={"type": kind})
 
 

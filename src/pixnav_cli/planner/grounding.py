@@ -29,7 +29,7 @@ from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.planner.client import fit_image, png_data_url, user_message
 from pixnav_cli.planner.priors import canonical_object
 from pixnav_cli.planner.session import LLMSession
-from pixnav_cli.planner.types import Decision, GoalSource, Panorama, PixelGoal, View
+from pixnav_cli.planner.types import Decision, GoalSource, Panorama, PixelDecision, PixelGoal, View
 
 FLOOR_HEURISTIC = (0.5, 0.8)  # (x, y) as fractions of (W, H)
 
@@ -268,13 +268,16 @@ def resolve_grounding(cfg: PlannerConfig, source: str) -> Any:
 
 
 def ground(decision: Decision, panorama: Panorama, cfg: PlannerConfig, session: LLMSession) -> PixelGoal:
-    """Stage 5: the target's mask centre when in sight, else the centre of the chosen view's floor."""
+    """Stage 5: the target's mask centre when in sight, else the centre of the chosen view's floor (or the
+    pixel a `PixelDecision` placed)."""
     gcfg = resolve_grounding(cfg, panorama.source)
     grounder = GROUNDERS[gcfg.type](gcfg, cfg, session)
     if not 0 <= decision.view_id < len(panorama.views):
         raise LLMError(f"the plan chose view {decision.view_id} but the panorama has {len(panorama.views)} views")
     view = panorama.views[decision.view_id]
     hit, query = None, "floor"
+    if isinstance(decision, PixelDecision) and not decision.target_in_sight:  # the planner placed it (frontier)
+        hit = Hit(pixel=decision.pixel, source="frontier")
     if decision.target_in_sight:
         hit = grounder.locate(view, decision.goal)
         query = decision.goal if hit is not None else "floor"

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from pixnav_cli.errors import InputError
-from pixnav_cli.planner.types import Panorama, View, ViewTruth
+from pixnav_cli.planner.types import Panorama, View, ViewCamera, ViewTruth
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
@@ -68,6 +68,12 @@ def floor_mask(depth: Any, semantic: Any, camera: Any, pitch_rad: float = 0.0) -
     height, _, _ = floor_points(depth, camera, pitch_rad)
     near_far = (depth > camera.near_m) & (depth < camera.far_m * 0.99)
     return (semantic == 0) & near_far & (abs(height) < FLOOR_TOL_M + 0.01 * depth)
+
+
+def view_camera(camera: Any, pitch_rad: float) -> ViewCamera:
+    """A panorama's record of the simulator camera (`camera` section) at a pitch."""
+    return ViewCamera(height_m=camera.height_m, hfov_deg=camera.hfov_deg, pitch_rad=float(pitch_rad),
+                      near_m=camera.near_m, far_m=camera.far_m)
 
 
 def view_truth(house: Any, pose: Any, obs: Any, floor: Any, camera: Any, min_pixels: int = 20) -> tuple[ViewTruth, Any]:
@@ -126,6 +132,7 @@ def capture_panorama(world: Any, num_views: int = 6, spacing_deg: float = 60.0, 
         views=views,
         source="sim",
         pose=[float(start.x), float(start.y), float(start.yaw)],
+        camera=view_camera(camera, start.pitch),
         meta={"split": house.split, "index": house.index, "seed": house.seed},
     )
 
@@ -159,7 +166,8 @@ def panorama_to_json(pano: Panorama) -> dict[str, Any]:
             arr = getattr(v, name)
             d[name] = None if arr is None else _arr_to_b64(arr)
         views.append(d)
-    return {"source": pano.source, "pose": pano.pose, "meta": pano.meta, "views": views}
+    camera = pano.camera.model_dump() if pano.camera is not None else None
+    return {"source": pano.source, "pose": pano.pose, "camera": camera, "meta": pano.meta, "views": views}
 
 
 def panorama_from_json(data: dict[str, Any]) -> Panorama:
@@ -168,7 +176,8 @@ def panorama_from_json(data: dict[str, Any]) -> Panorama:
         arrays = {name: (_arr_from_b64(d[name]) if d.get(name) else None) for name in ARRAYS}
         truth = ViewTruth.model_validate(d["truth"]) if d.get("truth") else None
         views.append(View(angle_deg=d["angle_deg"], truth=truth, **arrays))
-    return Panorama(views=views, source=data["source"], pose=data.get("pose"), meta=data.get("meta", {}))
+    return Panorama(views=views, source=data["source"], pose=data.get("pose"), camera=data.get("camera"),
+                    meta=data.get("meta", {}))
 
 
 def sim_panorama(cfg: Any, pose: tuple[float, float, float] | None = None) -> Panorama:

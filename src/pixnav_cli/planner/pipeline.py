@@ -20,6 +20,7 @@ from pixnav_cli.planner.client import (
     no_endpoint_message,
     resolve_endpoint,
 )
+from pixnav_cli.planner.frontier import FrontierPlanner  # noqa: F401  (registers the 'frontier' planner)
 from pixnav_cli.planner.grounding import ground, resolve_grounding
 from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
 from pixnav_cli.planner.planners import PLANNERS

@@ -48,12 +48,23 @@ class View(BaseModel):
         return None if self.floor is None else float(self.floor.mean())
 
 
+class ViewCamera(BaseModel):
+    """The camera a panorama's views were taken with, where known (what turns its depth into 3-D points)."""
+
+    height_m: float = Field(description="Camera height above the floor, metres")
+    hfov_deg: float = Field(description="Horizontal field of view, degrees")
+    pitch_rad: float = Field(0.0, description="Camera pitch, radians (positive looks down)")
+    near_m: float = Field(0.05, description="Depth below this is no measurement, metres")
+    far_m: float = Field(20.0, description="Depth at (or near) this is no hit, metres")
+
+
 class Panorama(BaseModel):
     """Views taken by turning in place (or images given with their angles)."""
 
     views: list[View]
     source: Literal["images", "sim"] = "images"
     pose: list[float] | None = Field(None, description="(x, y, yaw_rad) of the robot when captured in the simulator")
+    camera: ViewCamera | None = Field(None, description="The camera, where known (the simulator's)")
     meta: dict[str, Any] = Field(default_factory=dict, description="Where the panorama came from (house, files)")
 
 
@@ -136,6 +147,13 @@ class Decision(BaseModel):
     reason: str = Field(description="short justification naming the evidence")
 
 
+class PixelDecision(Decision):
+    """A decision that places its own pixel (the frontier planner: the floor toward the chosen frontier);
+    grounding keeps it. Not part of the LLM's reply schema, which is `Decision`'s."""
+
+    pixel: tuple[int, int] = Field(description="(x, y) in the chosen view")
+
+
 class VisitedRoom(BaseModel):
     room_type: str
     step: int = 0
@@ -148,6 +166,8 @@ class PlanMemory(BaseModel):
     visited_rooms: list[VisitedRoom] = Field(default_factory=list)
     tried_goals: list[str] = Field(default_factory=list, description="goals chosen before that did not find the target")
     step: int = 0
+    occupancy: Any = Field(None, exclude=True, description="The frontier planner's occupancy map of the episode "
+                           "(planner/frontier.py); kept in memory, not written out")
 
     def visited_types(self) -> set[str]:
         return {normalize_name(r.room_type) for r in self.visited_rooms}
@@ -160,7 +180,7 @@ class PlanMemory(BaseModel):
         return "\n".join(lines)
 
 
-GoalSource = Literal["mask", "box", "point", "floor_mask", "floor_box", "floor_heuristic"]
+GoalSource = Literal["mask", "box", "point", "floor_mask", "floor_box", "floor_heuristic", "frontier"]
 
 
 class PixelGoal(BaseModel):

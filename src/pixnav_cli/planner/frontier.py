@@ -1,0 +1,285 @@
+"""The frontier planner (`objectnav.planner: frontier`): classical exploration, no model and no priors.
+
+Yamauchi's frontier exploration (1997) as a pixel-goal planner:
+1. every panorama's depth goes into one top-down occupancy map of the episode (`OccupancyMap`): floor
+   points are free, points at obstacle height are occupied, and each image column is a ray that is free
+   from the robot up to its nearest obstacle (a laser scan made from depth);
+2. frontiers are free cells next to unknown ones, grouped into connected pieces (`frontiers`);
+3. the nearest piece by path length through known free space wins; the pixel goal is the floor pixel of a
+   panorama view that lies farthest along the path to it (`FrontierPlanner`). A
+   frontier chosen once is given up afterwards (within TRIED_RADIUS_M), so the robot does not return to a
+   gap it cannot see through.
+The low-level policy walks there like to any plan. When perception sees the target, the planner goes to it
+by the `prior` planner's rule for a target in sight, so the two differ only in where they explore.
+
+The map lives in the episode's `PlanMemory` (`memory.occupancy`), in the frame of the panorama poses (the
+simulator's, or a robot's odometry). A panorama without depth or without its camera cannot be mapped: the
+planner says so.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from pixnav_cli.config.planner import PlannerConfig
+from pixnav_cli.errors import InputError
+from pixnav_cli.planner.panorama import FLOOR_TOL_M, floor_points
+from pixnav_cli.planner.planners import PriorPlanner, cluster_by_adjacency, register_planner
+from pixnav_cli.planner.priors import mentions
+from pixnav_cli.planner.session import LLMSession
+from pixnav_cli.planner.types import Decision, Panorama, PixelDecision, PlanMemory, RoomGraph, Summary, View
+
+UNKNOWN, FREE, OCCUPIED = 0, 1, 2
+#: map cell, metres; the map spans SIZE_M around the first panorama
+CELL_M = 0.1
+SIZE_M = 40.0
+#: heights above the floor that block the robot, metres (below: floor and clutter it can see over the edge
+#: of; above: the ceiling and what hangs from it)
+OBSTACLE_MIN_M, OBSTACLE_MAX_M = 0.1, 1.5
+#: the robot's own footprint is free wherever it stood, metres (radius)
+FOOTPRINT_M = 0.25
+#: frontier pieces smaller than this many cells are noise (a gap between two wall points)
+MIN_FRONTIER_CELLS = 4
+#: frontier cells this close to the robot (path length) are where it already is, metres
+MIN_FRONTIER_DISTANCE_M = 0.5
+#: a frontier cell this close to one chosen before is given up: what hides behind it (under a table, behind
+#: a chair) is not seen from where the robot can stand, metres
+TRIED_RADIUS_M = 1.0
+#: every Nth pixel of a view goes into the map (the rays use every column)
+PIXEL_STRIDE = 2
+
+
+def view_points(view: View, camera: Any, pose: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One view's depth as world points: (x, y, height) per pixel, each (H, W), in the panorama pose's frame."""
+    height, forward, right = floor_points(view.depth, camera, camera.pitch_rad)
+    yaw = pose[2] + math.radians(view.angle_deg)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return pose[0] + forward * cy + right * sy, pose[1] + forward * sy - right * cy, height
+
+
+def floor_of(view: View, height: np.ndarray, camera: Any) -> np.ndarray:
+    """The pixels whose 3-D point lies on the floor plane: what an RGB-D robot knows of its floor. (Not the
+    simulator's floor mask, which keeps only the floor of the view's main room.)"""
+    return valid_depth(view, camera) & (np.abs(height) < FLOOR_TOL_M + 0.01 * view.depth)
+
+
+def valid_depth(view: View, camera: Any) -> np.ndarray:
+    return (view.depth > camera.near_m) & (view.depth < camera.far_m * 0.99)
+
+
+class OccupancyMap:
+    """A top-down grid of UNKNOWN / FREE / OCCUPIED cells, CELL_M square, centred on `origin` (x, y)."""
+
+    def __init__(self, origin: tuple[float, float], cell_m: float = CELL_M, size_m: float = SIZE_M):
+        self.cell_m = cell_m
+        self.n = int(round(size_m / cell_m))
+        self.x0, self.y0 = origin[0] - size_m / 2, origin[1] - size_m / 2
+        self.grid = np.full((self.n, self.n), UNKNOWN, np.uint8)  # [row = y, col = x]
+        self.last_pose: list[float] | None = None  # the pose of the panorama integrated last
+        self.tried: list[np.ndarray] = []  # frontier cells chosen before, (x, y)
+
+    def cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, inside) of world points."""
+        c = np.floor((np.asarray(x) - self.x0) / self.cell_m).astype(int)
+        r = np.floor((np.asarray(y) - self.y0) / self.cell_m).astype(int)
+        inside = (r >= 0) & (r < self.n) & (c >= 0) & (c < self.n)
+        return r, c, inside
+
+    def centre(self, r: int, c: int) -> np.ndarray:
+        return np.array([self.x0 + (c + 0.5) * self.cell_m, self.y0 + (r + 0.5) * self.cell_m])
+
+    def mark(self, x: np.ndarray, y: np.ndarray, value: int, *, keep_occupied: bool = False) -> None:
+        r, c, inside = self.cells(x, y)
+        r, c = r[inside], c[inside]
+        if keep_occupied:
+            keep = self.grid[r, c] != OCCUPIED
+            r, c = r[keep], c[keep]
+        self.grid[r, c] = value
+
+    def integrate(self, panorama: Panorama) -> None:
+        """Add every view of a panorama (its depth, its camera, its pose) to the map. A panorama from the pose
+        integrated last is in the map already (the agent asks again with views withheld)."""
+        camera, pose = panorama.camera, panorama.pose
+        if pose is not None and pose == self.last_pose:
+            return
+        if camera is None or pose is None or any(v.depth is None for v in panorama.views):
+            raise InputError("the frontier planner maps depth: it needs panoramas with depth, the camera and the "
+                             "robot's pose (the simulator's, or an RGB-D robot's); use --planner prior for images")
+        for view in panorama.views:
+            x, y, h = view_points(view, camera, pose)
+            ok = valid_depth(view, camera)
+            floor = floor_of(view, h, camera)
+            blocked = ok & (h > OBSTACLE_MIN_M) & (h < OBSTACLE_MAX_M)
+            self._carve_rays(view, camera, pose, x, y, floor, blocked)
+            s = (slice(None, None, PIXEL_STRIDE), slice(None, None, PIXEL_STRIDE))
+            self.mark(x[s][floor[s]], y[s][floor[s]], FREE, keep_occupied=True)
+            self.mark(x[blocked], y[blocked], OCCUPIED)
+        self.mark(*self._disk(pose[0], pose[1], FOOTPRINT_M), FREE)
+        self.last_pose = list(pose)
+
+    def _carve_rays(self, view, camera, pose, x, y, floor, blocked) -> None:
+        """Each image column as a ray: free from the robot to the nearest obstacle point in that column (or
+        to its farthest floor point when the column shows no obstacle)."""
+        dist = np.hypot(x - pose[0], y - pose[1])
+        reach = np.where(blocked, dist, np.inf).min(axis=0)  # per column
+        floor_far = np.where(floor, dist, 0.0).max(axis=0)
+        reach = np.where(np.isfinite(reach), reach - self.cell_m, floor_far)
+        w = view.depth.shape[1]
+        f = (w / 2) / math.tan(math.radians(camera.hfov_deg) / 2)
+        bearing = pose[2] + math.radians(view.angle_deg) - np.arctan((np.arange(w) - (w - 1) / 2) / f)
+        steps = np.arange(0.0, float(reach.max(initial=0.0)), self.cell_m / 2)
+        if steps.size == 0:
+            return
+        along = steps[None, :] <= reach[:, None]  # (W, S)
+        rx = pose[0] + steps[None, :] * np.cos(bearing)[:, None]
+        ry = pose[1] + steps[None, :] * np.sin(bearing)[:, None]
+        self.mark(rx[along], ry[along], FREE, keep_occupied=True)
+
+    def _disk(self, x: float, y: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        g = np.arange(-radius, radius + 1e-9, self.cell_m / 2)
+        gx, gy = np.meshgrid(g, g)
+        inside = np.hypot(gx, gy) <= radius
+        return x + gx[inside], y + gy[inside]
+
+    def frontier_mask(self) -> np.ndarray:
+        """Free cells with an unknown 4-neighbour."""
+        unknown = self.grid == UNKNOWN
+        near = np.zeros_like(unknown)
+        near[1:, :] |= unknown[:-1, :]
+        near[:-1, :] |= unknown[1:, :]
+        near[:, 1:] |= unknown[:, :-1]
+        near[:, :-1] |= unknown[:, 1:]
+        return (self.grid == FREE) & near
+
+    def path_steps(self, start: tuple[float, float]) -> np.ndarray:
+        """Steps (8-connected, one per cell) from `start` to every free cell through free cells; -1 where
+        there is no such path. Breadth first."""
+        r, c, inside = self.cells(np.array([start[0]]), np.array([start[1]]))
+        steps = np.full(self.grid.shape, -1, np.int32)
+        if not inside[0]:
+            return steps
+        free = self.grid == FREE
+        r0, c0 = int(r[0]), int(c[0])
+        free[r0, c0] = True
+        steps[r0, c0] = 0
+        queue = deque([(r0, c0)])
+        while queue:
+            i, j = queue.popleft()
+            d = steps[i, j] + 1
+            for a in (i - 1, i, i + 1):
+                for b in (j - 1, j, j + 1):
+                    if 0 <= a < self.n and 0 <= b < self.n and free[a, b] and steps[a, b] < 0:
+                        steps[a, b] = d
+                        queue.append((a, b))
+        return steps
+
+
+def path_back(steps: np.ndarray, cell: tuple[int, int]) -> list[tuple[int, int]]:
+    """The cells from `cell` back to the start of `steps` (each one step nearer), `cell` first."""
+    path, (i, j) = [cell], cell
+    while steps[i, j] > 0:
+        i, j = next((a, b) for a in (i - 1, i, i + 1) for b in (j - 1, j, j + 1)
+                    if 0 <= a < steps.shape[0] and 0 <= b < steps.shape[1] and steps[a, b] == steps[i, j] - 1)
+        path.append((i, j))
+    return path
+
+
+def frontiers(occ: OccupancyMap, steps: np.ndarray) -> list[tuple[float, tuple[int, int], int]]:
+    """Reachable frontier pieces, nearest first: (path length m, its nearest cell (row, col), cells in it).
+    Cells within TRIED_RADIUS_M of a frontier chosen before are not frontiers any more."""
+    import cv2
+
+    mask = occ.frontier_mask()
+    if occ.tried:
+        rows, cols = np.nonzero(mask)
+        xy = np.stack([occ.x0 + (cols + 0.5) * occ.cell_m, occ.y0 + (rows + 0.5) * occ.cell_m], axis=1)
+        gap = np.min(np.linalg.norm(xy[:, None, :] - np.asarray(occ.tried)[None, :, :], axis=2), axis=1)
+        drop = gap < TRIED_RADIUS_M
+        mask[rows[drop], cols[drop]] = False
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    out = []
+    for k in range(1, count):
+        rows, cols = np.nonzero(labels == k)
+        if rows.size < MIN_FRONTIER_CELLS:
+            continue
+        d = steps[rows, cols].astype(float) * occ.cell_m
+        d = np.where((steps[rows, cols] < 0) | (d < MIN_FRONTIER_DISTANCE_M), np.inf, d)
+        best = int(np.argmin(d))
+        if np.isfinite(d[best]):
+            out.append((float(d[best]), (int(rows[best]), int(cols[best])), int(rows.size)))
+    return sorted(out, key=lambda t: t[0])
+
+
+def floor_cells(occ: OccupancyMap, panorama: Panorama) -> dict[tuple[int, int], tuple[int, tuple[int, int]]]:
+    """Map cells a view sees floor in: cell -> (view index, (x, y) pixel), the first view that sees it."""
+    seen: dict[tuple[int, int], tuple[int, tuple[int, int]]] = {}
+    for i, view in enumerate(panorama.views):
+        x, y, h = view_points(view, panorama.camera, panorama.pose)
+        v, u = np.nonzero(floor_of(view, h, panorama.camera))
+        r, c, inside = occ.cells(x[v, u], y[v, u])
+        for rr, cc, uu, vv in zip(r[inside], c[inside], u[inside], v[inside], strict=True):
+            seen.setdefault((int(rr), int(cc)), (i, (int(uu), int(vv))))
+    return seen
+
+
+def farthest_floor(panorama: Panorama) -> tuple[int, tuple[int, int], float]:
+    """With no frontier in reach: the view whose floor reaches farthest, and its farthest floor pixel."""
+    camera, pose, best = panorama.camera, panorama.pose, (0, (panorama.views[0].size[0] // 2, panorama.views[0].size[1] - 1), 0.0)
+    for i, view in enumerate(panorama.views):
+        x, y, h = view_points(view, camera, pose)
+        dist = np.where(floor_of(view, h, camera), np.hypot(x - pose[0], y - pose[1]), -1.0)
+        v, u = np.unravel_index(int(np.argmax(dist)), dist.shape)
+        if dist[v, u] > best[2]:
+            best = (i, (int(u), int(v)), float(dist[v, u]))
+    return best
+
+
+@register_planner("frontier")
+class FrontierPlanner:
+    """Nearest reachable frontier of the episode's occupancy map; a target in sight as the `prior` planner."""
+
+    def __init__(self, cfg: PlannerConfig, session: LLMSession, rng: np.random.Generator | None = None):
+        self.prior = PriorPlanner(cfg, session)
+        self.scores: dict[int, float] | None = None
+
+    def cluster(self, summary: Summary) -> RoomGraph:
+        return cluster_by_adjacency(summary)
+
+    def decide(self, target: str, summary: Summary, graph: RoomGraph, memory: PlanMemory,
+               panorama: Panorama | None = None) -> Decision:
+        if panorama is None:
+            raise InputError("the frontier planner needs the panorama itself, not only its records")
+        if memory.occupancy is None:
+            memory.occupancy = OccupancyMap(tuple((panorama.pose or [0.0, 0.0])[:2]))
+        occ = memory.occupancy
+        occ.integrate(panorama)
+        if any(mentions(v.objects, target) for v in summary.views):
+            decision = self.prior.decide(target, summary, graph, memory, panorama)
+            self.scores = self.prior.scores
+            return decision
+        pose = panorama.pose
+        steps = occ.path_steps((pose[0], pose[1]))
+        found = frontiers(occ, steps)
+        seen = floor_cells(occ, panorama) if found else {}
+        self.scores = None
+        for rank, (dist, cell, size) in enumerate(found):
+            path = path_back(steps, cell)
+            k = next((k for k, p in enumerate(path) if p in seen), None)
+            if k is None:  # no floor of these views on its path (the robot's blind spot below the camera)
+                continue
+            i, pixel = seen[path[k]]
+            occ.tried.append(occ.centre(*cell))
+            return PixelDecision(
+                view_id=summary.views[i].id, goal="floor", target_in_sight=False, pixel=pixel,
+                reason=f"no {target} in sight; the nearest reachable frontier with its path in view ({dist:.1f} m by "
+                f"known free space, {size} cells; {rank} nearer without): the floor at pixel {pixel} of view "
+                f"{summary.views[i].id}, {k * occ.cell_m:.1f} m short of it on the path (explore)")
+        i, pixel, reach = farthest_floor(panorama)
+        return PixelDecision(
+            view_id=summary.views[i].id, goal="floor", target_in_sight=False, pixel=pixel,
+            reason=f"no {target} in sight and no reachable frontier in these views ({len(found)} out of view): the "
+            f"farthest floor, {reach:.1f} m away in view {summary.views[i].id} (explore)")
