@@ -146,3 +146,22 @@ def test_llm_planner_on_a_simulated_panorama(runner, cli, server, tmp_path):
     assert '"room_type":"office"' in records and "tv_monitor" in records  # ground-truth records reach the LLM
     assert result["goal"]["source"] == "mask" and result["goal"]["view_id"] == 5
     assert result["templates"] == {"cluster": "cluster.v2", "plan": "plan.v1"}
+
+
+def test_plan_with_the_frontier_planner_in_the_simulator_and_on_images(runner, cli, server, tmp_path):
+    trace = tmp_path / "t.json"
+    args = ["plan", "--sim-seed", "7", "--split", "val", "--planner", "frontier", "--target", "bed", "--json", "--trace", str(trace)]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    result = json.loads(res.stdout)
+    assert result["planner"] == "frontier" and result["usage"] == []
+    assert result["goal"]["source"] in ("frontier", "mask") and "frontier" in result["decision"]["reason"] + result["goal"]["source"]
+    res = runner.invoke(cli, ["plan", "--replay", str(trace), "--json", "-q"])  # the trace keeps the camera it needs
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["goal"] == result["goal"]
+    img = tmp_path / "v.png"
+    cv2.imwrite(str(img), np.zeros((48, 64, 3), np.uint8))
+    res = runner.invoke(cli, ["plan", str(img), "--target", "bed", "--planner", "frontier", "--llm-url", server.url,
+                              "--llm-model", "test-model", "--no-cache"])
+    assert res.exit_code == 2 and "use --planner prior for images" in res.output and "Traceback" not in res.output
+    assert server.chat_requests == []  # refused before the VLM was asked anything

@@ -135,7 +135,7 @@ def plan_cmd(
     sim_seed: int = typer.Option(None, "--sim-seed", help="Capture the panorama in simulated house N (sets scene.seed)"),
     split: str = typer.Option(None, "--split", help="House split for --sim-seed: train, val or test (scene.split)"),
     pose: str = typer.Option(None, "--pose", help="Robot pose in the simulated house: x,y,yaw_deg (default: centre of the largest room)"),
-    planner: str = typer.Option(None, "--planner", help="llm or prior (planner.type); prior needs no model"),
+    planner: str = typer.Option(None, "--planner", help="llm, prior or frontier (planner.type); prior and frontier need no model"),
     perception: str = typer.Option(None, "--perception", help="vlm, sim or auto (planner.perception)"),
     grounding: str = typer.Option(None, "--grounding", help="vlm, http, sim or auto (planner.grounding.type)"),
     grounding_url: str = typer.Option(None, "--grounding-url", help="Detection service URL for --grounding http"),

@@ -104,8 +104,9 @@ GroundingConfig = Annotated[
 
 
 class PlannerConfig(Section):
-    type: Literal["llm", "prior"] = Field(
-        "llm", description="'llm' (an LLM clusters rooms and plans) or 'prior' (object-room priors + exploration bonus, no model)"
+    type: Literal["llm", "prior", "frontier"] = Field(
+        "llm", description="'llm' (an LLM clusters rooms and plans), 'prior' (object-room priors + exploration bonus, "
+        "no model) or 'frontier' (the nearest frontier of a depth occupancy map; needs depth, no model)"
     )
     perception: Literal["auto", "vlm", "sim"] = Field(
         "auto", description="'vlm' captions images, 'sim' renders ground-truth labels as captions, 'auto' picks by input"

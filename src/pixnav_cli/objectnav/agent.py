@@ -173,8 +173,8 @@ def face_view(run: EpisodeRunner, from_angle_deg: float, to_angle_deg: float) ->
 
 def planner_config(cfg: PixnavConfig):
     """The planner config the agent plans with: `planner.*` with the type of `objectnav.planner` (the
-    `random` and `frontier` planners run with the `prior` planner's: their stages need no model beyond those)."""
-    kind = "prior" if cfg.objectnav.planner in ("random", "frontier") else cfg.objectnav.planner
+    `random` planner runs with the `prior` planner's: its stages need no model beyond those)."""
+    kind = "prior" if cfg.objectnav.planner == "random" else cfg.objectnav.planner
     return cfg.planner.model_copy(update={"type": kind})
 
 

@@ -71,6 +71,13 @@ def valid_depth(view: View, camera: Any) -> np.ndarray:
     return (view.depth > camera.near_m) & (view.depth < camera.far_m * 0.99)
 
 
+def check_mappable(panorama: Panorama) -> None:
+    """Refuse a panorama the map cannot use (no depth, camera or pose), with the fix."""
+    if panorama.camera is None or panorama.pose is None or any(v.depth is None for v in panorama.views):
+        raise InputError("the frontier planner maps depth: it needs panoramas with depth, the camera and the "
+                         "robot's pose (the simulator's, or an RGB-D robot's); use --planner prior for images")
+
+
 class OccupancyMap:
     """A top-down grid of UNKNOWN / FREE / OCCUPIED cells, CELL_M square, centred on `origin` (x, y)."""
 
@@ -103,12 +110,10 @@ class OccupancyMap:
     def integrate(self, panorama: Panorama) -> None:
         """Add every view of a panorama (its depth, its camera, its pose) to the map. A panorama from the pose
         integrated last is in the map already (the agent asks again with views withheld)."""
+        check_mappable(panorama)
         camera, pose = panorama.camera, panorama.pose
-        if pose is not None and pose == self.last_pose:
+        if pose == self.last_pose:
             return
-        if camera is None or pose is None or any(v.depth is None for v in panorama.views):
-            raise InputError("the frontier planner maps depth: it needs panoramas with depth, the camera and the "
-                             "robot's pose (the simulator's, or an RGB-D robot's); use --planner prior for images")
         for view in panorama.views:
             x, y, h = view_points(view, camera, pose)
             ok = valid_depth(view, camera)
@@ -245,6 +250,10 @@ class FrontierPlanner:
     def __init__(self, cfg: PlannerConfig, session: LLMSession, rng: np.random.Generator | None = None):
         self.prior = PriorPlanner(cfg, session)
         self.scores: dict[int, float] | None = None
+
+    def check_panorama(self, panorama: Panorama) -> None:
+        """Before any stage runs (a VLM call costs money): can this panorama be mapped?"""
+        check_mappable(panorama)
 
     def cluster(self, summary: Summary) -> RoomGraph:
         return cluster_by_adjacency(summary)

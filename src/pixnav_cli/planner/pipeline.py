@@ -110,6 +110,8 @@ def plan(
     hook = on_stage or (lambda name, value: None)
     name = planner or cfg.type
     room_planner = PLANNERS[name](cfg, session, rng)
+    if hasattr(room_planner, "check_panorama"):  # a planner that needs more than images says so before any call
+        room_planner.check_panorama(panorama)
 
     captions = perceive(panorama, cfg, session)
     hook("perceive", captions)
