@@ -53,7 +53,7 @@ class ViewCamera(BaseModel):
 
     height_m: float = Field(description="Camera height above the floor, metres")
     hfov_deg: float = Field(description="Horizontal field of view, degrees")
-    pitch_rad: float = Field(0.0, description="Camera pitch, radians (positive looks down)")
+    pitch_rad: float = Field(0.0, description="Camera pitch, radians (positive looks up)")
     near_m: float = Field(0.05, description="Depth below this is no measurement, metres")
     far_m: float = Field(20.0, description="Depth at (or near) this is no hit, metres")
 
