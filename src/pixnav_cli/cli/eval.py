@@ -75,7 +75,7 @@ def eval_cmd(
     policy: str = typer.Option("pretrained", "--policy", "-p", help=POLICY_HELP + " (--task objectnav: the low-level policy)"),
     task: str = typer.Option("pixelnav", "--task", help="pixelnav (pixel goals), objectnav (the hierarchical agent) or planner (room localization/clustering)"),
     planner: list[str] = typer.Option([], "--planner", help="objectnav: llm, prior, random or frontier (objectnav.planner); planner: geometric and/or llm, repeatable"),
-    perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm or sim (planner.perception)"),
+    perception: str | None = typer.Option(None, "--perception", help="objectnav/planner: vlm, sim or learned (planner.perception)"),
     split: Split = None,
     episodes: int | None = typer.Option(None, "--episodes", "-n", help="Episodes per level (eval.episodes)"),
     report: Path | None = typer.Option(None, "--report", "-o", help="Write the results JSON here"),

@@ -136,8 +136,8 @@ def plan_cmd(
     split: str = typer.Option(None, "--split", help="House split for --sim-seed: train, val or test (scene.split)"),
     pose: str = typer.Option(None, "--pose", help="Robot pose in the simulated house: x,y,yaw_deg (default: centre of the largest room)"),
     planner: str = typer.Option(None, "--planner", help="llm, prior or frontier (planner.type); prior and frontier need no model"),
-    perception: str = typer.Option(None, "--perception", help="vlm, sim or auto (planner.perception)"),
-    grounding: str = typer.Option(None, "--grounding", help="vlm, http, sim or auto (planner.grounding.type)"),
+    perception: str = typer.Option(None, "--perception", help="vlm, sim, learned or auto (planner.perception; auto: sim in the simulator, vlm for images, learned for images with no server)"),
+    grounding: str = typer.Option(None, "--grounding", help="vlm, http, sim, learned or auto (planner.grounding.type)"),
     grounding_url: str = typer.Option(None, "--grounding-url", help="Detection service URL for --grounding http"),
     llm_url: str = typer.Option(None, "--llm-url", help="OpenAI-compatible base URL up to /v1 (planner.llm.base_url)"),
     llm_model: str = typer.Option(None, "--llm-model", help="Model for summarize/cluster/plan (planner.llm.model)"),
@@ -167,7 +167,12 @@ def plan_cmd(
             planner__grounding=_grounding(grounding, grounding_url), planner__llm__base_url=llm_url,
             planner__llm__model=llm_model, planner__vlm__model=vlm_model, planner__cache=False if no_cache else None,
         )
-        note = pipeline.check_target(target, cfg.planner, "images" if images else "sim")
+        source = "images" if sim_seed is None else "sim"
+        pcfg, fallback = pipeline.offline_fallback(cfg.planner, source, keep_type=planner is not None)
+        if fallback:
+            console.print(f"note: {fallback}", highlight=False)
+            cfg = cfg.model_copy(update={"planner": pcfg})
+        note = pipeline.check_target(target, cfg.planner, source)
         if note:
             console.print(f"note: {note}", highlight=False)
         panorama = _panorama(cfg, sim_seed, xyyaw, images, angles)

@@ -93,12 +93,17 @@ class SimGroundingConfig(Section):
     min_pixels: int = Field(20, ge=1, description="An object needs this many visible pixels to count as seen")
 
 
+class LearnedGroundingConfig(Section):
+    type: Literal["learned"] = Field("learned", description="The learned segmenter's masks (planner.segmenter)")
+
+
 class AutoGroundingConfig(Section):
-    type: Literal["auto"] = Field("auto", description="'sim' for simulator panoramas, 'vlm' for camera images")
+    type: Literal["auto"] = Field("auto", description="'learned' with learned perception, else 'sim' for simulator "
+                                  "panoramas and 'vlm' for camera images")
 
 
 GroundingConfig = Annotated[
-    VlmGroundingConfig | HttpGroundingConfig | SimGroundingConfig | AutoGroundingConfig,
+    VlmGroundingConfig | HttpGroundingConfig | SimGroundingConfig | LearnedGroundingConfig | AutoGroundingConfig,
     Field(discriminator="type"),
 ]
 
@@ -108,12 +113,20 @@ class PlannerConfig(Section):
         "llm", description="'llm' (an LLM clusters rooms and plans), 'prior' (object-room priors + exploration bonus, "
         "no model) or 'frontier' (the nearest frontier of a depth occupancy map; needs depth, no model)"
     )
-    perception: Literal["auto", "vlm", "sim"] = Field(
-        "auto", description="'vlm' captions images, 'sim' renders ground-truth labels as captions, 'auto' picks by input"
+    perception: Literal["auto", "vlm", "sim", "learned"] = Field(
+        "auto", description="'vlm' captions images, 'sim' renders ground-truth labels as captions, 'learned' lists what "
+        "the shipped segmenter sees (no server), 'auto' picks by input (sim for simulator panoramas, vlm for images)"
     )
     grounding: GroundingConfig = Field(
         default_factory=AutoGroundingConfig,
-        description="Turns the chosen object into a pixel: {type: vlm} | {type: http, url: ...} | {type: sim} | {type: auto}",
+        description="Turns the chosen object into a pixel: {type: vlm} | {type: http, url: ...} | {type: sim} | "
+        "{type: learned} | {type: auto}",
+    )
+    segmenter: str = Field("", description="The learned perception's checkpoint (a .safetensors file from `make "
+                           "perception`); empty uses the shipped assets/perception.safetensors")
+    learned_min_pixels: int = Field(
+        150, ge=1, description="Learned perception: a category needs this many pixels (at 160x120; scaled with the "
+        "image) to count as seen in a view"
     )
     llm: EndpointConfig = Field(default_factory=EndpointConfig, description="The text LLM (summarize, cluster, plan)")
     vlm: VlmEndpointConfig = Field(

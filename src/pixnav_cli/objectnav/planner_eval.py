@@ -37,12 +37,13 @@ from pixnav_cli.errors import LLMError
 from pixnav_cli.evaluation.harness import EpisodeTask, EvalProgress, evaluate_task, report_header
 from pixnav_cli.evaluation.metrics import wilson_interval
 from pixnav_cli.objectnav.goals import HouseCache
-from pixnav_cli.planner.panorama import capture_panorama, floor_points
+from pixnav_cli.planner.panorama import capture_panorama
 from pixnav_cli.planner.perception import perceive, resolve_perception, summarize
 from pixnav_cli.planner.pipeline import build_session
 from pixnav_cli.planner.planners import LLMPlanner, PriorPlanner
 from pixnav_cli.planner.priors import canonical_room
 from pixnav_cli.sim.camera import AgentPose
+from pixnav_cli.sim.floor import floor_points
 
 REPORT_FORMAT = "pixnav-planner-eval"
 REPORT_VERSION = 1

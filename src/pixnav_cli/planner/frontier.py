@@ -27,11 +27,11 @@ import numpy as np
 
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.errors import InputError
-from pixnav_cli.planner.panorama import FLOOR_TOL_M, floor_points
 from pixnav_cli.planner.planners import PriorPlanner, cluster_by_adjacency, register_planner
 from pixnav_cli.planner.priors import mentions
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Decision, Panorama, PixelDecision, PlanMemory, RoomGraph, Summary, View
+from pixnav_cli.sim.floor import FLOOR_TOL_M, floor_points
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 #: map cell, metres; the map spans SIZE_M around the first panorama

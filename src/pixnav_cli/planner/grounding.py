@@ -5,6 +5,7 @@ chosen view (the paper found this works best). Backends behind `Grounder`, chose
 - `sim`: ground-truth instance masks; floor from depth + labels (structure pixels at floor height).
 - `vlm`: the VLM returns a box as JSON (prompt `ground`); the floor is asked for as a box too.
 - `http`: an external detection/segmentation service (contract in docs/planner.md).
+- `learned`: the shipped segmenter's masks (`segmentation.model`), target class and floor class; RGB only.
 Where a view carries a floor mask (simulator, or any RGB-D view) every backend uses it for the floor; for a
 plain image whose floor cannot be found the pixel falls back to the bottom-centre heuristic
 (x = W/2, y = 0.8 H), and says so in `PixelGoal.source`.
@@ -21,12 +22,14 @@ from pydantic import BaseModel, Field
 
 from pixnav_cli.config.planner import (
     HttpGroundingConfig,
+    LearnedGroundingConfig,
     PlannerConfig,
     SimGroundingConfig,
     VlmGroundingConfig,
 )
 from pixnav_cli.errors import InputError, LLMError
 from pixnav_cli.planner.client import fit_image, png_data_url, user_message
+from pixnav_cli.planner.perception import learned_min_pixels, resolve_perception
 from pixnav_cli.planner.priors import canonical_object
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Decision, GoalSource, Panorama, PixelDecision, PixelGoal, View
@@ -127,6 +130,43 @@ class SimGrounder:
 
     def floor(self, view: View) -> Hit | None:
         return floor_from_mask(view)
+
+
+@register_grounder("learned")
+class LearnedGrounder:
+    """The learned segmenter's masks: the target's largest region, and the floor class for the floor. RGB
+    only, so it works on camera images as on simulator views."""
+
+    name = "learned"
+
+    def __init__(self, gcfg: Any, cfg: PlannerConfig, session: LLMSession):
+        from pixnav_cli.segmentation.model import load_segmenter
+
+        self.cfg, self.segmenter = cfg, load_segmenter(cfg.segmenter)
+
+    def _hit(self, view: View, class_id: int, source: GoalSource, min_pixels: int) -> Hit | None:
+        import numpy as np
+
+        mask = self.segmenter.labels(view.rgb) == class_id
+        found = mask_centre(mask)
+        if found is None or found[1] < min_pixels:
+            return None
+        ys, xs = np.nonzero(mask)
+        return Hit(pixel=found[0], source=source, box=[float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max())],
+                   mask_pixels=found[1])
+
+    def locate(self, view: View, query: str) -> Hit | None:
+        from pixnav_cli.sim.semantics import CATEGORIES, category_id
+
+        want = canonical_object(query)
+        if want not in CATEGORIES:
+            return None
+        return self._hit(view, category_id(want), "mask", learned_min_pixels(self.cfg, view.rgb.shape))
+
+    def floor(self, view: View) -> Hit | None:
+        from pixnav_cli.segmentation.frames import FLOOR_CLASS
+
+        return self._hit(view, FLOOR_CLASS, "floor_mask", 1)
 
 
 class BoxReply(BaseModel):
@@ -261,9 +301,12 @@ class HttpGrounder:
 
 
 def resolve_grounding(cfg: PlannerConfig, source: str) -> Any:
-    """The grounding config used for a panorama from `source` ('auto' becomes sim for simulator panoramas, else vlm)."""
+    """The grounding config used for a panorama from `source`: 'auto' becomes learned with learned perception
+    (no oracle anywhere), else sim for simulator panoramas and vlm for images."""
     if cfg.grounding.type != "auto":
         return cfg.grounding
+    if resolve_perception(cfg, source) == "learned":
+        return LearnedGroundingConfig()
     return SimGroundingConfig() if source == "sim" else VlmGroundingConfig()
 
 

@@ -15,11 +15,9 @@ from typing import Any
 from pixnav_cli.errors import InputError
 from pixnav_cli.planner.types import Panorama, View, ViewCamera, ViewTruth
 from pixnav_cli.sim.camera import AgentPose
+from pixnav_cli.sim.floor import floor_mask, floor_points
 from pixnav_cli.sim.scenes import load_scene
 from pixnav_cli.sim.world import World
-
-#: a structure pixel whose 3-D point is this close to z = 0 is floor, metres (plus 1% of its depth)
-FLOOR_TOL_M = 0.03
 
 
 def load_image(path: str | Path) -> Any:
@@ -45,29 +43,6 @@ def images_panorama(paths: list[str | Path], angles_deg: list[float] | None = No
         raise InputError(f"--angles gives {len(angles_deg)} angles for {len(paths)} images: give one per image")
     views = [View(angle_deg=float(a), rgb=load_image(p)) for p, a in zip(paths, angles_deg, strict=True)]
     return Panorama(views=views, source="images", meta={"files": [str(p) for p in paths]})
-
-
-def floor_points(depth: Any, camera: Any, pitch_rad: float) -> tuple[Any, Any, Any]:
-    """Per pixel: height above the floor, forward and rightward offsets from the camera, metres (all (H, W))."""
-    import numpy as np
-
-    h, w = depth.shape
-    f = (w / 2) / math.tan(math.radians(camera.hfov_deg) / 2)
-    u = np.arange(w, dtype=np.float32)[None, :] - (w - 1) / 2
-    v = np.arange(h, dtype=np.float32)[:, None] - (h - 1) / 2
-    y_down = v * depth / f  # camera frame, y down
-    x_right = u * depth / f
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    height = camera.height_m + depth * sp - y_down * cp
-    forward = depth * cp + y_down * sp
-    return height, forward, np.broadcast_to(x_right, depth.shape)
-
-
-def floor_mask(depth: Any, semantic: Any, camera: Any, pitch_rad: float = 0.0) -> Any:
-    """Structure pixels (semantic 0) whose 3-D point lies on the floor plane: the walkable region in view."""
-    height, _, _ = floor_points(depth, camera, pitch_rad)
-    near_far = (depth > camera.near_m) & (depth < camera.far_m * 0.99)
-    return (semantic == 0) & near_far & (abs(height) < FLOOR_TOL_M + 0.01 * depth)
 
 
 def view_camera(camera: Any, pitch_rad: float) -> ViewCamera:

@@ -1,18 +1,19 @@
 """Stages 1 and 2: perceive each view (VLM captions or simulator ground truth) and summarize into records.
 
-Perceivers sit behind `Perceiver` and a registry keyed by `planner.perception` (`vlm` | `sim`).
+Perceivers sit behind `Perceiver` and a registry keyed by `planner.perception` (`vlm` | `sim` | `learned`).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from typing import Protocol
 
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.errors import InputError
 from pixnav_cli.planner.client import fit_image, user_message
-from pixnav_cli.planner.priors import ROOM_TYPES
+from pixnav_cli.planner.priors import ROOM_TYPES, UNKNOWN_ROOM, room_prior
 from pixnav_cli.planner.schemas import summary_schema
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Caption, Panorama, Summary, View, ViewRecord
@@ -87,6 +88,46 @@ class SimPerceiver:
         )
 
 
+def infer_room(objects: list[str]) -> str:
+    """The room type that best explains the objects in view, by the commonsense table the `prior` planner
+    uses (the product of P(object | room)); 'unknown' when nothing is in view."""
+    if not objects:
+        return UNKNOWN_ROOM
+    return max(ROOM_TYPES, key=lambda r: sum(math.log(room_prior(o, r)) for o in objects))
+
+
+@register_perceiver("learned")
+class LearnedPerceiver:
+    """What the shipped segmenter (`planner.segmenter`) labels in each view: the categories covering at least
+    `planner.learned_min_pixels`, and the room type they point to (`infer_room`). No server, RGB only."""
+
+    def __init__(self, cfg: PlannerConfig, session: LLMSession):
+        from pixnav_cli.segmentation.model import load_segmenter
+
+        self.cfg, self.segmenter = cfg, load_segmenter(cfg.segmenter)
+
+    def caption(self, view_id: int, view: View) -> Caption:
+        import numpy as np
+
+        from pixnav_cli.sim.semantics import CATEGORIES
+
+        label = self.segmenter.labels(view.rgb)
+        need = learned_min_pixels(self.cfg, label.shape)
+        counts = np.bincount(label.ravel(), minlength=len(CATEGORIES) + 2)
+        seen = sorted((i for i in range(1, len(CATEGORIES) + 1) if counts[i] >= need), key=lambda i: -counts[i])
+        objects = [CATEGORIES[i - 1] for i in seen][: self.cfg.max_objects]
+        room = infer_room(objects)
+        lines = [f"{o.replace('_', ' ')} ({counts[i]} px)" for o, i in zip(objects, seen, strict=False)]
+        return Caption(view_id=view_id, angle_deg=view.angle_deg, room=f"By its objects, a {room.replace('_', ' ')}.",
+                       objects="\n".join(lines) or "nothing but walls and floor", source="learned",
+                       record=ViewRecord(id=view_id, angle_deg=view.angle_deg, room_type=room, objects=sorted(set(objects))))
+
+
+def learned_min_pixels(cfg: PlannerConfig, shape: tuple[int, ...]) -> int:
+    """`planner.learned_min_pixels` (given at 160x120) for an image of `shape`."""
+    return max(1, round(cfg.learned_min_pixels * shape[0] * shape[1] / (160 * 120)))
+
+
 def resolve_perception(cfg: PlannerConfig, source: str) -> str:
     """The perceiver used for a panorama from `source` ('auto' becomes sim for simulator panoramas, else vlm)."""
     if cfg.perception != "auto":
@@ -124,6 +165,8 @@ def summarize(captions: list[Caption], panorama: Panorama, cfg: PlannerConfig, s
     Ground-truth captions are summarized exactly from the labels; VLM captions by the LLM (validated,
     and repaired on a malformed reply).
     """
+    if captions and all(c.record is not None for c in captions):  # learned perception knows its records
+        return Summary(views=[c.record for c in captions])
     if captions and all(c.source == "sim" for c in captions):
         return Summary(
             views=[

@@ -47,6 +47,30 @@ def roles_needed(cfg: PlannerConfig, source: str) -> set[str]:
     return roles
 
 
+def offline_fallback(cfg: PlannerConfig, source: str, keep_type: bool = False) -> tuple[PlannerConfig, str | None]:
+    """What runs where no server is configured. Camera images with `perception: auto` and no VLM: the learned
+    perception (the shipped segmenter, or `planner.segmenter`). The `llm` planner with no LLM: the `prior`
+    planner (unless `keep_type`: the planner was asked for by name). Returns the config to run and the one
+    line that says what changed (None when nothing did)."""
+    from pixnav_cli.segmentation.model import segmenter_path
+
+    def configured(role: str) -> bool:
+        ep = resolve_endpoint(cfg, role)
+        return bool(ep.base_url and ep.model)
+
+    update: dict[str, Any] = {}
+    if source == "images" and cfg.perception == "auto" and not configured("vlm") and segmenter_path(cfg.segmenter).is_file():
+        update["perception"] = "learned"
+    if cfg.type == "llm" and not keep_type and not configured("llm") and (source == "sim" or update):
+        update["type"] = "prior"
+    if not update:
+        return cfg, None
+    used = [w for k, w in (("perception", "learned perception (a segmenter trained on our simulated houses, "
+                                          "docs/perception.md)"), ("type", "the prior planner")) if k in update]
+    note = f"no model server configured: {' and '.join(used)}; set planner.llm (and planner.vlm) for the model pipeline"
+    return cfg.model_copy(update=update), note
+
+
 def check_endpoints(cfg: PlannerConfig, source: str) -> None:
     """Fail before any work (such as building a house) if a needed endpoint is not configured."""
     for role in sorted(roles_needed(cfg, source)):
@@ -65,7 +89,9 @@ def check_target(target: str, cfg: PlannerConfig, source: str) -> str | None:
     if name in CATEGORIES:
         return None
     fixed = [what for what, used in (("sim perception", resolve_perception(cfg, source) == "sim"),
+                                     ("learned perception", resolve_perception(cfg, source) == "learned"),
                                      ("sim grounding", resolve_grounding(cfg, source).type == "sim"),
+                                     ("learned grounding", resolve_grounding(cfg, source).type == "learned"),
                                      ("the prior planner", cfg.type == "prior")) if used]
     if fixed:
         raise InputError(f"unknown target '{target}': {' and '.join(fixed)} know only {', '.join(CATEGORIES)}; "

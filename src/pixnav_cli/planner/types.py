@@ -68,16 +68,6 @@ class Panorama(BaseModel):
     meta: dict[str, Any] = Field(default_factory=dict, description="Where the panorama came from (house, files)")
 
 
-class Caption(BaseModel):
-    """Stage 1 output for one view: the answers to the paper's two VLM queries."""
-
-    view_id: int
-    angle_deg: float
-    room: str = Field(description="Answer to the room-type query")
-    objects: str = Field(description="Answer to the objects-with-details query")
-    source: Literal["vlm", "sim"] = "vlm"
-
-
 class ViewRecord(BaseModel):
     """Stage 2 output for one view."""
 
@@ -90,6 +80,18 @@ class ViewRecord(BaseModel):
     @classmethod
     def _norm_objects(cls, v: list[str]) -> list[str]:
         return [normalize_name(o) for o in v if normalize_name(o)]
+
+
+class Caption(BaseModel):
+    """Stage 1 output for one view: the answers to the paper's two VLM queries."""
+
+    view_id: int
+    angle_deg: float
+    room: str = Field(description="Answer to the room-type query")
+    objects: str = Field(description="Answer to the objects-with-details query")
+    source: Literal["vlm", "sim", "learned"] = "vlm"
+    record: ViewRecord | None = Field(None, description="The view's record, where the perceiver knows it exactly "
+                                      "(learned perception: what its segmenter labelled)")
 
 
 class Summary(BaseModel):

@@ -1,0 +1,50 @@
+#!/usr/bin/env python
+"""Build the learned perception (`make perception`): frames from train, val and test houses, then training.
+
+    scripts/perception.py [OUT]          # default perception-out/
+Resumable: rerun it and finished stages are skipped, a killed stage goes on where it stopped (frame
+shards, training checkpoints). One thread per process. At the end OUT/test-report.json scores
+OUT/train/best.safetensors on the test frames (never used to choose anything).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from pixnav_cli.config import load_config  # noqa: E402
+from pixnav_cli.segmentation.frames import load_frame_set, render_frame_set  # noqa: E402
+from pixnav_cli.segmentation.model import read_segmenter  # noqa: E402
+from pixnav_cli.segmentation.train import score, train_segmenter  # noqa: E402
+
+TRAIN_FRAMES = int(os.environ.get("PERCEPTION_TRAIN_FRAMES", 12000))
+VAL_FRAMES = int(os.environ.get("PERCEPTION_VAL_FRAMES", 800))
+TEST_FRAMES = int(os.environ.get("PERCEPTION_TEST_FRAMES", 2000))
+STEPS = int(os.environ.get("PERCEPTION_STEPS", 4000))
+
+
+def main(out: Path) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    cfg = load_config()
+    for split, frames, houses in (("train", TRAIN_FRAMES, cfg.gen.houses), ("val", VAL_FRAMES, 50), ("test", TEST_FRAMES, 50)):
+        print(f"== frames: {split}, {frames} from {houses} houses", flush=True)
+        render_frame_set(cfg, out / f"frames-{split}", split, frames, houses,
+                         progress=lambda k, n: print(f"  shard {k}/{n}", flush=True))
+    print(f"== train: {STEPS} steps", flush=True)
+    best = train_segmenter(out / "frames-train", out / "frames-val", out / "train", steps=STEPS, log=lambda s: print(s, flush=True))
+    model, meta = read_segmenter(best)
+    rgb, label, fmeta = load_frame_set(out / "frames-test")
+    report = {"segmenter": str(best), "trained": {k: v for k, v in meta.items() if k != "val"}, "best_val": meta["val"],
+              "test_frames": len(rgb), "test_split": fmeta["split"], "test": score(model, rgb, label)}
+    (out / "test-report.json").write_text(json.dumps(report, indent=1))
+    print(json.dumps({"test_miou_objectnav": report["test"]["miou_objectnav"]}), flush=True)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "perception-out"))

@@ -1,0 +1,151 @@
+"""`SegNet`: a small U-Net that labels every pixel of an RGB frame with one of `CLASSES`, and `Segmenter`,
+which loads a checkpoint and labels images of any size.
+
+    rgb (B, 3, H, W) -> enc 1/2, 1/4, 1/8, 1/16 -> dec with skips -> logits (B, C, H, W)
+
+Trained on our houses' labels (`frames`): procedural geometry and textures, not photographs.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from pixnav_cli.errors import InputError
+from pixnav_cli.segmentation.frames import FLOOR_CLASS
+from pixnav_cli.sim.semantics import CATEGORIES
+
+#: class id -> name: 0 the rest of the structure (walls, ceiling), 1-16 the object categories, 17 the floor
+CLASSES: tuple[str, ...] = ("structure", *CATEGORIES, "floor")
+assert CLASSES[FLOOR_CLASS] == "floor"
+FORMAT = "pixnav-segmenter"
+#: the network's input size (width, height): frames are resized to it, its logits back to the frame's size
+#: (half the camera's 160x120: a training step costs a quarter, measured 0.7 s for 16 frames on one core)
+INPUT_SIZE = (80, 60)
+
+
+def block(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True),
+                         nn.Conv2d(cout, cout, 3, 1, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class SegNet(nn.Module):
+    def __init__(self, width: int = 16, classes: int = len(CLASSES)):
+        super().__init__()
+        c = [width, width * 2, width * 4, width * 6]
+        self.stem = block(3, c[0], 2)  # 1/2
+        self.enc = nn.ModuleList([block(c[0], c[1], 2), block(c[1], c[2], 2), block(c[2], c[3], 2)])  # 1/4, 1/8, 1/16
+        self.dec = nn.ModuleList([block(c[3] + c[2], c[2]), block(c[2] + c[1], c[1]), block(c[1] + c[0], c[0])])
+        self.head = nn.Conv2d(c[0], classes, 1)
+        self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1) * 255)
+        self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1) * 255)
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        """rgb (B, 3, H, W) float in 0-255 -> logits (B, C, H, W)."""
+        x = (rgb - self.mean) / self.std
+        skips = [self.stem(x)]
+        for enc in self.enc:
+            skips.append(enc(skips[-1]))
+        y = skips.pop()
+        for dec in self.dec:
+            skip = skips.pop()
+            y = dec(torch.cat([F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False), skip], 1))
+        return F.interpolate(self.head(y), size=rgb.shape[-2:], mode="bilinear", align_corners=False)
+
+
+@torch.no_grad()
+def predict(model: SegNet, rgb: np.ndarray) -> np.ndarray:
+    """(N, H, W, 3) uint8 -> (N, H, W) uint8 class ids at the frames' own size (logits resized, then argmax)."""
+    logits = model(to_input(rgb))
+    logits = F.interpolate(logits, size=rgb.shape[1:3], mode="bilinear", align_corners=False)
+    return logits.argmax(1).to(torch.uint8).numpy()
+
+
+def to_input(rgb: np.ndarray) -> torch.Tensor:
+    """(N, H, W, 3) uint8 -> (N, 3, h, w) float at INPUT_SIZE."""
+    import cv2
+
+    if rgb.shape[2:0:-1] != INPUT_SIZE:
+        rgb = np.stack([cv2.resize(im, INPUT_SIZE, interpolation=cv2.INTER_AREA) for im in rgb])
+    return torch.from_numpy(np.ascontiguousarray(rgb)).permute(0, 3, 1, 2).float()
+
+
+def to_target(label: np.ndarray) -> torch.Tensor:
+    """(N, H, W) uint8 classes -> (N, h, w) long at INPUT_SIZE (nearest)."""
+    import cv2
+
+    if label.shape[2:0:-1] != INPUT_SIZE:
+        label = np.stack([cv2.resize(im, INPUT_SIZE, interpolation=cv2.INTER_NEAREST) for im in label])
+    return torch.from_numpy(label.astype(np.int64))
+
+
+def save_segmenter(path: str | Path, model: SegNet, meta: dict) -> Path:
+    from safetensors.torch import save_file
+
+    from pixnav_cli.interrupts import replace_atomically
+
+    tensors = {k: v.detach().contiguous() for k, v in model.state_dict().items()}
+    header = {"format": FORMAT, "classes": json.dumps(CLASSES), "width": str(model.stem[0].out_channels),
+              "input_size": json.dumps(INPUT_SIZE), "meta": json.dumps(meta)}
+    return replace_atomically(path, lambda tmp: save_file(tensors, str(tmp), metadata=header), f"segmenter {path}")
+
+
+def read_segmenter(path: str | Path) -> tuple[SegNet, dict]:
+    """A checkpoint written by `save_segmenter` (refused with the fix when it is not one)."""
+    from safetensors import SafetensorError, safe_open
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"no segmenter at {path}: build one with `make perception`, or give its path")
+    try:
+        with safe_open(str(path), "pt") as f:
+            header = f.metadata() or {}
+            state = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no __iter__)
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise InputError(f"{path} is not a readable safetensors file ({exc}): rebuild it with `make perception`") from None
+    if header.get("format") != FORMAT or json.loads(header.get("classes", "[]")) != list(CLASSES):
+        raise InputError(f"{path} is not a pixnav segmenter for these {len(CLASSES)} classes: rebuild it with `make perception`")
+    model = SegNet(width=int(header["width"]))
+    model.load_state_dict(state)
+    return model.eval(), json.loads(header.get("meta", "{}"))
+
+
+class Segmenter:
+    """Labels RGB images with a trained `SegNet`."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.model, self.meta = read_segmenter(path)
+
+    def labels(self, rgb: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8 -> (H, W) uint8 class ids at the image's own size."""
+        return predict(self.model, rgb[None])[0]
+
+
+#: the shipped segmenter (`make perception` builds it; docs/perception.md is its model card)
+SHIPPED = Path(__file__).resolve().parents[1] / "assets" / "perception.safetensors"
+
+
+def segmenter_path(configured: str = "") -> Path:
+    """`planner.segmenter`, or the shipped file when it is empty."""
+    return Path(configured).expanduser() if configured else SHIPPED
+
+
+_LOADED: dict[Path, Segmenter] = {}
+
+
+def load_segmenter(configured: str = "") -> Segmenter:
+    """The segmenter of `planner.segmenter` (the shipped one when empty), loaded once per process."""
+    path = segmenter_path(configured).resolve()
+    if path not in _LOADED:
+        if not path.is_file():
+            where = "this install lacks the shipped segmenter" if not configured else f"no segmenter at {path}"
+            raise InputError(f"{where}: build it with `make perception`, or set planner.segmenter to a .safetensors "
+                             "file it wrote")
+        _LOADED[path] = Segmenter(path)
+    return _LOADED[path]
