@@ -87,11 +87,17 @@ train "$WORK/bc" "$BC_S" --data "$WORK/train.zarr" --val "$WORK/val.zarr"
 step "3/6 DAgger: the BC model drives for $DAGGER_S s, the expert labels (beta 0.3)"
 timeout -s INT "$DAGGER_S" $PIX --config $CFG gen --relabel-with "$WORK/bc/best.safetensors" --beta 0.3 --seed 1000 \
   --episodes 1000000 --workers "$WORKERS" --out "$WORK/dagger1.zarr" --resume || true
-$PIX data info "$WORK/dagger1.zarr" --json > "$OUT/dagger-store.json"
+FT_DATA=(--data "$WORK/train.zarr")
+if [ -d "$WORK/dagger1.zarr" ]; then
+  $PIX data info "$WORK/dagger1.zarr" --json > "$OUT/dagger-store.json"
+  FT_DATA+=(--data "$WORK/dagger1.zarr")
+else  # the budget ended before the first DAgger episode was committed (a machine far slower than planned)
+  echo "warning: no DAgger episode within $DAGGER_S s: the fine-tune uses the expert data only" | tee "$OUT/dagger-store.json" >&2
+fi
 
 step "4/6 fine-tune on expert + DAgger data: $FT_S s"
 SETS=("${BASE[@]}" --set "train.init_from=$WORK/bc/best.safetensors" --set train.warmup_steps=50 --set train.lr=0.001)
-train "$WORK/ft" "$FT_S" --data "$WORK/train.zarr" --data "$WORK/dagger1.zarr" --val "$WORK/val.zarr"
+train "$WORK/ft" "$FT_S" "${FT_DATA[@]}" --val "$WORK/val.zarr"
 
 step "5/6 package with the shipped runner options (stop_ahead_steps 2, handover_after 8)"
 $PY -c "import sys; from pixnav_cli.policy.checkpoint import export_checkpoint as e
