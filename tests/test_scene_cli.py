@@ -28,4 +28,4 @@ def test_pixnav_scene_json_and_bad_split(runner, cli, tmp_path):
     summary = json.loads(res.stdout)
     assert summary["files"][0] == "topdown.png" and summary["objects_by_category"]
     res = runner.invoke(cli, ["scene", "--split", "dev", "--out", str(tmp_path / "x")])
-    assert res.exit_code == 2 and "scene.split" in res.output
+    assert res.exit_code == 2 and "unknown --split 'dev': use one of train, val, test" in res.output  # the flag as typed

@@ -38,8 +38,9 @@ def error_line(proc: subprocess.CompletedProcess) -> str:
     assert "Traceback" not in err and "╭" not in err, f"a traceback instead of one line:\n{err[-2000:]}"
     lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1, f"expected one error line, got:\n{err[-2000:]}"
-    others = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith(("error:", "pybullet build time"))]
-    assert not others, f"the error is not the one line shown:\n{err[-2000:]}"  # e.g. a progress bar at 0
+    others = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith(("error:", "note:", "pybullet build time"))]
+    assert not others, f"the error is not the one line shown:\n{err[-2000:]}"  # e.g. a progress bar at 0 (a note
+    # said when the run started, such as eval's line about videos, is not part of the error)
     return lines[0]
 
 
