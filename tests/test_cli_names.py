@@ -30,7 +30,7 @@ def test_unknown_name_lists_every_name_and_the_nearest():
     (["eval", "--task", "objectnav", "--perception", "vml", "--policy", "expert"],
      "unknown --perception 'vml': did you mean 'vlm'? use one of auto, vlm, sim"),
     (["plan", "--sim-seed", "1", "--target", "bed", "--planner", "prior", "--grounding", "vml"],
-     "unknown --grounding 'vml': did you mean 'vlm'? use one of vlm, http, sim, auto"),
+     "unknown --grounding 'vml': did you mean 'vlm'? use one of vlm, http, sim, learned, auto"),
     (["train", "--data", "nowhere.zarr", "--preset", "tiy"],
      "unknown --preset 'tiy': did you mean 'tiny'? use one of paper, small, tiny"),
     (["--set", "robot.backend.type=creat3", "config", "show"],

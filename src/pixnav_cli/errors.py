@@ -59,7 +59,8 @@ def unknown_name(what: str, name: object, known: Iterable[object], *, source: st
     names = [str(n) for n in known]
     near = difflib.get_close_matches(str(name), names, n=1)
     hint = f"did you mean '{near[0]}'? " if near else ""
-    return f"unknown {what} '{name}'{source}: {hint}use one of {', '.join(names)}{also}"
+    shown = str(name) if str(name).isprintable() else repr(str(name))[1:-1]  # a newline would break the one line
+    return f"unknown {what} '{shown}'{source}: {hint}use one of {', '.join(names)}{also}"
 
 
 def set_form_error(item: str, following: str | None = None) -> ConfigError:
