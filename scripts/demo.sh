@@ -35,9 +35,11 @@ $PIX runs show "$OUT/run" --plot "$OUT/curves.png"
 
 step "5/6 offline planning in a simulated house (prior planner, ground-truth perception)"
 $PIX plan --sim-seed 7 --target bed --planner prior --out "$OUT/plan.png" --json > "$OUT/plan.json"
+# the same on camera images with no server: the shipped learned perception and the prior planner (one note says so)
+$PIX plan "$OUT/house7/view_0_rgb.png" --target bed --out "$OUT/plan-images.png" --json > "$OUT/plan-images.json"
 
 step "6/6 done"
-echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png, curves.png"
+echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png, plan-images.png, curves.png"
 echo "the evaluation report: $(pwd)/$OUT/report/index.html (open it in a browser; no server needed)"
 echo "tiny policy vs heuristic, episode by episode: $(pwd)/$OUT/compare/index.html"
 echo "the 300-step tiny run is a pipeline check, not a result; the shipped skill is 'pretrained' (docs/policy.md)"

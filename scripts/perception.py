@@ -24,7 +24,7 @@ from pixnav_cli.segmentation.train import score, train_segmenter  # noqa: E402
 TRAIN_FRAMES = int(os.environ.get("PERCEPTION_TRAIN_FRAMES", 12000))
 VAL_FRAMES = int(os.environ.get("PERCEPTION_VAL_FRAMES", 800))
 TEST_FRAMES = int(os.environ.get("PERCEPTION_TEST_FRAMES", 2000))
-STEPS = int(os.environ.get("PERCEPTION_STEPS", 4000))
+STEPS = int(os.environ.get("PERCEPTION_STEPS", 10000))
 
 
 def main(out: Path) -> None:

@@ -190,3 +190,20 @@ def test_plan_on_an_image_with_no_server(tmp_path):
     result = json.loads(res.stdout[res.stdout.index("{"):])
     assert result["perception"] == "learned" and result["planner"] == "prior" and result["grounding"] == "learned"
     assert len(CLASSES) == 18
+
+
+def test_the_shipped_segmenter_loads_and_runs_the_offline_plan(tmp_path):
+    """The file in the package is a segmenter for these classes, and `plan IMAGE` with no server uses it."""
+    import cv2
+    from typer.testing import CliRunner
+
+    from pixnav_cli.cli.main import app
+    from pixnav_cli.segmentation.model import SHIPPED
+
+    model, meta = read_segmenter(SHIPPED)
+    assert SHIPPED.stat().st_size < 10_000_000 and meta["train_split"] == "train" and meta["steps"] == 10000
+    img = tmp_path / "v.png"
+    cv2.imwrite(str(img), np.full((120, 160, 3), 128, np.uint8))
+    res = CliRunner().invoke(app, ["plan", str(img), "--target", "bed", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout[res.stdout.index("{"):])["perception"] == "learned"

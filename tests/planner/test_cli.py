@@ -10,9 +10,11 @@ from tests.planner.test_pipeline import BOX, CAPTIONS, DECISION, GRAPH, SUMMARY
 
 
 def test_plan_without_server_exits_2_saying_how_to_configure(runner, cli, tmp_path):
+    """A VLM asked for by name with no server is refused with the fix (with no name, the shipped learned
+    perception runs instead: tests/test_segmentation.py)."""
     img = tmp_path / "view.png"
     cv2.imwrite(str(img), np.zeros((24, 32, 3), np.uint8))
-    res = runner.invoke(cli, ["plan", str(img), "--target", "bed"])
+    res = runner.invoke(cli, ["plan", str(img), "--target", "bed", "--perception", "vlm"])
     assert res.exit_code == 2, res.output
     assert "planner.llm.base_url=http://localhost:11434/v1" in res.output and "ollama pull" in res.output
     assert "Traceback" not in res.output
