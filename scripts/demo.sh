@@ -40,6 +40,6 @@ $PIX plan "$OUT/house7/view_0_rgb.png" --target bed --out "$OUT/plan-images.png"
 
 step "6/6 done"
 echo "outputs in $OUT/: house7/topdown.png, episode0.png, run/, eval_*.json, plan.png, plan-images.png, curves.png"
-echo "the evaluation report: $(pwd)/$OUT/report/index.html (open it in a browser; no server needed)"
-echo "tiny policy vs heuristic, episode by episode: $(pwd)/$OUT/compare/index.html"
+echo "the evaluation report: $(cd "$OUT" && pwd)/report/index.html (open it in a browser; no server needed)"
+echo "tiny policy vs heuristic, episode by episode: $(cd "$OUT" && pwd)/compare/index.html"
 echo "the 300-step tiny run is a pipeline check, not a result; the shipped skill is 'pretrained' (docs/policy.md)"
