@@ -25,6 +25,9 @@ TRAIN_FRAMES = int(os.environ.get("PERCEPTION_TRAIN_FRAMES", 12000))
 VAL_FRAMES = int(os.environ.get("PERCEPTION_VAL_FRAMES", 800))
 TEST_FRAMES = int(os.environ.get("PERCEPTION_TEST_FRAMES", 2000))
 STEPS = int(os.environ.get("PERCEPTION_STEPS", 10000))
+LR = float(os.environ.get("PERCEPTION_LR", 3e-3))
+#: a segmenter to start from (a fine-tune with a new schedule), e.g. the shipped one; empty: from scratch
+INIT = os.environ.get("PERCEPTION_INIT", "")
 
 
 def main(out: Path) -> None:
@@ -37,7 +40,8 @@ def main(out: Path) -> None:
         render_frame_set(cfg, out / f"frames-{split}", split, frames, houses,
                          progress=lambda k, n: print(f"  shard {k}/{n}", flush=True))
     print(f"== train: {STEPS} steps", flush=True)
-    best = train_segmenter(out / "frames-train", out / "frames-val", out / "train", steps=STEPS, log=lambda s: print(s, flush=True))
+    best = train_segmenter(out / "frames-train", out / "frames-val", out / "train", steps=STEPS, lr=LR,
+                            init=INIT or None, log=lambda s: print(s, flush=True))
     model, meta = read_segmenter(best)
     rgb, label, fmeta = load_frame_set(out / "frames-test")
     report = {"segmenter": str(best), "trained": {k: v for k, v in meta.items() if k != "val"}, "best_val": meta["val"],

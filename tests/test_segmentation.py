@@ -84,6 +84,22 @@ def test_a_resumed_training_run_ends_with_the_weights_of_an_uninterrupted_one(sm
     assert read_segmenter(straight)[1]["step"] in (2, 4) and resumed.exists()
 
 
+
+def test_a_fine_tune_starts_from_the_given_weights_and_refuses_another_width(small_frames, tmp_path):
+    from pixnav_cli.segmentation.train import train_segmenter
+
+    root, _, _ = small_frames
+    torch.manual_seed(3)
+    start = save_segmenter(tmp_path / "start.safetensors", SegNet(width=8), {})
+    kw = {"steps": 1, "batch": 2, "eval_every": 1, "width": 8, "lr": 1e-9, "log": lambda s: None}
+    tuned = train_segmenter(root / "train", root / "val", tmp_path / "tuned", init=start, **kw)
+    a, b = read_segmenter(start)[0].state_dict(), read_segmenter(tuned)[0].state_dict()
+    conv = "stem.0.weight"  # a weight (not a BatchNorm statistic): lr 1e-9 leaves it where it started
+    assert torch.allclose(a[conv], b[conv], atol=1e-6)
+    assert read_segmenter(tuned)[1]["init"]["path"] == str(start)
+    with pytest.raises(InputError, match="width-8 segmenter: train with width=8"):
+        train_segmenter(root / "train", root / "val", tmp_path / "other", init=start, **{**kw, "width": 16})
+
 def test_iou_and_detections_on_hand_made_labels():
     truth = np.zeros((2, 4, 4), np.uint8)
     truth[0, :2, :2] = 1  # 4 px of class 1 in view 0

@@ -9,6 +9,7 @@ is scored; `best.safetensors` keeps the best mean IoU over the six ObjectNav cat
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -19,10 +20,19 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from pixnav_cli.errors import InputError
 from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.segmentation.frames import load_frame_set
 from pixnav_cli.segmentation.metrics import DETECT_PIXELS, confusion, detections, objectnav_ids, summary
-from pixnav_cli.segmentation.model import CLASSES, SegNet, predict, save_segmenter, to_input, to_target
+from pixnav_cli.segmentation.model import (
+    CLASSES,
+    SegNet,
+    predict,
+    read_segmenter,
+    save_segmenter,
+    to_input,
+    to_target,
+)
 
 
 def class_weights(label: np.ndarray) -> torch.Tensor:
@@ -65,7 +75,11 @@ def score(model: SegNet, rgb: np.ndarray, label: np.ndarray, batch: int = 64) ->
 
 def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path, *, steps: int = 6000,
                     batch: int = 16, lr: float = 3e-3, width: int = 16, seed: int = 0, jitter: float = 0.2,
-                    eval_every: int = 500, log: Callable[[str], None] = print) -> Path:
+                    eval_every: int = 500, init: str | Path | None = None,
+                    log: Callable[[str], None] = print) -> Path:
+    """Train a `SegNet` on `train_dir`'s frames, keeping the checkpoint with the best val mean IoU over the six
+    ObjectNav categories as `out/best.safetensors`. `init` starts from another checkpoint's weights (a
+    fine-tune, with its own schedule); a killed run resumes from `out/last.pt`."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rgb, label, train_meta = load_frame_set(train_dir)
@@ -75,6 +89,12 @@ def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path,
                 "val_frames": len(val_rgb), "val_split": val_meta["split"]}
     torch.manual_seed(seed)
     model = SegNet(width=width)
+    if init is not None:
+        start, _ = read_segmenter(init)
+        if (start_width := start.stem[0].out_channels) != width:
+            raise InputError(f"{init} is a width-{start_width} segmenter: train with width={start_width} to start from it")
+        model.load_state_dict(start.state_dict())
+        settings["init"] = {"path": str(init), "sha256": hashlib.sha256(Path(init).read_bytes()).hexdigest()}
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     weights = class_weights(label)
     step, best = 0, -1.0
