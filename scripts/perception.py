@@ -28,6 +28,8 @@ STEPS = int(os.environ.get("PERCEPTION_STEPS", 10000))
 LR = float(os.environ.get("PERCEPTION_LR", 3e-3))
 #: a segmenter to start from (a fine-tune with a new schedule), e.g. the shipped one; empty: from scratch
 INIT = os.environ.get("PERCEPTION_INIT", "")
+#: the network's input size, WIDTHxHEIGHT (80x60 by default: a quarter of the cost of the camera's 160x120)
+SIZE = tuple(int(v) for v in os.environ.get("PERCEPTION_SIZE", "80x60").split("x"))
 
 
 def main(out: Path) -> None:
@@ -41,7 +43,7 @@ def main(out: Path) -> None:
                          progress=lambda k, n: print(f"  shard {k}/{n}", flush=True))
     print(f"== train: {STEPS} steps", flush=True)
     best = train_segmenter(out / "frames-train", out / "frames-val", out / "train", steps=STEPS, lr=LR,
-                            init=INIT or None, log=lambda s: print(s, flush=True))
+                            init=INIT or None, input_size=SIZE, log=lambda s: print(s, flush=True))
     model, meta = read_segmenter(best)
     rgb, label, fmeta = load_frame_set(out / "frames-test")
     report = {"segmenter": str(best), "trained": {k: v for k, v in meta.items() if k != "val"}, "best_val": meta["val"],

@@ -100,6 +100,7 @@ def test_a_fine_tune_starts_from_the_given_weights_and_refuses_another_width(sma
     with pytest.raises(InputError, match="width-8 segmenter: train with width=8"):
         train_segmenter(root / "train", root / "val", tmp_path / "other", init=start, **{**kw, "width": 16})
 
+
 def test_iou_and_detections_on_hand_made_labels():
     truth = np.zeros((2, 4, 4), np.uint8)
     truth[0, :2, :2] = 1  # 4 px of class 1 in view 0
@@ -121,6 +122,47 @@ def test_a_checkpoint_that_is_not_a_segmenter_is_refused_with_the_fix(tmp_path):
     (tmp_path / "bad.safetensors").write_bytes(b"not a file")
     with pytest.raises(InputError, match="make perception"):
         read_segmenter(tmp_path / "bad.safetensors")
+    from safetensors.torch import save_file
+
+    good = save_segmenter(tmp_path / "good.safetensors", SegNet(width=4), {})
+    from safetensors import safe_open
+
+    with safe_open(str(good), "pt") as f:
+        header, tensors = f.metadata(), {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    save_file(tensors, str(tmp_path / "size.safetensors"), metadata={**header, "input_size": "[80"})
+    with pytest.raises(InputError, match="damaged segmenter header.*make perception"):
+        read_segmenter(tmp_path / "size.safetensors")
+    save_file({k: v for k, v in tensors.items() if k != "head.weight"}, str(tmp_path / "part.safetensors"), metadata=header)
+    with pytest.raises(InputError, match="damaged segmenter header or weights"):
+        read_segmenter(tmp_path / "part.safetensors")
+
+
+def test_a_checkpoint_keeps_its_input_size_and_labels_frames_at_their_own_size(tmp_path):
+    from pixnav_cli.segmentation.model import predict
+
+    path = save_segmenter(tmp_path / "s.safetensors", SegNet(width=4, input_size=(160, 120)), {})
+    model, _ = read_segmenter(path)
+    assert model.input_size == (160, 120)
+    seen = []
+    model.register_forward_pre_hook(lambda m, args: seen.append(tuple(args[0].shape[-2:])))
+    with torch.no_grad():
+        out = predict(model, np.zeros((2, 90, 120, 3), np.uint8))
+    assert seen == [(120, 160)] and out.shape == (2, 90, 120)
+
+
+def test_the_seen_threshold_sweep_trades_precision_for_recall():
+    from pixnav_cli.segmentation.metrics import seen_threshold_sweep
+
+    bed = category_id("bed")
+    truth = np.zeros((3, 10, 10), np.uint8)
+    truth[0, :6] = bed  # 60 px of bed in view 0; none in views 1 and 2
+    pred = truth.copy()
+    pred[1, :2] = bed  # a 20 px false bed in view 1
+    pred[2, :5] = bed  # a 50 px false bed in view 2
+    sweep = seen_threshold_sweep(pred, truth, [10, 30, 55, 70], truth_pixels=30)
+    rows = {r["min_pixels"]: (r["tp"], r["fp"], r["fn"]) for r in sweep["rows"]}
+    assert rows == {10: (1, 2, 0), 30: (1, 1, 0), 55: (1, 0, 0), 70: (0, 0, 1)}
+    assert sweep["best"] == 55
 
 
 class PaintedSegmenter:

@@ -52,3 +52,23 @@ def summary(conf: np.ndarray, det: dict[int, np.ndarray], names: tuple[str, ...]
     return {"iou": {names[c]: (None if np.isnan(per[c]) else float(per[c])) for c in range(len(names))},
             "miou_objectnav": float(np.nanmean(per[six])), "miou_all": float(np.nanmean(per)),
             "detection": rows, "pixel_accuracy": float(np.trace(conf) / conf.sum())}
+
+
+def seen_threshold_sweep(pred: np.ndarray, label: np.ndarray, thresholds: list[int], truth_pixels: int = 50,
+                         beta: float = 0.5) -> dict:
+    """How `planner.learned_min_pixels` trades precision for recall: for each threshold, "the target is in this
+    view" (the prediction covers >= threshold pixels of it) against the truth (the object covers >=
+    `truth_pixels`), pooled over the six ObjectNav categories and views. `best` maximises F-beta; beta < 1
+    weighs precision more, since a false "target in sight" ends in a wrong Stop and a miss only costs a detour."""
+    rows = []
+    for t in thresholds:
+        tp = fp = fn = 0
+        for c in objectnav_ids():
+            truth = (label == c).reshape(len(label), -1).sum(1) >= truth_pixels
+            seen = (pred == c).reshape(len(pred), -1).sum(1) >= t
+            tp, fp, fn = tp + int(np.sum(truth & seen)), fp + int(np.sum(~truth & seen)), fn + int(np.sum(truth & ~seen))
+        p, r = (tp / (tp + fp) if tp + fp else 0.0), (tp / (tp + fn) if tp + fn else 0.0)
+        f = (1 + beta**2) * p * r / (beta**2 * p + r) if p + r else 0.0
+        rows.append({"min_pixels": t, "precision": p, "recall": r, "f_beta": f, "tp": tp, "fp": fp, "fn": fn})
+    return {"truth_pixels": truth_pixels, "beta": beta, "rows": rows,
+            "best": max(rows, key=lambda row: row["f_beta"])["min_pixels"]}

@@ -24,8 +24,9 @@ from pixnav_cli.sim.semantics import CATEGORIES
 CLASSES: tuple[str, ...] = ("structure", *CATEGORIES, "floor")
 assert CLASSES[FLOOR_CLASS] == "floor"
 FORMAT = "pixnav-segmenter"
-#: the network's input size (width, height): frames are resized to it, its logits back to the frame's size
-#: (half the camera's 160x120: a training step costs a quarter, measured 0.7 s for 16 frames on one core)
+#: the default input size (width, height): frames are resized to the network's size, its logits back to the
+#: frame's. Half the camera's 160x120: a training step costs a quarter (measured 0.1 s for 16 frames on one
+#: core at 80x60, 0.4 s at 160x120). A checkpoint records its own (`SegNet.input_size`).
 INPUT_SIZE = (80, 60)
 
 
@@ -35,8 +36,9 @@ def block(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 
 
 class SegNet(nn.Module):
-    def __init__(self, width: int = 16, classes: int = len(CLASSES)):
+    def __init__(self, width: int = 16, classes: int = len(CLASSES), input_size: tuple[int, int] = INPUT_SIZE):
         super().__init__()
+        self.input_size = tuple(input_size)  # (width, height) frames are resized to
         c = [width, width * 2, width * 4, width * 6]
         self.stem = block(3, c[0], 2)  # 1/2
         self.enc = nn.ModuleList([block(c[0], c[1], 2), block(c[1], c[2], 2), block(c[2], c[3], 2)])  # 1/4, 1/8, 1/16
@@ -61,26 +63,26 @@ class SegNet(nn.Module):
 @torch.no_grad()
 def predict(model: SegNet, rgb: np.ndarray) -> np.ndarray:
     """(N, H, W, 3) uint8 -> (N, H, W) uint8 class ids at the frames' own size (logits resized, then argmax)."""
-    logits = model(to_input(rgb))
+    logits = model(to_input(rgb, model.input_size))
     logits = F.interpolate(logits, size=rgb.shape[1:3], mode="bilinear", align_corners=False)
     return logits.argmax(1).to(torch.uint8).numpy()
 
 
-def to_input(rgb: np.ndarray) -> torch.Tensor:
-    """(N, H, W, 3) uint8 -> (N, 3, h, w) float at INPUT_SIZE."""
+def to_input(rgb: np.ndarray, size: tuple[int, int] = INPUT_SIZE) -> torch.Tensor:
+    """(N, H, W, 3) uint8 -> (N, 3, h, w) float at `size` (width, height)."""
     import cv2
 
-    if rgb.shape[2:0:-1] != INPUT_SIZE:
-        rgb = np.stack([cv2.resize(im, INPUT_SIZE, interpolation=cv2.INTER_AREA) for im in rgb])
+    if rgb.shape[2:0:-1] != tuple(size):
+        rgb = np.stack([cv2.resize(im, tuple(size), interpolation=cv2.INTER_AREA) for im in rgb])
     return torch.from_numpy(np.ascontiguousarray(rgb)).permute(0, 3, 1, 2).float()
 
 
-def to_target(label: np.ndarray) -> torch.Tensor:
-    """(N, H, W) uint8 classes -> (N, h, w) long at INPUT_SIZE (nearest)."""
+def to_target(label: np.ndarray, size: tuple[int, int] = INPUT_SIZE) -> torch.Tensor:
+    """(N, H, W) uint8 classes -> (N, h, w) long at `size` (width, height; nearest)."""
     import cv2
 
-    if label.shape[2:0:-1] != INPUT_SIZE:
-        label = np.stack([cv2.resize(im, INPUT_SIZE, interpolation=cv2.INTER_NEAREST) for im in label])
+    if label.shape[2:0:-1] != tuple(size):
+        label = np.stack([cv2.resize(im, tuple(size), interpolation=cv2.INTER_NEAREST) for im in label])
     return torch.from_numpy(label.astype(np.int64))
 
 
@@ -91,7 +93,7 @@ def save_segmenter(path: str | Path, model: SegNet, meta: dict) -> Path:
 
     tensors = {k: v.detach().contiguous() for k, v in model.state_dict().items()}
     header = {"format": FORMAT, "classes": json.dumps(CLASSES), "width": str(model.stem[0].out_channels),
-              "input_size": json.dumps(INPUT_SIZE), "meta": json.dumps(meta)}
+              "input_size": json.dumps(list(model.input_size)), "meta": json.dumps(meta)}
     return replace_atomically(path, lambda tmp: save_file(tensors, str(tmp), metadata=header), f"segmenter {path}")
 
 
@@ -110,8 +112,13 @@ def read_segmenter(path: str | Path) -> tuple[SegNet, dict]:
         raise InputError(f"{path} is not a readable safetensors file ({exc}): rebuild it with `make perception`") from None
     if header.get("format") != FORMAT or json.loads(header.get("classes", "[]")) != list(CLASSES):
         raise InputError(f"{path} is not a pixnav segmenter for these {len(CLASSES)} classes: rebuild it with `make perception`")
-    model = SegNet(width=int(header["width"]))
-    model.load_state_dict(state)
+    try:
+        size = tuple(int(v) for v in json.loads(header.get("input_size", json.dumps(INPUT_SIZE))))
+        model = SegNet(width=int(header["width"]), input_size=size)
+        model.load_state_dict(state)
+    except (ValueError, TypeError, KeyError, RuntimeError) as exc:
+        raise InputError(f"{path} has a damaged segmenter header or weights ({str(exc).splitlines()[0]}): rebuild it with "
+                         "`make perception`") from None
     return model.eval(), json.loads(header.get("meta", "{}"))
 
 

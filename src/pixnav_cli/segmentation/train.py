@@ -26,6 +26,7 @@ from pixnav_cli.segmentation.frames import load_frame_set
 from pixnav_cli.segmentation.metrics import DETECT_PIXELS, confusion, detections, objectnav_ids, summary
 from pixnav_cli.segmentation.model import (
     CLASSES,
+    INPUT_SIZE,
     SegNet,
     predict,
     read_segmenter,
@@ -41,11 +42,12 @@ def class_weights(label: np.ndarray) -> torch.Tensor:
     return torch.tensor(w / w.mean(), dtype=torch.float32)
 
 
-def batch_at(rgb: np.ndarray, label: np.ndarray, seed: int, step: int, size: int, jitter: float):
-    """The batch of `step`: (inputs (B, 3, H, W) float 0-255, labels (B, H, W) long)."""
+def batch_at(rgb: np.ndarray, label: np.ndarray, seed: int, step: int, size: int, jitter: float,
+             input_size: tuple[int, int] = INPUT_SIZE):
+    """The batch of `step`: (inputs (B, 3, H, W) float 0-255, labels (B, H, W) long) at `input_size`."""
     rng = np.random.default_rng([seed, step, 5])
     idx = rng.integers(len(rgb), size=size)
-    x, y = to_input(rgb[idx]), to_target(label[idx])
+    x, y = to_input(rgb[idx], input_size), to_target(label[idx], input_size)
     gain = torch.from_numpy(rng.uniform(1 - jitter, 1 + jitter, (size, 3, 1, 1))).float()
     contrast = torch.from_numpy(rng.uniform(1 - jitter, 1 + jitter, (size, 1, 1, 1))).float()
     shift = torch.from_numpy(rng.uniform(-40 * jitter, 40 * jitter, (size, 1, 1, 1))).float()
@@ -75,20 +77,21 @@ def score(model: SegNet, rgb: np.ndarray, label: np.ndarray, batch: int = 64) ->
 
 def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path, *, steps: int = 6000,
                     batch: int = 16, lr: float = 3e-3, width: int = 16, seed: int = 0, jitter: float = 0.2,
-                    eval_every: int = 500, init: str | Path | None = None,
+                    eval_every: int = 500, init: str | Path | None = None, input_size: tuple[int, int] = INPUT_SIZE,
                     log: Callable[[str], None] = print) -> Path:
     """Train a `SegNet` on `train_dir`'s frames, keeping the checkpoint with the best val mean IoU over the six
     ObjectNav categories as `out/best.safetensors`. `init` starts from another checkpoint's weights (a
-    fine-tune, with its own schedule); a killed run resumes from `out/last.pt`."""
+    fine-tune, with its own schedule; the network is fully convolutional, so it may change `input_size`); a
+    killed run resumes from `out/last.pt`."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rgb, label, train_meta = load_frame_set(train_dir)
     val_rgb, val_label, val_meta = load_frame_set(val_dir)
     settings = {"train": str(train_dir), "val": str(val_dir), "steps": steps, "batch": batch, "lr": lr, "width": width,
-                "seed": seed, "jitter": jitter, "train_frames": len(rgb), "train_split": train_meta["split"],
+                "seed": seed, "jitter": jitter, "input_size": list(input_size), "train_frames": len(rgb), "train_split": train_meta["split"],
                 "val_frames": len(val_rgb), "val_split": val_meta["split"]}
     torch.manual_seed(seed)
-    model = SegNet(width=width)
+    model = SegNet(width=width, input_size=tuple(input_size))
     if init is not None:
         start, _ = read_segmenter(init)
         if (start_width := start.stem[0].out_channels) != width:
@@ -116,7 +119,7 @@ def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path,
         frac = step / steps
         for g in opt.param_groups:
             g["lr"] = lr * min(1.0, (step + 1) / 200) * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * frac)))
-        x, y = batch_at(rgb, label, seed, step, batch, jitter)
+        x, y = batch_at(rgb, label, seed, step, batch, jitter, tuple(input_size))
         loss = F.cross_entropy(model(x), y, weight=weights)
         opt.zero_grad(set_to_none=True)
         loss.backward()
