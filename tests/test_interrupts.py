@@ -15,6 +15,7 @@ from pixnav_cli.interrupts import (
     replace_atomically,
     writing,
 )
+from tests.reliability.helpers import ctrl_c_as_a_terminal_delivers_it
 
 
 def test_a_full_disk_is_found_in_causes_contexts_groups_and_words():
@@ -83,7 +84,7 @@ def test_a_stop_signal_waits_for_the_end_of_a_deferred_block():
             os.kill(os.getpid(), signal.SIGTERM)
             done.append("the commit finished")  # not cut short by the signal
     assert done == ["the commit finished"] and e.value.signum == signal.SIGTERM
-    with pytest.raises(KeyboardInterrupt):
+    with ctrl_c_as_a_terminal_delivers_it(), pytest.raises(KeyboardInterrupt):
         with deferred_signals():
             os.kill(os.getpid(), signal.SIGINT)
             done.append("again")

@@ -10,6 +10,7 @@ from pixnav_cli.evaluation.episode_set import EpisodeSlot, sample_slot
 from pixnav_cli.evaluation.harness import WorldCache
 from pixnav_cli.evaluation.sweep import camera_grid, relative_change
 from tests.evaluation.conftest import small_cfg
+from tests.reliability.helpers import ctrl_c_as_a_terminal_delivers_it
 
 
 def test_default_grid_is_the_papers_table_2():
@@ -172,11 +173,8 @@ def test_a_real_ctrl_c_during_the_second_camera_exits_130_and_keeps_the_first(tm
     cmd = [sys.executable, "-m", "pixnav_cli", *SMALL_SWEEP, "--episodes", "20", "--max-steps", "30",
            "--report", str(report), "--plot", str(plot)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "COLUMNS": "200", "NO_COLOR": "1"}
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal's Ctrl-C finds it
-    try:
+    with ctrl_c_as_a_terminal_delivers_it():
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    finally:
-        signal.signal(signal.SIGINT, previous)
     try:
         deadline = time.time() + 180
         while not report.exists() and proc.poll() is None and time.time() < deadline:

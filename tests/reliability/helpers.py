@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +20,20 @@ from pixnav_cli.data.store import DATA_FIELDS, META_FIELDS
 #: a small, fast generation config (houses of at most 4 rooms, 4 episodes per house)
 SMALL = ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=3", "gen.max_geodesic_m=3.5", "gen.workers=1"]
 ARRAYS = [f"data/{k}" for k in DATA_FIELDS] + [f"meta/{k}" for k in META_FIELDS] + ["meta/episode_ends"]
+
+
+@contextmanager
+def ctrl_c_as_a_terminal_delivers_it() -> Iterator[None]:
+    """SIGINT handled by Python's default handler while the block runs, as a terminal's Ctrl-C finds it.
+
+    A shell ignores SIGINT for a background job (`make test &`, nohup), and an ignored SIGINT stays ignored
+    in this process and across exec: a test of what Ctrl-C does would see nothing happen. A child started
+    in the block gets the default disposition (exec resets a handled signal to default)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def pixnav(*args: str, sets: list[str] | None = None, timeout: float = 300, **kw) -> subprocess.CompletedProcess:

@@ -20,7 +20,14 @@ from pathlib import Path
 
 import pytest
 
-from tests.reliability.helpers import SMALL, assert_same, error_line, gen_cmd, snapshot
+from tests.reliability.helpers import (
+    SMALL,
+    assert_same,
+    ctrl_c_as_a_terminal_delivers_it,
+    error_line,
+    gen_cmd,
+    snapshot,
+)
 
 
 def _mount_tmpfs(path: Path, size_kb: int) -> bool:
@@ -190,7 +197,8 @@ def test_drive_record_on_a_full_disk_stops_the_robot_first(tmp_path):
 def test_a_stop_signal_commits_says_how_to_resume_and_resumes_identically(tmp_path, reference, sig, code):
     out = tmp_path / "s.zarr"
     cmd = gen_cmd(out, 24, "--workers", "2", sets=("gen.flush_frames=32",))
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    with ctrl_c_as_a_terminal_delivers_it():
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
     from pixnav_cli.data.store import TrajectoryStore
     from pixnav_cli.errors import StoreError
 

@@ -25,6 +25,7 @@ from tests.reliability.helpers import (
     assert_refused,
     assert_same,
     copy_store,
+    ctrl_c_as_a_terminal_delivers_it,
     damage,
     gen_cmd,
     pixnav,
@@ -114,14 +115,9 @@ def test_a_killed_writer_leaves_no_lock(tmp_path):
 def test_ctrl_c_with_workers_exits_130_and_keeps_what_was_committed(tmp_path, reference):
     out = tmp_path / "c.zarr"
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}  # a hang below dumps every thread's stack on SIGABRT
-    # An ignored SIGINT stays ignored across exec, and a shell ignores it for `make test &`: hand the child a
-    # default disposition (exec resets a handled signal to default), as a terminal's Ctrl-C would find it.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
+    with ctrl_c_as_a_terminal_delivers_it():
         proc = subprocess.Popen(gen_cmd(out, 500, "--workers", "2", sets=(*CHUNKS, "gen.flush_frames=1")),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-    finally:
-        signal.signal(signal.SIGINT, previous)
     deadline = time.time() + 120
     while time.time() < deadline and _committed(out) < 2:
         time.sleep(0.05)
