@@ -22,6 +22,8 @@ from pixnav_cli.segmentation.model import read_segmenter  # noqa: E402
 from pixnav_cli.segmentation.train import score, train_segmenter  # noqa: E402
 
 TRAIN_FRAMES = int(os.environ.get("PERCEPTION_TRAIN_FRAMES", 12000))
+#: how many train houses the frames come from (empty: gen.houses, 200)
+TRAIN_HOUSES = os.environ.get("PERCEPTION_TRAIN_HOUSES", "")
 VAL_FRAMES = int(os.environ.get("PERCEPTION_VAL_FRAMES", 800))
 TEST_FRAMES = int(os.environ.get("PERCEPTION_TEST_FRAMES", 2000))
 STEPS = int(os.environ.get("PERCEPTION_STEPS", 10000))
@@ -37,7 +39,7 @@ def main(out: Path) -> None:
 
     torch.set_num_threads(1)
     cfg = load_config()
-    for split, frames, houses in (("train", TRAIN_FRAMES, cfg.gen.houses), ("val", VAL_FRAMES, 50), ("test", TEST_FRAMES, 50)):
+    for split, frames, houses in (("train", TRAIN_FRAMES, int(TRAIN_HOUSES or cfg.gen.houses)), ("val", VAL_FRAMES, 50), ("test", TEST_FRAMES, 50)):
         print(f"== frames: {split}, {frames} from {houses} houses", flush=True)
         render_frame_set(cfg, out / f"frames-{split}", split, frames, houses,
                          progress=lambda k, n: print(f"  shard {k}/{n}", flush=True))

@@ -37,6 +37,28 @@ def test_objectnav_command_writes_report_and_video(cli, runner, tmp_path):
     ok, frame = cap.read()
     cap.release()
     assert ok and frames >= r["episodes"][0]["steps"] and frame.shape[1] > frame.shape[0]  # first-person | map
+    res = runner.invoke(cli, ["report", "html", str(report), "--html", str(tmp_path / "page")])  # the ObjectNav page
+    assert res.exit_code == 0, res.output
+    assert "pixnav objectnav: prior" in (tmp_path / "page" / "index.html").read_text()
+
+
+def test_two_objectnav_reports_are_compared_episode_by_episode(cli, runner, tmp_path):
+    for planner in ("prior", "random"):
+        res = runner.invoke(cli, SETS + ["eval", "--task", "objectnav", "--planner", planner, "--policy", "expert", "-n",
+                                         "2", "--max-steps", "40", "--report", str(tmp_path / f"{planner}.json")])
+        assert res.exit_code == 0, res.output
+    rows = {p: [e["success"] for e in json.loads((tmp_path / f"{p}.json").read_text())["episodes"]] for p in ("prior", "random")}
+    res = runner.invoke(cli, ["report", "compare", str(tmp_path / "prior.json"), str(tmp_path / "random.json"),
+                              "--html", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    counts = dict(line.strip().split(": ") for line in res.stdout.splitlines() if ": " in line and "html" not in line)
+    only_prior = sum(a and not b for a, b in zip(rows["prior"], rows["random"], strict=True))
+    assert counts["only prior+sim+expert"] == str(only_prior) and "exact McNemar p (two-sided)" in counts
+    pixel = tmp_path / "pixel.json"  # a pixel-goal report cannot be paired with an ObjectNav one
+    pixel.write_text(json.dumps({"format": "pixnav-eval", "protocol": {}, "episodes": []}))
+    res = runner.invoke(cli, ["report", "compare", str(tmp_path / "prior.json"), str(pixel), "--html", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "cannot be paired with a pixnav-eval report" in res.output
+    assert not (tmp_path / "x").exists()
 
 
 def test_planner_command_prints_the_table(cli, runner, tmp_path):
@@ -46,6 +68,8 @@ def test_planner_command_prints_the_table(cli, runner, tmp_path):
     assert "geometric" in res.stdout and "room localization %" in res.stdout
     r = json.loads(report.read_text())
     assert r["format"] == "pixnav-planner-eval" and r["summary"]["geometric"]["localization"]["n"] == 2
+    res = runner.invoke(cli, ["report", "html", str(report), "--html", str(tmp_path / "page")])
+    assert res.exit_code == 0 and "pixnav eval --task planner" in (tmp_path / "page" / "index.html").read_text()
 
 
 def test_task_errors_are_one_line_with_the_fix(cli, runner):

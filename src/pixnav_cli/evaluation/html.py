@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pixnav_cli.errors import InputError
+from pixnav_cli.evaluation.metrics import mcnemar_exact
 from pixnav_cli.interrupts import write_bytes_atomically, write_image
 
 OUTCOMES = ("success", "stopped short", "never stopped", "not sampled")
@@ -251,23 +252,36 @@ def write_planner_html(result: dict, out_dir: str | Path) -> Path:
 
 @dataclass(frozen=True)
 class Comparison:
-    """Two reports paired episode by episode: the page's title and body, and the count of each outcome pair."""
+    """Two reports paired episode by episode: the page's title and body, the count of each outcome pair, and
+    the exact McNemar p-value of the pairs where exactly one succeeded."""
 
     title: str
     body: str
     counts: dict[str, int]
+    p_value: float
+
+
+#: the protocol fields that make two reports' episodes the same ones (pixel-goal and ObjectNav reports alike)
+PAIRING_KEYS = ("split", "seed", "episodes_per_level", "levels", "episodes", "houses", "targets", "success_distance_m",
+                "stop_required", "max_steps")
 
 
 def compare_reports(a: dict, b: dict, names: tuple[str, str] = ("A", "B")) -> Comparison:
     """Paired outcomes of two reports on the same episode set: where one succeeds and the other fails.
-    Reports of different episodes or protocols are refused here, before anything is written."""
-    keys = ("split", "seed", "episodes_per_level", "levels", "houses", "success_distance_m", "stop_required", "max_steps")
-    diff = [k for k in keys if a["protocol"].get(k) != b["protocol"].get(k)]
+    Reports of different kinds, episodes or protocols are refused here, before anything is written."""
+    for r in (a, b):
+        if "episodes" not in r:
+            raise InputError(f"a {r.get('format')} report has no episode successes to pair: compare two reports of "
+                             "`pixnav eval --task pixelnav` or `--task objectnav`")
+    if a.get("format") != b.get("format"):
+        raise InputError(f"a {a.get('format', 'pixel-goal')} report cannot be paired with a {b.get('format', 'pixel-goal')} "
+                         "report: compare two evaluations of the same task")
+    diff = [k for k in PAIRING_KEYS if a["protocol"].get(k) != b["protocol"].get(k)]
     if diff:
         raise InputError(f"the two reports are not on the same episodes and protocol (they differ in {', '.join(diff)}): "
                          "compare evaluations run with the same eval settings")
-    rows_a = {(r["level"], r["index"]): r for r in a["episodes"]}
-    rows_b = {(r["level"], r["index"]): r for r in b["episodes"]}
+    rows_a = {(r.get("level", "all"), r["index"]): r for r in a["episodes"]}  # ObjectNav episodes have no level
+    rows_b = {(r.get("level", "all"), r["index"]): r for r in b["episodes"]}
     both = sorted(set(rows_a) & set(rows_b))
     counts = {"both succeed": 0, f"only {names[0]}": 0, f"only {names[1]}": 0, "both fail": 0}
     body_rows = ""
@@ -280,15 +294,17 @@ def compare_reports(a: dict, b: dict, names: tuple[str, str] = ("A", "B")) -> Co
             body_rows += (f"<tr class=ep data-key={k[0].replace('-', '_')}_{k[1]} data-outcome='{label}'><td>{k[0]}</td>"
                           f"<td>{k[1]}</td><td>{ra.get('house_index', '-')}</td><td>{_fmt(ra.get('geodesic_m'))}</td>"
                           f"<td>{label}</td><td>{outcome(ra)}</td><td>{outcome(rows_b[k])}</td></tr>")
+    p_value = mcnemar_exact(counts[f"only {names[0]}"], counts[f"only {names[1]}"])
     opts = "".join(f"<option value='{o}'>{o}</option>" for o in ("all", f"only {names[0]}", f"only {names[1]}"))
     summary = "".join(f"<tr><td>{html.escape(k)}</td><td>{v}</td></tr>" for k, v in counts.items())
+    summary += f"<tr><td>exact McNemar p (two-sided)</td><td>{p_value:.3g}</td></tr>"
     body = (f"<h1>{html.escape(names[0])} vs {html.escape(names[1])}</h1><h2>Protocol</h2>{_protocol_table(a)}"
             f"<h2>Paired outcomes ({len(both)} episodes)</h2><table>{summary}</table>"
             f"<h2>Episodes where exactly one succeeds</h2><div id=controls>show <select id=outcome>{opts}</select> "
             f"<span id=shown data-noun=episodes></span></div><table id=episodes><thead><tr><th>level</th><th>#</th><th>house</th>"
             f"<th>start geodesic m</th><th>who succeeds</th><th>{html.escape(names[0])}</th><th>{html.escape(names[1])}</th>"
             f"</tr></thead><tbody>{body_rows}</tbody></table>")
-    return Comparison(f"{names[0]} vs {names[1]}", body, counts)
+    return Comparison(f"{names[0]} vs {names[1]}", body, counts, p_value)
 
 
 def write_comparison(comparison: Comparison, out_dir: str | Path) -> Path:

@@ -47,6 +47,15 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return lo, hi
 
 
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value of paired successes: the binomial test of the discordant pairs (episodes
+    exactly one of two agents solved) against a fair coin; 1.0 when there are none."""
+    n, k = only_a + only_b, min(only_a, only_b)
+    if n == 0:
+        return 1.0
+    return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n)
+
+
 def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
     """Student-t interval for the mean; the point itself for fewer than two finite values."""
     x = np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64)
