@@ -128,3 +128,24 @@ def test_a_checkpoint_as_the_low_level_policy(tiny_world, tiny_checkpoint):
     assert policies and all(e["actions"] <= 8 for e in policies)
     assert sum(e["actions"] for e in policies) == trace.phases.count("N")
     assert row["steps"] <= 40 and len(trace.actions) == row["steps"]
+
+
+def test_the_stop_check_confirms_a_real_target_and_rejects_what_it_cannot_see(found, tiny_world):
+    """objectnav.confirm_stop_fraction: at the toilet the frame shows it, so a modest fraction confirms the
+    Stop as before; a fraction no frame can reach rejects every sighting, and a rejected place is not
+    approached again."""
+    row, trace, episode = found
+    vp = living_room_episode(tiny_world)[1]
+    agent = ObjectNavAgent(tiny_cfg("objectnav.confirm_stop_fraction=0.02"), "expert")
+    checked, checked_trace = agent.run(tiny_world, episode, vp)
+    checks = [e for e in checked_trace.events if e["kind"] == "stop_check"]
+    assert checked["success"] and checked["steps"] == row["steps"]  # the same walk, one check at the end
+    assert len(checks) == 1 and checks[0]["confirmed"] and checks[0]["target_fraction"] >= 0.02
+
+    agent = ObjectNavAgent(tiny_cfg("objectnav.confirm_stop_fraction=1.0", "objectnav.max_steps=300"), "expert")
+    never, never_trace = agent.run(tiny_world, episode, vp)
+    checks = [e for e in never_trace.events if e["kind"] == "stop_check"]
+    assert not never["stopped"] and never["end"] == "step_limit" and Action.STOP not in never_trace.actions
+    assert checks and not any(c["confirmed"] for c in checks)
+    withheld = [e for e in never_trace.events if e.get("withheld_because")]
+    assert withheld  # the rejected toilet was held back from the planner when it was sighted again

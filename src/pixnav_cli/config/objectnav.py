@@ -45,6 +45,14 @@ class ObjectNavConfig(Section):
         description="View memory: an exploration goal this close to a place the robot already stood is withheld "
         "from the planner and it is asked again without that view, metres (0 turns the memory off)",
     )
+    confirm_stop_fraction: float = Field(
+        0.0, ge=0.0, le=1.0,
+        description="Before Stop at a target in sight, look again: the robot's current frame must show the target "
+        "over at least this fraction of the image, by the episode's perception (the segmenter for learned, the "
+        "simulator's labels for sim; vlm is not checked). Otherwise the sighting is rejected, its place "
+        "remembered (a later sighting within objectnav.revisit_radius_m of it is withheld like a visited "
+        "place) and the search goes on. 0 turns the check off (not in the paper)",
+    )
     planner: Literal["llm", "prior", "random", "frontier"] = Field(
         "prior",
         description="llm: the LLM clusters rooms and plans; prior: object-room priors, no model; random: a random "

@@ -8,8 +8,9 @@ One cycle:
 4. turn the shorter way to the chosen view's heading (0-6 turns);
 5. hand the pixel goal (in that view's frame) to the low-level policy (`expert`, `heuristic` or a PixNav
    checkpoint, from `policy.registry`) and let it act until it stops or `objectnav.policy_steps` end.
-If the planner said the target is in sight and the policy stopped, the agent calls Stop; otherwise it
-replans. The policy's own Stop is not an environment action (as in the public PixNav benchmark). Every
+If the planner said the target is in sight and the policy stopped, the agent calls Stop (with
+`objectnav.confirm_stop_fraction`, only once its current frame still shows the target; a rejected sighting
+is remembered and not approached again); otherwise it replans. The policy's own Stop is not an environment action (as in the public PixNav benchmark). Every
 action counts toward `objectnav.max_steps`, and every decision is written to the trace.
 
 `random` is the exploration baseline: the same perception and the same rule of going to a target in
@@ -81,6 +82,7 @@ class EpisodeRunner:
         self.trace.yaw.append(p.yaw)
         self.cycle = 0
         self.goal_point: np.ndarray | None = None
+        self.goal_target: np.ndarray | None = None  # the navigable point the policy was sent toward
         self._obs = None
 
     @property
@@ -246,6 +248,7 @@ class ObjectNavAgent:
         session = None
         stopped, end, t0, plans = False, "step_limit", time.perf_counter(), 0
         visited = [np.array([episode.start.x, episode.start.y])]  # where the robot stood: panoramas, policy ends
+        rejected: list[np.ndarray] = []  # the goal targets of sightings the stop check rejected
         try:
             while True:
                 run.cycle += 1
@@ -262,7 +265,8 @@ class ObjectNavAgent:
                     session = build_session(self.pcfg, panorama, transport=self.transport)
                 memory.step = run.steps
                 try:
-                    result, view_index = self._plan_with_view_memory(run, episode, panorama, memory, session, rng, visited)
+                    result, view_index = self._plan_with_view_memory(run, episode, panorama, memory, session, rng, visited,
+                                                                     rejected)
                 except LLMError as exc:
                     run.trace.events.append({"kind": "planner_error", "cycle": run.cycle, "step": run.steps, "error": str(exc)})
                     end = "planner_error"
@@ -277,6 +281,9 @@ class ObjectNavAgent:
                                          "view_id": view_index})
                 found = self._navigate(run, episode, panorama.views[view_index], goal, result.decision)
                 visited.append(world.pose.xy)
+                if found and not self._confirm_stop(run, episode.target):
+                    rejected.append(np.asarray(run.goal_target, float))
+                    found = False
                 if found:
                     run.act(Action.STOP, "stop")
                     stopped, end = True, "stop"
@@ -293,10 +300,11 @@ class ObjectNavAgent:
                 session.close()
         return self._row(run, episode, viewpoints, stopped, end, plans, session, time.perf_counter() - t0), run.trace
 
-    def _plan_with_view_memory(self, run, episode, panorama, memory, session, rng, visited):
-        """Plan; while the plan explores toward a place the robot already stood (within
-        `objectnav.revisit_radius_m`), withhold that view and ask again. When every view is withheld, go
-        to the tried goal farthest from where the robot has been. Returns (PlanResult, view index)."""
+    def _plan_with_view_memory(self, run, episode, panorama, memory, session, rng, visited, rejected=()):
+        """Plan; while the plan explores toward a place the robot already stood, or approaches a sighting the
+        stop check rejected (within `objectnav.revisit_radius_m`), withhold that view and ask again. When
+        every view is withheld, go to the tried goal farthest from where the robot has been. Returns
+        (PlanResult, view index)."""
         world, radius = run.world, self.cfg.objectnav.revisit_radius_m
         pts = np.asarray(visited, float)
         remaining = list(range(len(panorama.views)))
@@ -310,14 +318,18 @@ class ObjectNavAgent:
             result = _reindex(result, remaining)
             _, target = goal_from_pixel(panorama.views[index], result.goal.pixel, world.pose, world.navgrid, self.cfg)
             near = float(np.min(np.linalg.norm(pts - target, axis=1)))
+            sighting = result.decision.target_in_sight
+            refuted = sighting and any(float(np.linalg.norm(r - target)) < radius for r in rejected)
             event = self._plan_event(run, result, memory, session, since, time.perf_counter() - tp)
             withheld = [i for i in range(len(panorama.views)) if i not in remaining]
             event.update(view_index=index, goal_target=[round(float(v), 4) for v in target],
                          nearest_visited_m=round(near, 3), withheld=withheld)
             if withheld:  # the planner saw only the remaining views, numbered 0.. in order
                 event["reason_view_ids"] = f"the reason numbers the remaining views {remaining} as 0..{len(remaining) - 1}"
+            if refuted:
+                event["withheld_because"] = "a sighting the stop check rejected lies there"
             run.trace.events.append(event)
-            if result.decision.target_in_sight or near >= radius:
+            if (sighting and not refuted) or (not sighting and near >= radius):
                 return result, index
             tried.append((result, index, near))
             remaining.remove(index)
@@ -341,12 +353,33 @@ class ObjectNavAgent:
                 "scores": {str(k): v for k, v in (result.scores or {}).items()},
                 "usage": usage_delta(session.exchanges, since), "wall_s": round(wall_s, 4)}
 
+    def _confirm_stop(self, run: EpisodeRunner, target: str) -> bool:
+        """`objectnav.confirm_stop_fraction`: does the current frame still show `target` over that fraction of
+        the image, by the episode's perception? (True when the check is off or the perception is a VLM.)"""
+        need = self.cfg.objectnav.confirm_stop_fraction
+        perception = self.describe()["perception"]
+        if need <= 0 or perception not in ("sim", "learned"):
+            return True
+        from pixnav_cli.sim.semantics import category_id
+
+        if perception == "learned":
+            from pixnav_cli.segmentation.model import load_segmenter
+
+            label = load_segmenter(self.cfg.planner.segmenter).labels(run.observation().rgb)
+        else:
+            label = run.world.render(semantic=True).semantic
+        fraction = float(np.mean(label == category_id(target)))
+        ok = fraction >= need
+        run.trace.events.append({"kind": "stop_check", "cycle": run.cycle, "step": run.steps, "target_fraction":
+                                 round(fraction, 4), "need": need, "confirmed": ok})
+        return ok
+
     def _navigate(self, run: EpisodeRunner, episode: ObjectNavEpisode, view, goal, decision) -> bool:
         """Hand the pixel goal to the low-level policy; True when it stopped at a target in sight."""
         world, cfg = run.world, self.cfg
         pose = world.pose
         point, target = goal_from_pixel(view, goal.pixel, pose, world.navgrid, cfg)
-        run.goal_point = point
+        run.goal_point, run.goal_target = point, target
         seed = derive_seed(episode.episode_seed, run.cycle, 3)
         spec = EpisodeSpec(split=episode.split, house_index=episode.house_index, scene_seed=episode.scene_seed,
                            episode_seed=seed, start=pose, goal_pixel=(float(goal.pixel[0]), float(goal.pixel[1])),
