@@ -46,12 +46,13 @@ class ObjectNavConfig(Section):
         "from the planner and it is asked again without that view, metres (0 turns the memory off)",
     )
     confirm_stop_fraction: float = Field(
-        0.0, ge=0.0, le=1.0,
+        0.08, ge=0.0, le=1.0,
         description="Before Stop at a target in sight, look again: the robot's current frame must show the target "
         "over at least this fraction of the image, by the episode's perception (the segmenter for learned, the "
         "simulator's labels for sim; vlm is not checked). Otherwise the sighting is rejected, its place "
         "remembered (a later sighting within objectnav.revisit_radius_m of it is withheld like a visited "
-        "place) and the search goes on. 0 turns the check off (not in the paper)",
+        "place) and the search goes on. 0 turns the check off (not in the paper; 0.08 chosen on val episodes of seed 1: every "
+        "successful Stop there showed its target over >= 9.6 % of the frame)",
     )
     planner: Literal["llm", "prior", "random", "frontier"] = Field(
         "prior",
