@@ -1,17 +1,21 @@
 #!/usr/bin/env python
-"""Build the learned perception (`make perception`): frames from train, val and test houses, then training.
+"""Build the learned perception (`make perception`): labelled frames from train, val and test houses, then the
+training stages of the shipped segmenter, each starting from the one before it.
 
-    scripts/perception.py [OUT]          # default perception-out/
-Resumable: rerun it and finished stages are skipped, a killed stage goes on where it stopped (frame
-shards, training checkpoints). One thread per process. At the end OUT/test-report.json scores
-OUT/train/best.safetensors on the test frames (never used to choose anything).
+    scripts/perception.py [OUT]          # default perception-out/; OUT/best.safetensors is the result
+Resumable: rerun it and finished stages are skipped, a killed stage goes on where it stopped (frame shards,
+training checkpoints). One thread per process; the big frame set renders in a second process while the
+first stages train. At the end OUT/test-report.json scores the result on the test frames (never used to
+choose anything). PERCEPTION_SCALE=0.001 runs the same recipe at a thousandth of its size (a smoke test).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -21,35 +25,55 @@ from pixnav_cli.segmentation.frames import load_frame_set, render_frame_set  # n
 from pixnav_cli.segmentation.model import read_segmenter  # noqa: E402
 from pixnav_cli.segmentation.train import score, train_segmenter  # noqa: E402
 
-TRAIN_FRAMES = int(os.environ.get("PERCEPTION_TRAIN_FRAMES", 12000))
-#: how many train houses the frames come from (empty: gen.houses, 200)
-TRAIN_HOUSES = os.environ.get("PERCEPTION_TRAIN_HOUSES", "")
-VAL_FRAMES = int(os.environ.get("PERCEPTION_VAL_FRAMES", 800))
-TEST_FRAMES = int(os.environ.get("PERCEPTION_TEST_FRAMES", 2000))
-STEPS = int(os.environ.get("PERCEPTION_STEPS", 10000))
-LR = float(os.environ.get("PERCEPTION_LR", 3e-3))
-#: a segmenter to start from (a fine-tune with a new schedule), e.g. the shipped one; empty: from scratch
-INIT = os.environ.get("PERCEPTION_INIT", "")
-#: the network's input size, WIDTHxHEIGHT (80x60 by default: a quarter of the cost of the camera's 160x120)
-SIZE = tuple(int(v) for v in os.environ.get("PERCEPTION_SIZE", "80x60").split("x"))
+SCALE = float(os.environ.get("PERCEPTION_SCALE", 1))
+
+#: frame sets: folder -> (split, frames, houses); frames are rounded up to whole shards of 200
+FRAMES = {
+    "frames-train": ("train", 12000, 200),
+    "frames-train-big": ("train", 36000, 1000),  # five times the houses: the first stages' test gap was houses
+    "frames-val": ("val", 800, 50),
+    "frames-test": ("test", 2000, 50),
+}
+
+#: the stages: (name, frame set, steps, peak lr, input size); each stage after the first fine-tunes the one before
+STAGES = (
+    ("base", "frames-train", 10000, 3e-3, (80, 60)),
+    ("tune", "frames-train", 8000, 1.5e-3, (80, 60)),
+    ("full", "frames-train-big", 8000, 1.5e-3, (160, 120)),
+)
+
+
+def render(out: Path, name: str) -> Path:
+    import torch
+
+    torch.set_num_threads(1)
+    split, frames, houses = FRAMES[name]
+    print(f"== frames: {name}, {frames} {split} frames from {houses} houses", flush=True)
+    return render_frame_set(load_config(), out / name, split, max(1, round(frames * SCALE)), houses,
+                            progress=lambda k, n: print(f"  {name} shard {k}/{n}", flush=True))
 
 
 def main(out: Path) -> None:
     import torch
 
     torch.set_num_threads(1)
-    cfg = load_config()
-    for split, frames, houses in (("train", TRAIN_FRAMES, int(TRAIN_HOUSES or cfg.gen.houses)), ("val", VAL_FRAMES, 50), ("test", TEST_FRAMES, 50)):
-        print(f"== frames: {split}, {frames} from {houses} houses", flush=True)
-        render_frame_set(cfg, out / f"frames-{split}", split, frames, houses,
-                         progress=lambda k, n: print(f"  shard {k}/{n}", flush=True))
-    print(f"== train: {STEPS} steps", flush=True)
-    best = train_segmenter(out / "frames-train", out / "frames-val", out / "train", steps=STEPS, lr=LR,
-                            init=INIT or None, input_size=SIZE, log=lambda s: print(s, flush=True))
-    model, meta = read_segmenter(best)
+    for name in ("frames-val", "frames-test", "frames-train"):
+        render(out, name)
+    with ProcessPoolExecutor(1) as pool:
+        big = pool.submit(render, out, "frames-train-big")  # the other core, while the first stages train
+        init = None
+        for stage, frames, steps, lr, size in STAGES:
+            if frames == "frames-train-big":
+                big.result()
+            print(f"== stage {stage}: {steps} steps at {size[0]}x{size[1]} on {frames}", flush=True)
+            steps = max(1, round(steps * SCALE))
+            init = train_segmenter(out / frames, out / "frames-val", out / stage, steps=steps, lr=lr, init=init,
+                                   input_size=size, eval_every=min(500, steps), log=lambda s: print(s, flush=True))
+    shutil.copyfile(init, out / "best.safetensors")
+    model, meta = read_segmenter(init)
     rgb, label, fmeta = load_frame_set(out / "frames-test")
-    report = {"segmenter": str(best), "trained": {k: v for k, v in meta.items() if k != "val"}, "best_val": meta["val"],
-              "test_frames": len(rgb), "test_split": fmeta["split"], "test": score(model, rgb, label)}
+    report = {"segmenter": str(init), "stages": [s[0] for s in STAGES], "trained": {k: v for k, v in meta.items() if k != "val"},
+              "best_val": meta["val"], "test_frames": len(rgb), "test_split": fmeta["split"], "test": score(model, rgb, label)}
     (out / "test-report.json").write_text(json.dumps(report, indent=1))
     print(json.dumps({"test_miou_objectnav": report["test"]["miou_objectnav"]}), flush=True)
 

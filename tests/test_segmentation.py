@@ -259,7 +259,8 @@ def test_the_shipped_segmenter_loads_and_runs_the_offline_plan(tmp_path):
     from pixnav_cli.segmentation.model import SHIPPED
 
     model, meta = read_segmenter(SHIPPED)
-    assert SHIPPED.stat().st_size < 10_000_000 and meta["train_split"] == "train" and meta["steps"] == 10000
+    assert SHIPPED.stat().st_size < 10_000_000 and meta["train_split"] == "train" and meta["steps"] == 8000
+    assert model.input_size == (160, 120) and meta["train_frames"] == 36000  # scripts/perception.py's last stage
     img = tmp_path / "v.png"
     cv2.imwrite(str(img), np.full((120, 160, 3), 128, np.uint8))
     res = CliRunner().invoke(app, ["plan", str(img), "--target", "bed", "--json"])
