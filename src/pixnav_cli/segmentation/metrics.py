@@ -24,12 +24,14 @@ def iou(conf: np.ndarray) -> np.ndarray:
         return np.where(union > 0, tp / union, np.nan)
 
 
-def detections(pred: np.ndarray, label: np.ndarray, classes: list[int], min_pixels: int) -> dict[int, np.ndarray]:
+def detections(pred: np.ndarray, label: np.ndarray, classes: list[int], min_pixels: int,
+               truth_pixels: int | None = None) -> dict[int, np.ndarray]:
     """Per class: [true positives, false positives, false negatives] over views, a class being in a view
-    when it covers at least `min_pixels` pixels (in the truth, or in the prediction)."""
+    when it covers at least `min_pixels` pixels in the prediction, and `truth_pixels` (default the same) in
+    the truth."""
     out = {}
     for c in classes:
-        truth = (label == c).reshape(len(label), -1).sum(1) >= min_pixels
+        truth = (label == c).reshape(len(label), -1).sum(1) >= (min_pixels if truth_pixels is None else truth_pixels)
         seen = (pred == c).reshape(len(pred), -1).sum(1) >= min_pixels
         out[c] = np.array([np.sum(truth & seen), np.sum(~truth & seen), np.sum(truth & ~seen)])
     return out
@@ -62,11 +64,7 @@ def seen_threshold_sweep(pred: np.ndarray, label: np.ndarray, thresholds: list[i
     weighs precision more, since a false "target in sight" ends in a wrong Stop and a miss only costs a detour."""
     rows = []
     for t in thresholds:
-        tp = fp = fn = 0
-        for c in objectnav_ids():
-            truth = (label == c).reshape(len(label), -1).sum(1) >= truth_pixels
-            seen = (pred == c).reshape(len(pred), -1).sum(1) >= t
-            tp, fp, fn = tp + int(np.sum(truth & seen)), fp + int(np.sum(~truth & seen)), fn + int(np.sum(truth & ~seen))
+        tp, fp, fn = (int(v) for v in sum(detections(pred, label, objectnav_ids(), t, truth_pixels).values()))
         p, r = (tp / (tp + fp) if tp + fp else 0.0), (tp / (tp + fn) if tp + fn else 0.0)
         f = (1 + beta**2) * p * r / (beta**2 * p + r) if p + r else 0.0
         rows.append({"min_pixels": t, "precision": p, "recall": r, "f_beta": f, "tp": tp, "fp": fp, "fn": fn})

@@ -38,7 +38,7 @@ def block(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 class SegNet(nn.Module):
     def __init__(self, width: int = 16, classes: int = len(CLASSES), input_size: tuple[int, int] = INPUT_SIZE):
         super().__init__()
-        self.input_size = tuple(input_size)  # (width, height) frames are resized to
+        self.width, self.input_size = width, tuple(input_size)  # input_size: (width, height) frames are resized to
         c = [width, width * 2, width * 4, width * 6]
         self.stem = block(3, c[0], 2)  # 1/2
         self.enc = nn.ModuleList([block(c[0], c[1], 2), block(c[1], c[2], 2), block(c[2], c[3], 2)])  # 1/4, 1/8, 1/16
@@ -92,7 +92,7 @@ def save_segmenter(path: str | Path, model: SegNet, meta: dict) -> Path:
     from pixnav_cli.interrupts import replace_atomically
 
     tensors = {k: v.detach().contiguous() for k, v in model.state_dict().items()}
-    header = {"format": FORMAT, "classes": json.dumps(CLASSES), "width": str(model.stem[0].out_channels),
+    header = {"format": FORMAT, "classes": json.dumps(CLASSES), "width": str(model.width),
               "input_size": json.dumps(list(model.input_size)), "meta": json.dumps(meta)}
     return replace_atomically(path, lambda tmp: save_file(tensors, str(tmp), metadata=header), f"segmenter {path}")
 

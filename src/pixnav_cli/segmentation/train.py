@@ -94,8 +94,8 @@ def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path,
     model = SegNet(width=width, input_size=tuple(input_size))
     if init is not None:
         start, _ = read_segmenter(init)
-        if (start_width := start.stem[0].out_channels) != width:
-            raise InputError(f"{init} is a width-{start_width} segmenter: train with width={start_width} to start from it")
+        if start.width != width:
+            raise InputError(f"{init} is a width-{start.width} segmenter: train with width={start.width} to start from it")
         model.load_state_dict(start.state_dict())
         settings["init"] = {"path": str(init), "sha256": hashlib.sha256(Path(init).read_bytes()).hexdigest()}
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
