@@ -61,7 +61,7 @@ pretrained: setup
 	bash scripts/pretrained.sh
 
 # the shipped learned perception (--perception learned) from nothing: frames from train/val/test houses, three
-# training stages (docs/perception.md; about 2 h 20 min on this shared 2-core machine, summed from its stages),
+# training stages (docs/perception.md; 83 min end to end on 2 cores, measured once from an empty perception-out/),
 # a test-frame report; resumable (rerun to continue); then the last stage's best checkpoint becomes the shipped file
 perception: setup
 	$(BIN)/python scripts/perception.py perception-out

@@ -4,8 +4,8 @@ training stages of the shipped segmenter, each starting from the one before it.
 
     scripts/perception.py [OUT]          # default perception-out/; OUT/best.safetensors is the result
 Resumable: rerun it and finished stages are skipped, a killed stage goes on where it stopped (frame shards,
-training checkpoints). One thread per process; the big frame set renders in a second process while the
-first stages train. At the end OUT/test-report.json scores the result on the test frames (never used to
+training checkpoints). The big frame set renders in a second process while the first stages train on one
+thread; the last stage, alone on the machine, trains on two. At the end OUT/test-report.json scores the result on the test frames (never used to
 choose anything). PERCEPTION_SCALE=0.001 runs the same recipe at a thousandth of its size (a smoke test).
 """
 
@@ -15,6 +15,7 @@ import json
 import os
 import shutil
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -30,16 +31,18 @@ SCALE = float(os.environ.get("PERCEPTION_SCALE", 1))
 #: frame sets: folder -> (split, frames, houses); frames are rounded up to whole shards of 200
 FRAMES = {
     "frames-train": ("train", 12000, 200),
-    "frames-train-big": ("train", 36000, 1000),  # five times the houses: the first stages' test gap was houses
+    "frames-train-big": ("train", 60000, 2000),  # ten times the houses: the first stages' test gap was houses
     "frames-val": ("val", 800, 50),
     "frames-test": ("test", 2000, 50),
 }
 
-#: the stages: (name, frame set, steps, peak lr, input size); each stage after the first fine-tunes the one before
+#: the stages: (name, frame set, steps, peak lr, input size, torch threads); each stage after the first fine-tunes
+#: the one before. The first two train on one core while the big frame set renders on the other; the last has
+#: both (a 160x120 step of batch 16 takes 0.51 s on one core of this machine, 0.27 s on two).
 STAGES = (
-    ("base", "frames-train", 10000, 3e-3, (80, 60)),
-    ("tune", "frames-train", 8000, 1.5e-3, (80, 60)),
-    ("full", "frames-train-big", 8000, 1.5e-3, (160, 120)),
+    ("base", "frames-train", 10000, 3e-3, (80, 60), 1),
+    ("tune", "frames-train", 8000, 1.5e-3, (80, 60), 1),
+    ("full", "frames-train-big", 12000, 1.5e-3, (160, 120), 2),
 )
 
 
@@ -57,15 +60,17 @@ def main(out: Path) -> None:
     import torch
 
     torch.set_num_threads(1)
+    t0 = time.time()
     for name in ("frames-val", "frames-test", "frames-train"):
         render(out, name)
     with ProcessPoolExecutor(1) as pool:
         big = pool.submit(render, out, "frames-train-big")  # the other core, while the first stages train
         init = None
-        for stage, frames, steps, lr, size in STAGES:
+        for stage, frames, steps, lr, size, threads in STAGES:
             if frames == "frames-train-big":
                 big.result()
-            print(f"== stage {stage}: {steps} steps at {size[0]}x{size[1]} on {frames}", flush=True)
+            torch.set_num_threads(threads)
+            print(f"== stage {stage}: {steps} steps at {size[0]}x{size[1]} on {frames}, {threads} thread(s)", flush=True)
             steps = max(1, round(steps * SCALE))
             init = train_segmenter(out / frames, out / "frames-val", out / stage, steps=steps, lr=lr, init=init,
                                    input_size=size, eval_every=min(500, steps), log=lambda s: print(s, flush=True))
@@ -73,7 +78,8 @@ def main(out: Path) -> None:
     model, meta = read_segmenter(init)
     rgb, label, fmeta = load_frame_set(out / "frames-test")
     report = {"segmenter": str(init), "stages": [s[0] for s in STAGES], "trained": {k: v for k, v in meta.items() if k != "val"},
-              "best_val": meta["val"], "test_frames": len(rgb), "test_split": fmeta["split"], "test": score(model, rgb, label)}
+              "best_val": meta["val"], "test_frames": len(rgb), "test_split": fmeta["split"], "test": score(model, rgb, label),
+              "wall_s_this_run": round(time.time() - t0, 1)}
     (out / "test-report.json").write_text(json.dumps(report, indent=1))
     print(json.dumps({"test_miou_objectnav": report["test"]["miou_objectnav"]}), flush=True)
 

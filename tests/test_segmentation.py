@@ -5,6 +5,7 @@ fallback that use it."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,15 +253,21 @@ def test_plan_on_an_image_with_no_server(tmp_path):
 
 def test_the_shipped_segmenter_loads_and_runs_the_offline_plan(tmp_path):
     """The file in the package is a segmenter for these classes, and `plan IMAGE` with no server uses it."""
+    import importlib.util
+
     import cv2
     from typer.testing import CliRunner
 
     from pixnav_cli.cli.main import app
     from pixnav_cli.segmentation.model import SHIPPED
 
+    spec = importlib.util.spec_from_file_location("perception_recipe", Path(__file__).parents[1] / "scripts" / "perception.py")
+    recipe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recipe)
+    _, frames, steps, _, size, _ = recipe.STAGES[-1]  # the file is what the recipe's last stage makes
     model, meta = read_segmenter(SHIPPED)
-    assert SHIPPED.stat().st_size < 10_000_000 and meta["train_split"] == "train" and meta["steps"] == 8000
-    assert model.input_size == (160, 120) and meta["train_frames"] == 36000  # scripts/perception.py's last stage
+    assert SHIPPED.stat().st_size < 10_000_000 and meta["train_split"] == "train" and meta["steps"] == steps
+    assert model.input_size == tuple(size) and meta["train_frames"] == recipe.FRAMES[frames][1]
     img = tmp_path / "v.png"
     cv2.imwrite(str(img), np.full((120, 160, 3), 128, np.uint8))
     res = CliRunner().invoke(app, ["plan", str(img), "--target", "bed", "--json"])
