@@ -60,6 +60,16 @@ class RunnerOptions(Section):
                     "of it, dead-reckoned (0 = never; null = each policy's own: the heuristic's 3, chosen on train "
                     "houses, and a checkpoint's stored value, off in the shipped file)",
     )
+    stop_module: str | None = Field(
+        None,
+        description="Not in the paper (issue #29's lever; L2Stop): a Stop module file (scripts/stop_module.py, "
+                    "pixnav_cli.policy.stopper); when the model chooses Stop, the Stop is masked while the module gives "
+                    "'the goal is within reach' a probability below stop_module_min_p (null = no module)",
+    )
+    stop_module_min_p: float | None = Field(
+        None, ge=0.0, le=1.0,
+        description="Not in the paper: the Stop module's probability below which the model's Stop is masked (null = 0.5)",
+    )
     handover_after: int | None = Field(
         None, ge=2, le=64,
         description="Not in the paper: when the last this many actions moved the robot nowhere (no MoveAhead that "
@@ -69,7 +79,8 @@ class RunnerOptions(Section):
 
 
 #: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
-RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop")
+RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop",
+               "stop_module", "stop_module_min_p")
 
 
 class ModelConfig(Section):

@@ -28,6 +28,9 @@ from pixnav_cli.errors import InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
+#: Stop modules (model.runner.stop_module) loaded in this process, by resolved path
+_JUDGES: dict = {}
+
 
 @dataclass
 class RunnerOutput:
@@ -93,6 +96,10 @@ class PolicyRunner:
         self.reckoner = self.walker.reckoner
         self._still = 0  # actions in a row that moved the robot nowhere
         self.handed_over_at: int | None = None  # the step (1-based) the goal-guess walk took over (options.handover_after)
+        self.events: list[str] = []  # what the options not in the paper did this episode, in order (report notes)
+        self.judge = self._judge()
+        if self.judge is not None:
+            self.judge.reset(np.asarray(first_rgb), goal_pixel)
         self.t = 0
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False) -> RunnerOutput:
@@ -124,11 +131,39 @@ class PolicyRunner:
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
+        if self._veto_stop(int(np.argmax(probs)), allowed, rgb):
+            allowed[Action.STOP] = False
+            probs = _masked_softmax(out["logits"], allowed)
         choice = self._handover(self._approach(int(np.argmax(probs)), allowed), allowed)
         action = int(Action.STOP) if self.t >= min(self.options.step_budget, self.max_steps) else choice
         self._last = RunnerOutput(action, out["track"], out["distance"], probs, choice)
         self._prev = action
         return self._last
+
+    def _judge(self):
+        """The Stop module of options.stop_module, loaded once per process (None without one)."""
+        if not self.options.stop_module:
+            return None
+        from pixnav_cli.policy.stopper import StopJudge
+
+        path = Path(self.options.stop_module).expanduser().resolve()
+        if path not in _JUDGES:
+            _JUDGES[path] = StopJudge(path)
+        return _JUDGES[path]
+
+    def _veto_stop(self, action: int, allowed: np.ndarray, rgb: np.ndarray) -> bool:
+        """Not in the paper (`stop_module`): the model's own first Stop is masked while the Stop module says the
+        goal is not within reach (not during the approach after a Stop, nor after a handover)."""
+        if self.judge is None or action != Action.STOP or self._ahead_left is not None or self.handed_over_at is not None:
+            return False
+        if allowed.sum() < 2:  # Stop is all the action mask allows
+            return False
+        p = self.judge.p_arrived(np.asarray(rgb), self.reckoner.features())
+        min_p = 0.5 if self.options.stop_module_min_p is None else self.options.stop_module_min_p
+        if p >= min_p:
+            return False
+        self.events.append(f"Stop vetoed by the Stop module at step {self.t} (p = {p:.2f})")
+        return True
 
     def _approach(self, action: int, allowed: np.ndarray) -> int:
         """Not in the paper: after the model's first Stop, MoveAhead up to `stop_ahead_steps` times, then Stop."""
@@ -147,6 +182,7 @@ class PolicyRunner:
         n = self.options.handover_after
         if self.handed_over_at is None and n and self._ahead_left is None and self._still >= n:
             self.handed_over_at = self.t
+            self.events.append(f"handed over to the goal-guess walk at step {self.t} (model.runner.handover_after)")
         if self.handed_over_at is None:
             return action
         walk = int(self.walker.decide())
@@ -234,6 +270,7 @@ class CheckpointPolicy:
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         self.runner.reset(start.first_rgb, start.goal_pixel, camera=self.camera)
+        self._noted = 0
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
         full = self.runner.t >= self.runner.max_steps  # the model's history is full: it can only Stop
@@ -242,7 +279,7 @@ class CheckpointPolicy:
             action = out.action
         else:  # the runner's step budget is not the protocol's: take the model's choice (after masking)
             action = int(Action.STOP) if full else out.choice
-        note = None
-        if self.runner.handed_over_at is not None and self.runner.handed_over_at == self.runner.t:
-            note = f"handed over to the goal-guess walk at step {self.runner.t} (model.runner.handover_after)"
+        events = self.runner.events
+        note = "; ".join(events) if len(events) > self._noted else None  # the episode's events so far, when one is new
+        self._noted = len(events)
         return PolicyDecision(Action(action), out.track, out.distance, note=note)
