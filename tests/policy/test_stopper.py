@@ -17,7 +17,7 @@ from pixnav_cli.policy.stopper import (
     StopFrames,
     StopNet,
     batch_indices,
-    label_ranges,
+    label_distances,
     read_stop_module,
     save_stop_module,
     summarise,
@@ -50,8 +50,26 @@ def approach(tmp_path_factory):
 
 
 def test_labels_keep_a_gap_around_the_success_radius():
-    got = label_ranges(np.array([0.2, 0.8, 0.81, 1.0, 1.29, 1.3, 3.0, 3.01, 9.0]))
+    got = label_distances(np.array([0.2, 0.85, 0.86, 1.0, 1.14, 1.15, 3.0, 3.01, np.inf]))
     assert got.tolist() == [1, 1, -2, -2, -2, 0, 0, -1, -1]
+
+
+def test_frames_are_labelled_by_the_geodesic_the_success_test_measures(tmp_path):
+    from pixnav_cli.config import load_config
+    from pixnav_cli.data.generate import generate
+    from pixnav_cli.data.store import TrajectoryStore
+    from pixnav_cli.sim.scenes import load_scene, scene_navgrid
+
+    cfg = load_config(None, ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=2", "gen.max_geodesic_m=3.5",
+                             "gen.workers=1", "gen.episodes=3"])
+    path = generate(cfg, tmp_path / "s.zarr") and tmp_path / "s.zarr"
+    store = TrajectoryStore.open(path)
+    ends, pose, target = store.episode_ends, store.read("data/pose", slice(0, None)), store.meta("goal_target")
+    dist = stopper.frame_geodesics(path, ends, pose, target)
+    grid = scene_navgrid(load_scene(cfg, "train", int(store.meta("house_index")[0])), cfg)
+    assert np.isclose(dist[0], grid.geodesic(pose[0, :2].astype(float), target[0].astype(float)))
+    straight = np.hypot(*(target[np.searchsorted(ends, np.arange(len(pose)), side="right")] - pose[:, :2]).T)
+    assert np.all(dist >= straight - 1e-4) and np.all(dist[ends - 1] <= 1.0)  # the expert stops within success
 
 
 def test_batches_are_balanced_and_a_pure_function_of_seed_and_step(approach):
@@ -173,3 +191,20 @@ def test_runner_loads_a_real_module_file_once(tiny_cfg, tmp_path):
     with pytest.raises(InputError, match="scripts/stop_module.py"):
         bad.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
     assert stopper.INPUT_SIZE == runners[0].judge.model.input_size
+
+
+def test_with_an_approach_the_module_judges_where_the_stop_would_happen(tiny_cfg, monkeypatch):
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that always wants to Stop
+        model.action_head.bias[Action.STOP] = 50.0
+    goal_rgb, gp, rgb = inputs(5)
+    judge = _Judge(0.1)
+    monkeypatch.setattr(PolicyRunner, "_judge", lambda self: judge)
+    runner = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_module="given", stop_ahead_steps=2))
+    runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
+    acts = [runner.step(rgb[0, i].numpy()).action for i in range(4)]
+    # two steps of approach (not asked), the Stop at its end vetoed, then a new approach begins
+    assert acts[:2] == [Action.MOVE_AHEAD, Action.MOVE_AHEAD] and acts[2] != Action.STOP and judge.asked == 1
+    assert acts[3] == Action.MOVE_AHEAD
+    judge.p = 0.9
+    assert [runner.step(rgb[0, 4].numpy()).action for _ in range(2)] == [Action.MOVE_AHEAD, Action.STOP]

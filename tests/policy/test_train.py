@@ -170,6 +170,26 @@ def test_init_from_a_checkpoint_without_dead_reckoning_starts_with_the_same_outp
         _load_init(PixNavPolicy(PixNavSizes.from_section(other.model)), str(path), other)
 
 
+def test_init_from_a_checkpoint_at_another_input_size_takes_every_weight(tiny_cfg, tmp_path):
+    import torch
+
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+    from pixnav_cli.policy.train import _load_init
+
+    torch.manual_seed(0)
+    old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
+    path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
+    big_cfg = with_overrides(tiny_cfg, **{"model.input_width": 96, "model.input_height": 72})
+    big = PixNavPolicy(PixNavSizes.from_section(big_cfg.model)).eval()
+    _load_init(big, str(path), big_cfg)
+    assert big.cfg.input_width == 96 and all(torch.equal(a, b) for a, b in zip(old.state_dict().values(),
+                                                                               big.state_dict().values(), strict=True))
+    rgb = torch.randint(0, 255, (1, 2, 120, 160, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        assert big(rgb[:, 0], torch.tensor([[40.0, 60.0]]), rgb)["action_logits"].shape == (1, 2, 6)
+
+
 def test_metric_heads_train_from_simulator_truth_and_grow_from_a_checkpoint_without_them(tiny_cfg, stores, tmp_path):
     import torch
 

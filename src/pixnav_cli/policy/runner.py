@@ -131,10 +131,12 @@ class PolicyRunner:
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
-        if self._veto_stop(int(np.argmax(probs)), allowed, rgb):
+        choice = self._handover(self._approach(int(np.argmax(probs)), allowed), allowed)
+        if self._veto_stop(choice, allowed, rgb):
+            self._ahead_left = None  # the approach, if one was under way, is over: the model decides again
             allowed[Action.STOP] = False
             probs = _masked_softmax(out["logits"], allowed)
-        choice = self._handover(self._approach(int(np.argmax(probs)), allowed), allowed)
+            choice = int(np.argmax(probs))
         action = int(Action.STOP) if self.t >= min(self.options.step_budget, self.max_steps) else choice
         self._last = RunnerOutput(action, out["track"], out["distance"], probs, choice)
         self._prev = action
@@ -152,9 +154,10 @@ class PolicyRunner:
         return _JUDGES[path]
 
     def _veto_stop(self, action: int, allowed: np.ndarray, rgb: np.ndarray) -> bool:
-        """Not in the paper (`stop_module`): the model's own first Stop is masked while the Stop module says the
-        goal is not within reach (not during the approach after a Stop, nor after a handover)."""
-        if self.judge is None or action != Action.STOP or self._ahead_left is not None or self.handed_over_at is not None:
+        """Not in the paper (`stop_module`): a Stop of the model's (at once, or at the end of its approach,
+        `stop_ahead_steps`) is masked while the Stop module says the goal is not within reach here; the walk's
+        Stops after a handover are its own."""
+        if self.judge is None or action != Action.STOP or self.handed_over_at is not None:
             return False
         if allowed.sum() < 2:  # Stop is all the action mask allows
             return False

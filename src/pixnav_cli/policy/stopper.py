@@ -1,10 +1,12 @@
 """The Stop module (issue #29's lever, not in the paper; L2Stop, arXiv 2009.13112): a network of its own that
 answers one question, "is the goal within reach?", so the policy's Stop can be vetoed.
 
-The policy's failure on our houses is a confident wrong Stop about 1.5-2 m short of the goal. The Stop
-module is trained on single frames with hard negatives: frames from 0 to POSITIVE_M of the goal's navigable
-target are Stop, frames from NEGATIVE_M to HARD_M are hard not-Stop, frames farther away are easy not-Stop
-(a fraction of each batch), and frames in between are never trained on. Each batch holds as many Stop as
+The policy's failure on our houses is a confident wrong Stop about 1.5-2 m (geodesic) short of the goal,
+often within about 1.2 m of it in a straight line, with furniture between. The Stop module is trained on
+single frames with hard negatives, labelled by the geodesic distance the success test measures (each
+frame's stored pose, the episode's navigable target, the house's walkable grid): frames from 0 to
+POSITIVE_M are Stop, frames from NEGATIVE_M to HARD_M are hard not-Stop, frames farther away are easy
+not-Stop (a fraction of each batch), and frames in between are never trained on. Each batch holds as many Stop as
 not-Stop frames (the Stop class weighted). Frames come from trajectory stores: expert episodes, and DAgger
 rounds, whose learner-visited states include the learner's own wrong Stops.
 
@@ -27,18 +29,20 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from pixnav_cli import odometry
+from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import InputError
 from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset
 from pixnav_cli.policy.model import IMAGENET_MEAN, IMAGENET_STD, ResNet18, goal_heatmap, resize_frames
+from pixnav_cli.sim.scenes import load_scene, scene_navgrid
 
 FORMAT = "pixnav-stop-module"
 #: (width, height) frames are resized to; at 96x72 a width-16 ResNet-18 step of 64 frames takes 0.21 s on one core here
 INPUT_SIZE = (96, 72)
-#: frames at most this far (floor plane, metres) from the goal's navigable target are Stop (success is 1.0 m geodesic)
-POSITIVE_M = 0.8
+#: frames at most this far (geodesic metres) from the goal's navigable target are Stop (success is within 1.0 m)
+POSITIVE_M = 0.85
 #: frames at least this far are not-Stop; from here to HARD_M they are the hard negatives
-NEGATIVE_M = 1.3
+NEGATIVE_M = 1.15
 HARD_M = 3.0
 #: of each batch's not-Stop half, the share drawn from frames beyond HARD_M
 EASY_SHARE = 0.2
@@ -73,38 +77,68 @@ class StopNet(nn.Module):
 # Frames from stores
 
 
-def label_ranges(goal_range: np.ndarray) -> np.ndarray:
-    """(N,) metres -> (N,) int8: 1 Stop, 0 hard not-Stop, -1 easy not-Stop (beyond HARD_M), -2 not trained on."""
-    out = np.full(goal_range.shape, -2, np.int8)
-    out[goal_range <= POSITIVE_M] = 1
-    out[(goal_range >= NEGATIVE_M) & (goal_range <= HARD_M)] = 0
-    out[goal_range > HARD_M] = -1
+def label_distances(dist_m: np.ndarray) -> np.ndarray:
+    """(N,) geodesic metres -> (N,) int8: 1 Stop, 0 hard not-Stop, -1 easy not-Stop (beyond HARD_M or
+    unreachable), -2 not trained on."""
+    out = np.full(dist_m.shape, -2, np.int8)
+    out[dist_m <= POSITIVE_M] = 1
+    out[(dist_m >= NEGATIVE_M) & (dist_m <= HARD_M)] = 0
+    out[dist_m > HARD_M] = -1
+    return out
+
+
+def frame_geodesics(path: str | Path, ends: np.ndarray, pose: np.ndarray, goal_target: np.ndarray) -> np.ndarray:
+    """(N,) geodesic metres from each stored frame's pose to its episode's navigable target, on the walkable grid
+    of the episode's scene (rebuilt from the store's config and house index, as evaluation measures dtg). An
+    episode from no known scene (house index -1: a robot's or a synthetic store) gets the floor-plane distance."""
+    store = TrajectoryStore.open(path)
+    cfg, houses = store.config, store.meta("house_index")[: len(ends)]
+    starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
+    out = np.empty(int(ends[-1]) if len(ends) else 0, np.float32)
+    grids: dict[int, object] = {}
+    for e in np.argsort(houses, kind="stable"):  # one grid per house
+        h = int(houses[e])
+        rows = slice(int(starts[e]), int(ends[e]))
+        if h < 0:
+            out[rows] = np.hypot(*(goal_target[e][None, :] - pose[rows, :2]).T)
+            continue
+        if h not in grids:
+            grids.clear()
+            grids[h] = scene_navgrid(load_scene(cfg, cfg.scene.split, h), cfg)
+        target = goal_target[e].astype(np.float64)
+        for t in range(int(starts[e]), int(ends[e])):
+            out[t] = grids[h].geodesic(pose[t, :2].astype(np.float64), target, limit_m=HARD_M + 1.0)
     return out
 
 
 class StopFrames:
     """Every labelled frame of some stores, in RAM at the module's input size: rgb (N, h, w, 3) u8, goal
-    (E, h, w, 3) u8 per episode, episode (N,), goal_pixel (E, 2), odo (N, FEATURES), range_m (N,), label (N,)."""
+    (E, h, w, 3) u8 per episode, episode (N,), goal_pixel (E, 2), odo (N, FEATURES), dist_m (N,) geodesic
+    metres to the goal's navigable target, label (N,) (`label_distances`)."""
 
     def __init__(self, paths: list[str | Path], input_size: tuple[int, int] = INPUT_SIZE, max_steps: int = 64):
         w, h = input_size
         parts = [EpisodeDataset(p, max_steps, cache_size=(h, w)) for p in paths]
         data = ConcatEpisodes(parts)
         self.src_hw = (parts[0].height, parts[0].width)
-        rgb, goal, episode, odo, rng, pixel = [], [], [], [], [], []
+        rgb, goal, episode, odo, pixel = [], [], [], [], []
         for i in range(len(data)):
             it = data[i]
             rgb.append(it["rgb"])
             goal.append(it["goal_rgb"])
             episode.append(np.full(len(it["rgb"]), i, np.int64))
             odo.append(it["odometry"])
-            rng.append(it["goal_range"])
             pixel.append(it["goal_pixel"])
         self.rgb = np.concatenate(rgb)
         self.goal = resize_frames(torch.from_numpy(np.stack(goal)), (h, w)).numpy()
-        self.episode, self.odo = np.concatenate(episode), np.concatenate(odo)
-        self.range_m, self.goal_pixel = np.concatenate(rng), np.stack(pixel).astype(np.float32)
-        self.label = label_ranges(self.range_m)
+        self.episode, self.odo, self.goal_pixel = np.concatenate(episode), np.concatenate(odo), np.stack(pixel).astype(np.float32)
+        # each episode cut to max_steps, as the dataset cuts it
+        dist = np.concatenate([frame_geodesics(p.path, p.ends, p.pose, p.goal_target) for p in parts])
+        offsets = np.concatenate([[0], np.cumsum([int(p.ends[-1]) for p in parts])[:-1]])
+        keep = np.concatenate([np.arange(s, min(e, s + max_steps)) + o for p, o in zip(parts, offsets, strict=True)
+                               for s, e in zip(p.starts, p.ends, strict=True)])
+        self.dist_m = dist[keep]
+        self.label = label_distances(self.dist_m)
         self.paths = [str(p) for p in paths]
 
     def counts(self) -> dict:
@@ -148,7 +182,7 @@ def score(model: StopNet, frames: StopFrames, batch: int = 256) -> dict:
 
 
 def summarise(p: np.ndarray, y: np.ndarray, threshold: float = 0.5) -> dict:
-    """p(arrived) and labels (label_ranges) -> the scores `score` reports."""
+    """p(arrived) and labels (label_distances) -> the scores `score` reports."""
     pos, neg, hard = y == 1, y <= 0, y == 0
     said = p >= threshold
     tp = int((said & pos).sum())

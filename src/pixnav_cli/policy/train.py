@@ -367,14 +367,17 @@ def _start_or_resume(model, opt, sched, cfg: PixnavConfig, out_dir: Path, resume
 
 def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     """Copy a checkpoint's weights into `model` (train.init_from); its model config must be this run's, or
-    this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs) or
-    without model.metric_heads (a new head, trained from its init)."""
+    this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs), without
+    model.metric_heads (a new head, trained from its init), or at another input size (model.input_width and
+    input_height: the encoders are convolutional with global pooling and spatial-softmax keypoints, so every
+    weight fits; the goal heatmap is drawn at the new size)."""
     from safetensors.torch import load_file
 
 
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
-    new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads}
+    new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads,
+           "input_width": cfg.model.input_width, "input_height": cfg.model.input_height}
     may_miss = set()
     if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
         may_miss |= {"fusion.wodo.weight", "fusion.wodo.bias"}
