@@ -7,6 +7,8 @@
 # (docs/results/eval-500-pretrained.json), and the expert on the same episodes for scripts/stop-steps.py.
 #   scripts/levers.sh                 # every variant below, in order
 #   VARIANTS="control metric" scripts/levers.sh
+# `stopmodule` is not a fine-tuning: it trains a Stop module (scripts/stop_module.py) on the same stores and
+# evaluates the shipped weights with model.runner.stop_module; compare it with the shipped file's own report.
 # Resumable like make pretrained: rerun it and finished stages are skipped. One thread per process.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,7 +21,7 @@ DAGGER=${DAGGER:-2000}
 STEPS=${STEPS:-1000}
 EVAL_EPISODES=${EVAL_EPISODES:-500}
 WORKERS=${WORKERS:-2}
-VARIANTS=${VARIANTS:-control metric offsets shift}
+VARIANTS=${VARIANTS:-control metric offsets shift res96 stopmodule}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 mkdir -p "$OUT"
 step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
@@ -32,7 +34,8 @@ lever() {  # lever NAME: the --set arguments of one variant (all not in the pape
     metric) echo "--set model.metric_heads=true" ;;        # range and bearing heads from simulator truth
     offsets) echo "--set train.position_offsets=true" ;;   # the step-index shortcut removed
     shift) echo "--set train.random_shift=0.06" ;;         # DrQ/RAD random shift, labels moved alike
-    *) echo "unknown variant $1: use control, metric, offsets or shift" >&2; exit 2 ;;
+    res96) echo "--set model.input_width=96 --set model.input_height=72" ;;  # frames seen at 96x72, not the preset's 64x48
+    *) echo "unknown variant $1: use control, metric, offsets, shift or res96" >&2; exit 2 ;;
   esac
 }
 train() {  # train RUN_DIR [--set ...]: start the fine-tuning, or resume it
@@ -59,6 +62,13 @@ $PIX --config $CFG gen --relabel-with pretrained --beta 0.3 --seed 4000 --episod
   --out "$OUT/dagger.zarr" --resume
 evaluate expert "$OUT/eval-500-expert.json"
 for v in $VARIANTS; do
+  if [ "$v" = stopmodule ]; then  # a separate network, not a fine-tuning: the shipped weights are evaluated with it
+    step "stopmodule: train a Stop module on the same stores, then evaluate the shipped skill with model.runner.stop_module"
+    $PYTHON scripts/stop_module.py "$OUT/stopmodule" --train "$OUT/train.zarr" --train "$OUT/dagger.zarr" --val "$OUT/val.zarr"
+    evaluate pretrained "$OUT/eval-500-stopmodule.json" --set model.runner.stop_module="$OUT/stopmodule/best.safetensors"
+    $PYTHON scripts/stop-steps.py "$OUT/eval-500-stopmodule.json" "$OUT/eval-500-expert.json" "$OUT/stop-steps-stopmodule" >/dev/null
+    continue
+  fi
   step "$v: fine-tune the shipped weights $STEPS steps ($(lever "$v")), then evaluate on val (strict, $EVAL_EPISODES per level)"
   # shellcheck disable=SC2046
   train "$OUT/$v" $(lever "$v")

@@ -172,7 +172,7 @@ def test_runner_masks_the_models_stop_while_the_module_says_not_there(tiny_cfg, 
     runner.reset(goal_rgb[0].numpy(), tuple(gp[0].tolist()))
     out = runner.step(rgb[0, 0].numpy())
     assert (out.action != Action.STOP) == vetoed and judge.asked == 1
-    assert bool(runner.events) == vetoed and (not vetoed or "vetoed by the Stop module at step 1 (p = 0.10)" in runner.events[0])
+    assert runner.events == [f"Stop {'vetoed' if vetoed else 'kept'} by the Stop module at step 1 (p = {p:.2f})"]
     only_stop = np.zeros(6, bool)
     only_stop[Action.STOP] = True  # when Stop is all the mask allows, the module is not asked
     assert runner.step(rgb[0, 1].numpy(), action_mask=only_stop).action == Action.STOP and judge.asked == 1

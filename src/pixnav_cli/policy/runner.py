@@ -163,10 +163,9 @@ class PolicyRunner:
             return False
         p = self.judge.p_arrived(np.asarray(rgb), self.reckoner.features())
         min_p = 0.5 if self.options.stop_module_min_p is None else self.options.stop_module_min_p
-        if p >= min_p:
-            return False
-        self.events.append(f"Stop vetoed by the Stop module at step {self.t} (p = {p:.2f})")
-        return True
+        kept = p >= min_p
+        self.events.append(f"Stop {'kept' if kept else 'vetoed'} by the Stop module at step {self.t} (p = {p:.2f})")
+        return not kept
 
     def _approach(self, action: int, allowed: np.ndarray) -> int:
         """Not in the paper: after the model's first Stop, MoveAhead up to `stop_ahead_steps` times, then Stop."""
