@@ -216,3 +216,35 @@ def test_metric_heads_train_from_simulator_truth_and_grow_from_a_checkpoint_with
     b["goal_range"], b["goal_bearing"] = batch["goal_range"], batch["goal_bearing"]
     same, _ = policy_loss(b, batch, cfg.train, 160, 120)
     torch.testing.assert_close(same, base)
+
+
+def test_action_between_frames_labels_and_head_grow_from_a_checkpoint_without_them(tiny_cfg, stores, tmp_path):
+    import torch
+
+    from pixnav_cli.actions import START_ACTION
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes, between_labels
+    from pixnav_cli.policy.train import _load_init, forward_batch, policy_loss
+
+    prev = torch.tensor([[START_ACTION, 1, 1, 2, 5]])
+    bumped = torch.tensor([[False, False, True, False, False]])
+    assert between_labels(prev, bumped).tolist() == [[1, 0, 2, 5]]  # a bumped MoveAhead is class 0
+    assert between_labels(torch.tensor([[START_ACTION, START_ACTION]]), torch.zeros(1, 2, dtype=torch.bool)).tolist() == [[-1]]
+    torch.manual_seed(0)
+    old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
+    path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
+    cfg = with_overrides(tiny_cfg, **{"model.action_between_frames": True})
+    grown = PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval()
+    _load_init(grown, str(path), cfg)  # the new head is the only thing missing
+    batch = collate_episodes([EpisodeDataset(stores[0], max_steps=64)[i] for i in range(4)])
+    with torch.no_grad():
+        a, b = forward_batch(old, batch), forward_batch(grown, batch)
+    torch.testing.assert_close(a["action_logits"], b["action_logits"])  # the head changes no other output
+    T = batch["rgb"].shape[1]
+    assert b["between_logits"].shape == (4, T - 1, 6)
+    base, _ = policy_loss(a, batch, cfg.train, 160, 120)
+    loss, m = policy_loss(b, batch, cfg.train, 160, 120)
+    assert loss > base and m["between_ce"] > 0 and 0.0 <= m["between_acc"] <= 1.0
+    zero = with_overrides(cfg, **{"train.between_weight": 0.0})
+    torch.testing.assert_close(policy_loss(b, batch, zero.train, 160, 120)[0], base)

@@ -137,6 +137,12 @@ class ModelConfig(Section):
         "floor-plane range (metres) and bearing in the robot frame, on every token (train.metric_weight); the runner "
         "can gate Stop on its range (model.runner.stop_max_range_m)",
     )
+    action_between_frames: bool = Field(
+        False,
+        description="Not in the paper (Ye et al., arXiv 2007.04561): an auxiliary head that tells, from the observation "
+        "features of two consecutive frames, which action was executed between them (a MoveAhead that bumped is its own "
+        "class; train.between_weight); training only, inference never runs it",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")
@@ -173,6 +179,8 @@ class TrainConfig(Section):
     metric_weight: float = Field(
         1.0, ge=0.0, description="Weight of the metric head's loss (model.metric_heads): MSE of the range / 5 m plus MSE "
                                  "of the bearing's (sin, cos)")
+    between_weight: float = Field(
+        0.5, ge=0.0, description="Weight of the action-between-frames loss (model.action_between_frames): cross-entropy")
     seed: int = Field(0, ge=0, description="Seed for init, data order and dropout")
     num_workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0 reads in the training process)")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="Where to train: auto picks cuda when available")

@@ -116,6 +116,7 @@ class EpisodeDataset:
             "track_visible": self.visible[s:e],
             "distance": self.distance[s:e],
             "goal_pixel": self.goal_pixel[i],
+            "collided": self.collided[s:e],
             **goal_metrics(self.pose[s:e], self.goal_target[i]),
         }
 
@@ -173,14 +174,16 @@ def collate_episodes(items: list[dict]) -> dict:
     odo = np.zeros((B, T, odometry.FEATURES), np.float32)
     goal_range = np.zeros((B, T), np.float32)
     goal_bearing = np.zeros((B, T, 2), np.float32)
+    collided = np.zeros((B, T), bool)
     for b, it in enumerate(items):
         t = len(it["action"])
         rgb[b, :t], action[b, :t], track[b, :t] = it["rgb"], it["action"], it["track"]
         visible[b, :t], distance[b, :t], valid[b, :t] = it["track_visible"], it["distance"], True
         prev[b, :t], odo[b, :t] = it["prev_action"], it["odometry"]
         goal_range[b, :t], goal_bearing[b, :t] = it["goal_range"], it["goal_bearing"]
+        collided[b, :t] = it["collided"]
     batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev,
-                 odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing)
+                 odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing, collided=collided)
     batch = {k: torch.from_numpy(v) for k, v in batch.items()}
     batch["goal_rgb"] = torch.from_numpy(np.stack([it["goal_rgb"] for it in items]))
     batch["goal_pixel"] = torch.from_numpy(np.stack([it["goal_pixel"] for it in items]))

@@ -30,7 +30,7 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 #: fields of PixNavSizes taken from the `model` section as they are (the sizes come from its preset)
 _SECTION_FIELDS = ("dropout", "max_steps", "goal_delta_px", "use_tracking", "use_distance", "use_fusion", "goal_coords",
                    "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning",
-                   "metric_heads")
+                   "metric_heads", "action_between_frames")
 
 
 @dataclass
@@ -57,6 +57,7 @@ class PixNavSizes:
     prev_action: bool = False
     dead_reckoning: bool = False
     metric_heads: bool = False
+    action_between_frames: bool = False
 
     @classmethod
     def from_section(cls, section) -> PixNavSizes:
@@ -304,6 +305,29 @@ class MetricHead(nn.Module):
         return y[..., 0] * self.RANGE_SCALE_M, y[..., 1:]
 
 
+class ActionBetweenFramesHead(nn.Module):
+    """Not in the paper (Ye et al., arXiv 2007.04561, "action between frames"): from the observation features
+    of frames t and t+1, the action executed between them, with a MoveAhead that bumped as its own class
+    (`between_labels`). A dense auxiliary task for the observation encoder; inference never runs it."""
+
+    def __init__(self, cfg: PixNavSizes):
+        super().__init__()
+        self.fc = nn.Linear(2 * cfg.d_obs, cfg.d_obs)
+        self.proj = nn.Linear(cfg.d_obs, NUM_ACTIONS)
+
+    def forward(self, obs):  # (B, T, d_obs) -> (B, T-1, NUM_ACTIONS) logits
+        return self.proj(F.gelu(self.fc(torch.cat([obs[:, :-1], obs[:, 1:]], dim=-1))))
+
+
+def between_labels(prev_action, collided):
+    """(B, T) previous actions (`previous_actions`) and (B, T) whether the action before each step bumped ->
+    (B, T-1) the class of the action between frames t and t+1: the action id, with a MoveAhead that bumped
+    as 0 (Stop's id: Stop never comes between two frames); -1 where nothing was executed (START_ACTION)."""
+    nxt, bumped = prev_action[:, 1:], collided[:, 1:]
+    labels = torch.where((nxt == 1) & bumped, torch.zeros_like(nxt), nxt)
+    return torch.where((nxt >= 1) & (nxt < NUM_ACTIONS), labels, torch.full_like(nxt, -1))
+
+
 # ----------------------------------------------------------------------------------------------------
 # Pixels and frames
 
@@ -373,6 +397,7 @@ class PixNavPolicy(nn.Module):
         self.tracking_head = TrackingHead(cfg) if cfg.use_tracking else None
         self.distance_head = TemporalDistanceHead(cfg) if cfg.use_distance else None
         self.metric_head = MetricHead(cfg) if cfg.metric_heads else None
+        self.between_head = ActionBetweenFramesHead(cfg) if cfg.action_between_frames else None
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         self.apply(self._init_weights)
@@ -464,5 +489,9 @@ class PixNavPolicy(nn.Module):
             keep = valid.reshape(-1)
             enc = self.encode_frames(flat[keep], planes, episode[keep])
             obs = enc.new_zeros(B * T, enc.size(-1)).index_copy(0, keep.nonzero().squeeze(1), enc)
-        tokens = self.fusion(obs.view(B, T, -1), goal, t0=0 if t0 is None else t0, prev=prev_action, odo=odometry)  # (B, T, d_model)
-        return self.heads(self.decode(tokens, self.fusion.memory(goal)))
+        obs = obs.view(B, T, -1)  # (B, T, d_obs)
+        tokens = self.fusion(obs, goal, t0=0 if t0 is None else t0, prev=prev_action, odo=odometry)  # (B, T, d_model)
+        out = self.heads(self.decode(tokens, self.fusion.memory(goal)))
+        if self.between_head is not None and T > 1:
+            out["between_logits"] = self.between_head(obs)  # (B, T-1, NUM_ACTIONS)
+        return out

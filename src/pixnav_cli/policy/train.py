@@ -1,7 +1,8 @@
 """Training the PixNav policy on a trajectory store (`pixnav train`).
 
 Loss = CE(action) + tracking_weight * MSE(tracking, visible steps) + distance_weight * MSE(distance)
-(+ metric_weight * (MSE(range / 5 m) + MSE(bearing sin, cos)) with model.metric_heads, not in the paper),
+(+ metric_weight * (MSE(range / 5 m) + MSE(bearing sin, cos)) with model.metric_heads, + between_weight *
+CE(action between frames) with model.action_between_frames, both not in the paper),
 all masked to real (unpadded) steps. AdamW with linear warmup and cosine decay, gradient clipping, one
 seed for init, data order and dropout. Under `torchrun` (WORLD_SIZE set) it runs DDP, one process per GPU.
 
@@ -30,7 +31,7 @@ from pixnav_cli.policy.dataset import (
 from pixnav_cli.policy.devices import autocast_factory, init_distributed, pick_device
 from pixnav_cli.policy.loading import prefetch, train_and_val_loaders, use_prefetch
 from pixnav_cli.policy.loggers import make_loggers, resolve_logger
-from pixnav_cli.policy.model import MetricHead, PixNavPolicy, PixNavSizes
+from pixnav_cli.policy.model import MetricHead, PixNavPolicy, PixNavSizes, between_labels
 from pixnav_cli.policy.pictures import val_track_pictures
 
 #: the files a run writes in its directory (`--force` deletes exactly these)
@@ -97,6 +98,14 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
         loss = loss + tcfg.metric_weight * (r_mse + b_mse)
         m["range_mae_m"] = r_err.detach().abs().mean() * MetricHead.RANGE_SCALE_M
         m["bearing_mse"] = b_mse.detach()
+    if "between_logits" in out:  # not in the paper (model.action_between_frames)
+        labels = between_labels(batch["prev_action"], batch["collided"])
+        keep = batch["valid"][:, 1:] & (labels >= 0)
+        between = out["between_logits"][keep].float()
+        b_ce = F.cross_entropy(between, labels[keep]) if between.numel() else between.sum()
+        loss = loss + tcfg.between_weight * b_ce
+        m["between_ce"] = b_ce.detach()
+        m["between_acc"] = (between.argmax(-1) == labels[keep]).float().mean() if between.numel() else between.sum()
     m["loss"] = loss.detach()
     return loss, {k: float(v) for k, v in m.items()} | {"frames": int(valid.sum())}
 
@@ -377,12 +386,15 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
     new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads,
+           "action_between_frames": cfg.model.action_between_frames,
            "input_width": cfg.model.input_width, "input_height": cfg.model.input_height}
     may_miss = set()
     if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
         may_miss |= {"fusion.wodo.weight", "fusion.wodo.bias"}
     if cfg.model.metric_heads and not stored.model.metric_heads:
         may_miss |= {"metric_head.proj.weight", "metric_head.proj.bias"}
+    if cfg.model.action_between_frames and not stored.model.action_between_frames:
+        may_miss |= {f"between_head.{layer}.{p}" for layer in ("fc", "proj") for p in ("weight", "bias")}
     if stored.model.model_copy(update=new) != cfg.model:
         raise CheckpointError(f"cannot start from {path}: its model config differs from this run's; "
                               "use the same model settings (--config of that run) or drop train.init_from")
