@@ -190,25 +190,35 @@ def test_init_from_a_checkpoint_at_another_input_size_takes_every_weight(tiny_cf
         assert big(rgb[:, 0], torch.tensor([[40.0, 60.0]]), rgb)["action_logits"].shape == (1, 2, 6)
 
 
-def test_metric_heads_train_from_simulator_truth_and_grow_from_a_checkpoint_without_them(tiny_cfg, stores, tmp_path):
+def _grown_from_a_checkpoint_without(option: str, tiny_cfg, stores, tmp_path):
+    """A model with `option` on, started (train.init_from) from a checkpoint without it, both run on one batch
+    -> (cfg, batch, the old model's outputs, the grown model's); the new head is the only thing missing."""
     import torch
 
     from pixnav_cli.policy.checkpoint import save_checkpoint
     from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
     from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
-    from pixnav_cli.policy.train import _load_init, forward_batch, policy_loss
+    from pixnav_cli.policy.train import _load_init, forward_batch
 
     torch.manual_seed(0)
     old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
     path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
-    cfg = with_overrides(tiny_cfg, **{"model.metric_heads": True})
+    cfg = with_overrides(tiny_cfg, **{option: True})
     grown = PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval()
-    _load_init(grown, str(path), cfg)  # the new head is the only thing missing
-    ds = EpisodeDataset(stores[0], max_steps=64)
-    batch = collate_episodes([ds[i] for i in range(4)])
+    _load_init(grown, str(path), cfg)
+    batch = collate_episodes([EpisodeDataset(stores[0], max_steps=64)[i] for i in range(4)])
     with torch.no_grad():
         a, b = forward_batch(old, batch), forward_batch(grown, batch)
-    torch.testing.assert_close(a["action_logits"], b["action_logits"])
+    torch.testing.assert_close(a["action_logits"], b["action_logits"])  # the head changes no other output
+    return cfg, batch, a, b
+
+
+def test_metric_heads_train_from_simulator_truth_and_grow_from_a_checkpoint_without_them(tiny_cfg, stores, tmp_path):
+    import torch
+
+    from pixnav_cli.policy.train import policy_loss
+
+    cfg, batch, a, b = _grown_from_a_checkpoint_without("model.metric_heads", tiny_cfg, stores, tmp_path)
     base, _ = policy_loss(a, batch, cfg.train, 160, 120)
     loss, m = policy_loss(b, batch, cfg.train, 160, 120)
     assert loss > base and m["range_mae_m"] > 0 and "bearing_mse" in m
@@ -222,25 +232,14 @@ def test_action_between_frames_labels_and_head_grow_from_a_checkpoint_without_th
     import torch
 
     from pixnav_cli.actions import START_ACTION
-    from pixnav_cli.policy.checkpoint import save_checkpoint
-    from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
-    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes, between_labels
-    from pixnav_cli.policy.train import _load_init, forward_batch, policy_loss
+    from pixnav_cli.policy.model import between_labels
+    from pixnav_cli.policy.train import policy_loss
 
     prev = torch.tensor([[START_ACTION, 1, 1, 2, 5]])
     bumped = torch.tensor([[False, False, True, False, False]])
     assert between_labels(prev, bumped).tolist() == [[1, 0, 2, 5]]  # a bumped MoveAhead is class 0
     assert between_labels(torch.tensor([[START_ACTION, START_ACTION]]), torch.zeros(1, 2, dtype=torch.bool)).tolist() == [[-1]]
-    torch.manual_seed(0)
-    old = PixNavPolicy(PixNavSizes.from_section(tiny_cfg.model)).eval()
-    path = save_checkpoint(tmp_path / "old", old, tiny_cfg)
-    cfg = with_overrides(tiny_cfg, **{"model.action_between_frames": True})
-    grown = PixNavPolicy(PixNavSizes.from_section(cfg.model)).eval()
-    _load_init(grown, str(path), cfg)  # the new head is the only thing missing
-    batch = collate_episodes([EpisodeDataset(stores[0], max_steps=64)[i] for i in range(4)])
-    with torch.no_grad():
-        a, b = forward_batch(old, batch), forward_batch(grown, batch)
-    torch.testing.assert_close(a["action_logits"], b["action_logits"])  # the head changes no other output
+    cfg, batch, a, b = _grown_from_a_checkpoint_without("model.action_between_frames", tiny_cfg, stores, tmp_path)
     T = batch["rgb"].shape[1]
     assert b["between_logits"].shape == (4, T - 1, 6)
     base, _ = policy_loss(a, batch, cfg.train, 160, 120)

@@ -35,6 +35,7 @@ from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset
 from pixnav_cli.policy.model import IMAGENET_MEAN, IMAGENET_STD, ResNet18, goal_heatmap, resize_frames
 from pixnav_cli.sim.scenes import load_scene, scene_navgrid
+from pixnav_cli.weights import read_weights, resume_training
 
 FORMAT = "pixnav-stop-module"
 #: (width, height) frames are resized to; at 96x72 a width-16 ResNet-18 step of 64 frames takes 0.21 s on one core here
@@ -209,18 +210,9 @@ def save_stop_module(path: str | Path, model: StopNet, meta: dict) -> Path:
 
 def read_stop_module(path: str | Path) -> tuple[StopNet, dict]:
     """A file written by `save_stop_module` (refused with the fix when it is not one)."""
-    from safetensors import SafetensorError, safe_open
-
     path = Path(path).expanduser()
     fix = "build one with `scripts/stop_module.py`, or set model.runner.stop_module to a file it wrote"
-    if not path.is_file():
-        raise InputError(f"no Stop module at {path}: {fix}")
-    try:
-        with safe_open(str(path), "pt") as f:
-            header = f.metadata() or {}
-            state = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no __iter__)
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise InputError(f"{path} is not a readable safetensors file ({exc}): {fix}") from None
+    header, state = read_weights(path, "Stop module", fix)
     if header.get("format") != FORMAT:
         raise InputError(f"{path} is not a pixnav Stop module (format {header.get('format')!r}): {fix}")
     try:
@@ -279,13 +271,7 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
     if state is None and log_path.exists():  # a run killed before its first checkpoint starts over
         log_path.unlink()
     if state is not None:
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        step, best = state["step"], state["best"]
-        if log_path.exists():  # rows logged after the checkpoint a killed run left are logged again below
-            rows = [r for r in log_path.read_text().splitlines() if r.strip() and json.loads(r)["step"] <= step]
-            write_bytes_atomically(log_path, "".join(r + "\n" for r in rows))
-        log(f"resumed at step {step}")
+        step, best = resume_training(state, model, opt, log_path, log)
     model.train()
     t0 = time.time()
     while step < steps:

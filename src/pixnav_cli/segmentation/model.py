@@ -19,6 +19,7 @@ import torch.nn.functional as F
 from pixnav_cli.errors import InputError
 from pixnav_cli.segmentation.frames import FLOOR_CLASS
 from pixnav_cli.sim.semantics import CATEGORIES
+from pixnav_cli.weights import read_weights
 
 #: class id -> name: 0 the rest of the structure (walls, ceiling), 1-16 the object categories, 17 the floor
 CLASSES: tuple[str, ...] = ("structure", *CATEGORIES, "floor")
@@ -99,17 +100,8 @@ def save_segmenter(path: str | Path, model: SegNet, meta: dict) -> Path:
 
 def read_segmenter(path: str | Path) -> tuple[SegNet, dict]:
     """A checkpoint written by `save_segmenter` (refused with the fix when it is not one)."""
-    from safetensors import SafetensorError, safe_open
-
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"no segmenter at {path}: build one with `make perception`, or give its path")
-    try:
-        with safe_open(str(path), "pt") as f:
-            header = f.metadata() or {}
-            state = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no __iter__)
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise InputError(f"{path} is not a readable safetensors file ({exc}): rebuild it with `make perception`") from None
+    header, state = read_weights(path, "segmenter", "build one with `make perception`, or give its path")
     if header.get("format") != FORMAT or json.loads(header.get("classes", "[]")) != list(CLASSES):
         raise InputError(f"{path} is not a pixnav segmenter for these {len(CLASSES)} classes: rebuild it with `make perception`")
     try:

@@ -34,6 +34,7 @@ from pixnav_cli.segmentation.model import (
     to_input,
     to_target,
 )
+from pixnav_cli.weights import resume_training
 
 
 def class_weights(label: np.ndarray) -> torch.Tensor:
@@ -106,13 +107,7 @@ def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path,
         state = torch.load(last, weights_only=False)
         if state["settings"] != settings:
             raise ValueError(f"{out} holds a run with other settings: give a new --out, or the same settings")
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        step, best = state["step"], state["best"]
-        if log_path.exists():  # rows logged after the checkpoint a killed run left are logged again below
-            rows = [r for r in log_path.read_text().splitlines() if r.strip() and json.loads(r)["step"] <= step]
-            write_bytes_atomically(log_path, "".join(r + "\n" for r in rows))
-        log(f"resumed at step {step}")
+        step, best = resume_training(state, model, opt, log_path, log)
     model.train()
     t0 = time.time()
     while step < steps:
