@@ -112,6 +112,11 @@ def frame_geodesics(path: str | Path, ends: np.ndarray, pose: np.ndarray, goal_t
     return out
 
 
+def _first_steps(ds: EpisodeDataset) -> np.ndarray:
+    """Store rows of each episode's first `max_steps` frames: the frames `ds[i]` returns, in order."""
+    return np.concatenate([np.arange(s, s + n) for s, n in zip(ds.starts, ds.lengths, strict=True)])
+
+
 class StopFrames:
     """Every labelled frame of some stores, in RAM at the module's input size: rgb (N, h, w, 3) u8, goal
     (E, h, w, 3) u8 per episode, episode (N,), goal_pixel (E, 2), odo (N, FEATURES), dist_m (N,) geodesic
@@ -133,13 +138,10 @@ class StopFrames:
         self.rgb = np.concatenate(rgb)
         self.goal = resize_frames(torch.from_numpy(np.stack(goal)), (h, w)).numpy()
         self.episode, self.odo, self.goal_pixel = np.concatenate(episode), np.concatenate(odo), np.stack(pixel).astype(np.float32)
-        # each episode cut to max_steps, as the dataset cuts it
-        dist = np.concatenate([frame_geodesics(p.path, p.ends, p.pose, p.goal_target) for p in parts])
-        offsets = np.concatenate([[0], np.cumsum([int(p.ends[-1]) for p in parts])[:-1]])
-        keep = np.concatenate([np.arange(s, min(e, s + max_steps)) + o for p, o in zip(parts, offsets, strict=True)
-                               for s, e in zip(p.starts, p.ends, strict=True)])
-        self.dist_m = dist[keep]
+        self.dist_m = np.concatenate([frame_geodesics(p.path, p.ends, p.pose, p.goal_target)[_first_steps(p)] for p in parts])
         self.label = label_distances(self.dist_m)
+        #: frame indices per label: Stop, hard not-Stop, easy not-Stop (what `batch_indices` draws from)
+        self.pools = [np.flatnonzero(self.label == k) for k in (1, 0, -1)]
         self.paths = [str(p) for p in paths]
 
     def counts(self) -> dict:
@@ -156,7 +158,7 @@ def batch_indices(frames: StopFrames, seed: int, step: int, size: int) -> np.nda
     """A balanced batch for `step` (a pure function of seed and step, so a resumed run sees the same batches):
     half Stop frames, half not-Stop, of which EASY_SHARE from beyond HARD_M."""
     rng = np.random.default_rng([seed, step])
-    pools = [np.flatnonzero(frames.label == k) for k in (1, 0, -1)]
+    pools = frames.pools
     if any(len(p) == 0 for p in pools[:2]):
         raise InputError("the stores hold no Stop frames or no hard not-Stop frames: generate more episodes with `pixnav gen`")
     n_pos = size // 2
