@@ -143,6 +143,13 @@ class ModelConfig(Section):
         "features of two consecutive frames, which action was executed between them (a MoveAhead that bumped is its own "
         "class; train.between_weight); training only, inference never runs it",
     )
+    depth_head: bool = Field(
+        False,
+        description="Not in the paper (Mirowski et al., arXiv 1611.03673): an auxiliary head that predicts each frame's "
+        "coarse log depth from the observation encoder's stride-8 map (train.depth_weight); the labels are rendered at "
+        "the stored poses (cached in the run directory), so training needs simulated stores; inference never runs it "
+        "and the policy's input stays RGB",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")
@@ -181,6 +188,8 @@ class TrainConfig(Section):
                                  "of the bearing's (sin, cos)")
     between_weight: float = Field(
         0.5, ge=0.0, description="Weight of the action-between-frames loss (model.action_between_frames): cross-entropy")
+    depth_weight: float = Field(
+        1.0, ge=0.0, description="Weight of the depth loss (model.depth_head): L1 of log depth in metres on the encoder's grid")
     seed: int = Field(0, ge=0, description="Seed for init, data order and dropout")
     num_workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0 reads in the training process)")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="Where to train: auto picks cuda when available")

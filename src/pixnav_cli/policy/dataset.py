@@ -57,6 +57,7 @@ class EpisodeDataset:
         self.camera = np.stack([store.meta(k)[: self.num_episodes].astype(np.float64) for k in ("camera_height_m", "camera_hfov_deg")], 1)
         self.width, self.height = self.config.camera.width, self.config.camera.height
         self._store = None  # opened lazily in each worker process
+        self.depth = None  # (frames ds[i] returns, *depth.LABEL_SIZE) f16 log-metres, with `attach_depth`
         self._cache = None if cache_size is None else self._load_cache(store, cache_size)
 
     def _load_cache(self, store, size: tuple[int, int], block: int = 2048) -> dict:
@@ -76,6 +77,13 @@ class EpisodeDataset:
             sel = np.flatnonzero((firsts >= s) & (firsts < e))
             goals[sel] = raw[firsts[sel] - s]
         return {"frames": frames, "goals": goals}
+
+    def attach_depth(self, labels: np.ndarray) -> None:
+        """Depth labels (`policy.depth.depth_labels`: each episode's first max_steps frames, in order); `ds[i]`
+        then carries depth (T, h, w) f32."""
+        assert len(labels) == int(self.lengths.sum()), "depth labels for another cut of the store"
+        self.depth = labels
+        self._depth_start = np.concatenate([[0], np.cumsum(self.lengths)[:-1]]).astype(np.int64)
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -106,7 +114,11 @@ class EpisodeDataset:
         acts = self.config.actions
         odo = odometry.episode_features(self.goal_pixel[i], self.width, self.height, *self.camera[i], acts.forward_m,
                                         acts.turn_deg, done, self.collided[s:e])
-        return {
+        extra = {}
+        if self.depth is not None:
+            d0 = int(self._depth_start[i])
+            extra["depth"] = self.depth[d0:d0 + e - s].astype(np.float32)
+        return extra | {
             "prev_action": prev,
             "odometry": odo,
             "goal_rgb": goal,
@@ -184,6 +196,11 @@ def collate_episodes(items: list[dict]) -> dict:
         collided[b, :t] = it["collided"]
     batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev,
                  odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing, collided=collided)
+    if "depth" in items[0]:  # model.depth_head's labels, zero where padded
+        depth = np.zeros((B, T, *items[0]["depth"].shape[1:]), np.float32)
+        for b, it in enumerate(items):
+            depth[b, :len(it["depth"])] = it["depth"]
+        batch["depth"] = depth
     batch = {k: torch.from_numpy(v) for k, v in batch.items()}
     batch["goal_rgb"] = torch.from_numpy(np.stack([it["goal_rgb"] for it in items]))
     batch["goal_pixel"] = torch.from_numpy(np.stack([it["goal_pixel"] for it in items]))

@@ -30,7 +30,7 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 #: fields of PixNavSizes taken from the `model` section as they are (the sizes come from its preset)
 _SECTION_FIELDS = ("dropout", "max_steps", "goal_delta_px", "use_tracking", "use_distance", "use_fusion", "goal_coords",
                    "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning",
-                   "metric_heads", "action_between_frames")
+                   "metric_heads", "action_between_frames", "depth_head")
 
 
 @dataclass
@@ -58,6 +58,7 @@ class PixNavSizes:
     dead_reckoning: bool = False
     metric_heads: bool = False
     action_between_frames: bool = False
+    depth_head: bool = False
 
     @classmethod
     def from_section(cls, section) -> PixNavSizes:
@@ -132,11 +133,14 @@ class ResNet18(nn.Module):
         self.fc = nn.Linear(8 * width + 2 * keypoints, out_dim)
 
     def forward(self, x):  # (N, C, H, W) -> (N, out_dim)
+        return self.features(x)[0]
+
+    def features(self, x):  # (N, C, H, W) -> (N, out_dim), and the stride-8 map (N, 2*width, H/8, W/8)
         x = F.max_pool2d(F.relu(self.bn1(self.conv1(x))), 3, 2, 1)
-        x = self.layers[1](self.layers[0](x))  # (N, 2*width, H/8, W/8)
-        kp = self.keypoints(x) if self.keypoints is not None else None
-        x = torch.flatten(F.adaptive_avg_pool2d(self.layers[3](self.layers[2](x)), 1), 1)  # (N, 8*width)
-        return self.fc(x if kp is None else torch.cat([x, kp], dim=1))
+        fmap = self.layers[1](self.layers[0](x))  # (N, 2*width, H/8, W/8)
+        kp = self.keypoints(fmap) if self.keypoints is not None else None
+        x = torch.flatten(F.adaptive_avg_pool2d(self.layers[3](self.layers[2](fmap)), 1), 1)  # (N, 8*width)
+        return self.fc(x if kp is None else torch.cat([x, kp], dim=1)), fmap
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -319,6 +323,22 @@ class ActionBetweenFramesHead(nn.Module):
         return self.proj(F.gelu(self.fc(torch.cat([obs[:, :-1], obs[:, 1:]], dim=-1))))
 
 
+class DepthHead(nn.Module):
+    """Not in the paper (Mirowski et al., arXiv 1611.03673, depth as an auxiliary task): each frame's log depth
+    (metres) on the observation encoder's stride-8 grid, from that map. Labels are rendered at the stored poses
+    (`policy.depth`); a dense auxiliary task for the encoder, so it learns what lies between the robot and the
+    goal. Inference never runs it: the policy's input stays RGB."""
+
+    def __init__(self, cfg: PixNavSizes):
+        super().__init__()
+        c = 2 * cfg.resnet_width
+        self.conv1 = nn.Conv2d(c, c, 3, 1, 1)
+        self.conv2 = nn.Conv2d(c, 1, 1)
+
+    def forward(self, fmap):  # (N, 2*width, h, w) -> (N, h, w) log-metres
+        return self.conv2(F.relu(self.conv1(fmap))).squeeze(1)
+
+
 def between_labels(prev_action, collided):
     """(B, T) previous actions (`previous_actions`) and (B, T) whether the action before each step bumped ->
     (B, T-1) the class of the action between frames t and t+1: the action id, with a MoveAhead that bumped
@@ -398,6 +418,7 @@ class PixNavPolicy(nn.Module):
         self.distance_head = TemporalDistanceHead(cfg) if cfg.use_distance else None
         self.metric_head = MetricHead(cfg) if cfg.metric_heads else None
         self.between_head = ActionBetweenFramesHead(cfg) if cfg.action_between_frames else None
+        self.depth_head = DepthHead(cfg) if cfg.depth_head else None
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         self.apply(self._init_weights)
@@ -447,13 +468,15 @@ class PixNavPolicy(nn.Module):
     def encode_goal(self, planes):  # (B, goal_channels, h, w) -> (B, d_goal)
         return self.goal_encoder(planes)
 
-    def encode_frames(self, rgb, planes=None, index=None):  # (N, H, W, 3) u8 -> (N, d_obs)
-        """`planes` (B, goal_channels, h, w) and `index` (N,) episode of each frame: needed with early fusion."""
+    def encode_frames(self, rgb, planes=None, index=None, with_map=False):  # (N, H, W, 3) u8 -> (N, d_obs)
+        """`planes` (B, goal_channels, h, w) and `index` (N,) episode of each frame: needed with early fusion.
+        with_map: also return the encoder's stride-8 map (N, 2*width, h/8, w/8)."""
         x = self._pixels(rgb)  # (N, 3, h, w)
         if self.cfg.early_fusion:
             goal = planes[:, :4] if index is None else planes[index, :4]  # goal RGB + mask, (N, 4, h, w)
             x = torch.cat([x, goal.expand(x.size(0), -1, -1, -1)], dim=1)  # (N, 7, h, w)
-        return self.obs_encoder(x)
+        obs, fmap = self.obs_encoder.features(x)
+        return (obs, fmap) if with_map else obs
 
     def decode(self, tokens, memory, caches: list[dict] | None = None):  # (B, T, C) -> (B, T, C)
         x = tokens
@@ -476,22 +499,28 @@ class PixNavPolicy(nn.Module):
         """goal_rgb (B,H,W,3) u8, goal_pixel (B,2), rgb (B,T,H,W,3) u8, valid (B,T) bool (right padding),
         prev_action (B,T) ids (`previous_actions(action)`; only used with cfg.prev_action), odometry (B,T,F)
         f32 (`odometry.episode_features`; only used with cfg.dead_reckoning), t0 (B,) i64 each episode's
-        first position (None: 0, as at inference)."""
+        first position (None: 0, as at inference). With cfg.depth_head, out["depth"] (N, h/8, w/8) is the log depth of
+        every real frame (valid, in row-major order; all B*T frames when valid is None)."""
         B, T = rgb.shape[:2]
         assert T <= self.cfg.max_steps, f"sequence of {T} steps is longer than model.max_steps={self.cfg.max_steps}"
         planes = self.goal_planes(goal_rgb, goal_pixel)  # (B, goal_channels, h, w)
         goal = self.encode_goal(planes)  # (B, d_goal)
         flat = rgb.reshape(B * T, *rgb.shape[2:])
         episode = torch.arange(B, device=rgb.device).repeat_interleave(T)  # (B*T,)
+        depth = self.depth_head is not None
         if valid is None:
-            obs = self.encode_frames(flat, planes, episode)
+            enc = self.encode_frames(flat, planes, episode, with_map=depth)
+            obs = enc[0] if depth else enc
         else:  # encode only real frames, so padding never enters BatchNorm statistics
             keep = valid.reshape(-1)
-            enc = self.encode_frames(flat[keep], planes, episode[keep])
-            obs = enc.new_zeros(B * T, enc.size(-1)).index_copy(0, keep.nonzero().squeeze(1), enc)
+            enc = self.encode_frames(flat[keep], planes, episode[keep], with_map=depth)
+            feats = enc[0] if depth else enc
+            obs = feats.new_zeros(B * T, feats.size(-1)).index_copy(0, keep.nonzero().squeeze(1), feats)
         obs = obs.view(B, T, -1)  # (B, T, d_obs)
         tokens = self.fusion(obs, goal, t0=0 if t0 is None else t0, prev=prev_action, odo=odometry)  # (B, T, d_model)
         out = self.heads(self.decode(tokens, self.fusion.memory(goal)))
         if self.between_head is not None and T > 1:
             out["between_logits"] = self.between_head(obs)  # (B, T-1, NUM_ACTIONS)
+        if depth:
+            out["depth"] = self.depth_head(enc[1])  # (N, h/8, w/8) log-metres
         return out

@@ -106,6 +106,12 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
         loss = loss + tcfg.between_weight * b_ce
         m["between_ce"] = b_ce.detach()
         m["between_acc"] = (between.argmax(-1) == labels[keep]).float().mean() if between.numel() else between.sum()
+    if "depth" in out:  # not in the paper (model.depth_head): log depth on the encoder's grid, L1
+        pred = out["depth"].float()  # (N, h, w), the valid frames in order
+        label = F.adaptive_avg_pool2d(batch["depth"][valid], pred.shape[-2:])  # (N, h, w)
+        d_l1 = (pred - label).abs().mean() if pred.numel() else pred.sum()
+        loss = loss + tcfg.depth_weight * d_l1
+        m["depth_l1"] = d_l1.detach()
     m["loss"] = loss.detach()
     return loss, {k: float(v) for k, v in m.items()} | {"frames": int(valid.sum())}
 
@@ -282,7 +288,8 @@ def _train(cfg: PixnavConfig, data, out_dir, val, resume: bool, on_step, force: 
         from torch.nn.parallel import DistributedDataParallel
 
         train_model = DistributedDataParallel(model, device_ids=[dist.local_rank] if device == "cuda" else None)
-    loader, vds, val_loader = train_and_val_loaders(cfg, datas, val, start, dist, device)
+    loader, vds, val_loader = train_and_val_loaders(cfg, datas, val, start, dist, device, out_dir / "depth-labels",
+                                                    log=warn)
 
     if dist.main:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -386,7 +393,7 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
     new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads,
-           "action_between_frames": cfg.model.action_between_frames,
+           "action_between_frames": cfg.model.action_between_frames, "depth_head": cfg.model.depth_head,
            "input_width": cfg.model.input_width, "input_height": cfg.model.input_height}
     may_miss = set()
     if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
@@ -395,6 +402,8 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
         may_miss |= {"metric_head.proj.weight", "metric_head.proj.bias"}
     if cfg.model.action_between_frames and not stored.model.action_between_frames:
         may_miss |= {f"between_head.{layer}.{p}" for layer in ("fc", "proj") for p in ("weight", "bias")}
+    if cfg.model.depth_head and not stored.model.depth_head:
+        may_miss |= {f"depth_head.{layer}.{p}" for layer in ("conv1", "conv2") for p in ("weight", "bias")}
     if stored.model.model_copy(update=new) != cfg.model:
         raise CheckpointError(f"cannot start from {path}: its model config differs from this run's; "
                               "use the same model settings (--config of that run) or drop train.init_from")
