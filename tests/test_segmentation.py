@@ -83,6 +83,10 @@ def test_a_resumed_training_run_ends_with_the_weights_of_an_uninterrupted_one(sm
     rows = [json.loads(r) for r in (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in rows] == [2, 4]
     assert read_segmenter(straight)[1]["step"] in (2, 4) and resumed.exists()
+    (tmp_path / "c").mkdir()  # killed after logging its first row, before its first checkpoint: starts over
+    (tmp_path / "c" / "metrics.jsonl").write_text(json.dumps({"step": 2, "loss": 9.0}) + "\n")
+    train_segmenter(root / "train", root / "val", tmp_path / "c", **kw)
+    assert [json.loads(r)["step"] for r in (tmp_path / "c" / "metrics.jsonl").read_text().splitlines()] == [2, 4]
 
 
 

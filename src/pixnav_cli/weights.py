@@ -1,5 +1,5 @@
 """Small trained networks as safetensors files with a string header (the segmenter, the Stop module), and the
-resume step their training loops share. Torch and safetensors are imported only inside the functions."""
+resume steps their training loops share. Torch and safetensors are imported only inside the functions."""
 
 from __future__ import annotations
 
@@ -26,6 +26,22 @@ def read_weights(path: str | Path, what: str, fix: str) -> tuple[dict, dict]:
     except (SafetensorError, OSError, ValueError) as exc:
         raise InputError(f"{path} is not a readable safetensors file ({exc}): {fix}") from None
     return header, state
+
+
+def run_state(out: Path, settings: dict, what: str) -> dict | None:
+    """The checkpoint `out/last.pt` of a killed training run, refused when it was made with other `settings`; None
+    for a new run. A new run's `out/metrics.jsonl` (rows of a run killed before its first checkpoint) is removed,
+    so the run that starts over does not append to them. `what` names the run in the message ("Stop module")."""
+    import torch
+
+    last, log_path = out / "last.pt", out / "metrics.jsonl"
+    if not last.exists():
+        log_path.unlink(missing_ok=True)
+        return None
+    state = torch.load(last, weights_only=False)
+    if state["settings"] != settings:
+        raise InputError(f"{out} holds a {what} run with other settings: give another out folder, or the same settings")
+    return state
 
 
 def resume_training(state: dict, model, opt, log_path: Path, log: Callable[[str], None]) -> tuple[int, float]:

@@ -35,7 +35,7 @@ from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset
 from pixnav_cli.policy.model import IMAGENET_MEAN, IMAGENET_STD, ResNet18, goal_heatmap, resize_frames
 from pixnav_cli.sim.scenes import load_scene, scene_navgrid
-from pixnav_cli.weights import read_weights, resume_training
+from pixnav_cli.weights import read_weights, resume_training, run_state
 
 FORMAT = "pixnav-stop-module"
 #: (width, height) frames are resized to; at 96x72 a width-16 ResNet-18 step of 64 frames takes 0.21 s on one core here
@@ -259,9 +259,7 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
                 "width": width, "seed": seed, "input_size": list(INPUT_SIZE), "positive_m": POSITIVE_M,
                 "negative_m": NEGATIVE_M, "hard_m": HARD_M, "easy_share": EASY_SHARE}
     last, log_path = out / "last.pt", out / "metrics.jsonl"
-    state = torch.load(last, weights_only=False) if last.exists() else None
-    if state is not None and state["settings"] != settings:
-        raise InputError(f"{out} holds a Stop module run with other settings: give another out folder, or the same settings")
+    state = run_state(out, settings, "Stop module")  # refused before the frames load
     t0 = time.time()
     frames, val_frames = StopFrames(train), StopFrames(val)
     settings_counts = {"train_counts": frames.counts(), "val_counts": val_frames.counts()}
@@ -270,8 +268,6 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
     model = StopNet(width)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     step, best = 0, -1.0
-    if state is None and log_path.exists():  # a run killed before its first checkpoint starts over
-        log_path.unlink()
     if state is not None:
         step, best = resume_training(state, model, opt, log_path, log)
     model.train()

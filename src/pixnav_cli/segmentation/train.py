@@ -34,7 +34,7 @@ from pixnav_cli.segmentation.model import (
     to_input,
     to_target,
 )
-from pixnav_cli.weights import resume_training
+from pixnav_cli.weights import resume_training, run_state
 
 
 def class_weights(label: np.ndarray) -> torch.Tensor:
@@ -103,10 +103,8 @@ def train_segmenter(train_dir: str | Path, val_dir: str | Path, out: str | Path,
     weights = class_weights(label)
     step, best = 0, -1.0
     last, log_path = out / "last.pt", out / "metrics.jsonl"
-    if last.exists():
-        state = torch.load(last, weights_only=False)
-        if state["settings"] != settings:
-            raise ValueError(f"{out} holds a run with other settings: give a new --out, or the same settings")
+    state = run_state(out, settings, "segmenter")
+    if state is not None:
         step, best = resume_training(state, model, opt, log_path, log)
     model.train()
     t0 = time.time()
