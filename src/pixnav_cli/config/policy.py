@@ -150,6 +150,13 @@ class ModelConfig(Section):
         "the stored poses (cached in the run directory), so training needs simulated stores; inference never runs it "
         "and the policy's input stays RGB",
     )
+    depth_input: bool = Field(
+        False,
+        description="Not in the paper (the pretrained-rgbd lever): each frame's depth (metres, log-normalised) is a fourth "
+        "input plane of the observation encoder, and the goal frame's of the goal encoder; such a policy needs depth "
+        "frames at inference (the simulator renders them; `pixnav drive` has no depth source and refuses it). Training "
+        "renders the planes at the stored poses (cached in the run directory)",
+    )
     runner: RunnerOptions = Field(default_factory=RunnerOptions, description="Step-by-step inference options")
 
     @model_validator(mode="after")

@@ -69,7 +69,8 @@ def rollout_learner(world, spec: EpisodeSpec, cfg: PixnavConfig, runner, rng: np
     """Walk `runner` (a PolicyRunner) from the spec's start, labelling each visited state with the expert."""
     world.reset(spec.start)
     expert = ShortestPathExpert(world.navgrid, np.array(spec.goal_target), np.array(spec.goal_point), cfg, expert_settings(cfg))
-    runner.reset(first_obs.rgb, spec.goal_pixel, camera=cfg.camera)
+    depth = getattr(runner, "uses_depth", False)  # a learner with model.depth_input sees each frame's depth
+    runner.reset(first_obs.rgb, spec.goal_pixel, camera=cfg.camera, **({"first_depth": first_obs.depth} if depth else {}))
     rows = {k: [] for k in ("rgb", "action", "track", "track_visible", "distance", "pose", "collided")}
     obs, collided, truncated = first_obs, False, False
     while True:
@@ -96,7 +97,7 @@ def rollout_learner(world, spec: EpisodeSpec, cfg: PixnavConfig, runner, rng: np
         if len(rows["action"]) >= cfg.gen.max_steps:
             truncated = True
             break
-        learner = Action(runner.step(obs.rgb, collided=collided).action)
+        learner = Action(runner.step(obs.rgb, collided=collided, **({"depth": obs.depth} if depth else {})).action)
         executed = label if rng.random() < beta else learner
         runner.executed(executed)
         if executed == Action.STOP:

@@ -11,7 +11,7 @@ from pixnav_cli.actions import Action
 from pixnav_cli.data.episodes import EpisodeSpec, goal_visibility
 from pixnav_cli.evaluation.metrics import spl
 from pixnav_cli.evaluation.protocol import EvalProtocol
-from pixnav_cli.policy.interface import PixelGoalPolicy, start_episode
+from pixnav_cli.policy.interface import PixelGoalPolicy, depth_kwargs, start_episode
 
 
 @dataclass
@@ -31,14 +31,14 @@ def run_episode(world, spec: EpisodeSpec, first_obs, policy: PixelGoalPolicy, pr
                 trace: EpisodeTrace | None = None) -> dict:
     """Roll `policy` out on `spec` in `world` (already holding the spec's house); returns the result row."""
     world.reset(spec.start)
-    start_episode(policy, first_obs.rgb, spec, world.navgrid, lambda: world.pose)
+    start_episode(policy, first_obs.rgb, spec, world.navgrid, lambda: world.pose, first_obs.depth)
     obs, collided = first_obs, False
     positions = [(spec.start.x, spec.start.y)]
     collisions, stopped, forced, steps = 0, False, False, 0
     actions: list[int] = []
     note = None
     while steps < protocol.max_steps:
-        decision = policy.act(obs.rgb if obs is not None else None, collided)
+        decision = policy.act(obs.rgb if obs is not None else None, collided, **depth_kwargs(policy, obs))
         action = Action(int(decision.action))
         note = decision.note or note
         steps += 1

@@ -36,7 +36,7 @@ from pixnav_cli.objectnav.rules import ObjectNavProtocol
 from pixnav_cli.planner.panorama import capture_panorama, view_camera
 from pixnav_cli.planner.pipeline import build_session, plan
 from pixnav_cli.planner.types import Panorama, PlanMemory, VisitedRoom
-from pixnav_cli.policy.interface import start_episode
+from pixnav_cli.policy.interface import depth_kwargs, start_episode
 from pixnav_cli.policy.registry import make_policy
 from pixnav_cli.sim.camera import AgentPose
 from pixnav_cli.sim.pixel_goals import MAX_GOAL_SNAP_M, pixel_goal
@@ -386,7 +386,7 @@ class ObjectNavAgent:
                            goal_point=tuple(float(v) for v in point), goal_target=(float(target[0]), float(target[1])),
                            geodesic_m=float(world.navgrid.geodesic(pose.xy, target)))
         policy = self.policy
-        start_episode(policy, view.rgb, spec, world.navgrid, lambda: world.pose)
+        start_episode(policy, view.rgb, spec, world.navgrid, lambda: world.pose, view.depth)
         first, collided, stopped, note, taken = True, False, False, None, 0
         event = {"kind": "policy", "cycle": run.cycle, "step": run.steps, "pixel": list(goal.pixel),
                  "goal_point": [round(float(v), 4) for v in point], "goal_target": [round(float(v), 4) for v in target],
@@ -394,8 +394,8 @@ class ObjectNavAgent:
         run.trace.events.append(event)
         try:
             while taken < self.protocol.policy_steps:
-                rgb = view.rgb if first else (run.observation().rgb if policy.uses_frames else None)
-                d = policy.act(rgb, collided)
+                obs = view if first else (run.observation() if policy.uses_frames else None)
+                d = policy.act(None if obs is None else obs.rgb, collided, **depth_kwargs(policy, obs))
                 first = False
                 note = d.note or note
                 if d.action == Action.STOP:

@@ -57,7 +57,8 @@ class EpisodeDataset:
         self.camera = np.stack([store.meta(k)[: self.num_episodes].astype(np.float64) for k in ("camera_height_m", "camera_hfov_deg")], 1)
         self.width, self.height = self.config.camera.width, self.config.camera.height
         self._store = None  # opened lazily in each worker process
-        self.depth = None  # (frames ds[i] returns, *depth.LABEL_SIZE) f16 log-metres, with `attach_depth`
+        self.depth_log = None  # (frames ds[i] returns, *depth.LABEL_SIZE) f16 log-metres, with `attach_depth`
+        self.depth_m = None  # (frames ds[i] returns, h, w) f16 metres, with `attach_depth`
         self._cache = None if cache_size is None else self._load_cache(store, cache_size)
 
     def _load_cache(self, store, size: tuple[int, int], block: int = 2048) -> dict:
@@ -78,11 +79,14 @@ class EpisodeDataset:
             goals[sel] = raw[firsts[sel] - s]
         return {"frames": frames, "goals": goals}
 
-    def attach_depth(self, labels: np.ndarray) -> None:
-        """Depth labels (`policy.depth.depth_labels`: each episode's first max_steps frames, in order); `ds[i]`
-        then carries depth (T, h, w) f32."""
-        assert len(labels) == int(self.lengths.sum()), "depth labels for another cut of the store"
-        self.depth = labels
+    def attach_depth(self, labels: np.ndarray | None = None, frames: np.ndarray | None = None) -> None:
+        """Rendered depth for each episode's first max_steps frames, in order (`policy.depth`): `ds[i]` then
+        carries depth_log (T, *LABEL_SIZE) f32, the depth head's labels, and depth_m (T, h, w) f32, the
+        depth-input planes."""
+        for x in (labels, frames):
+            assert x is None or len(x) == int(self.lengths.sum()), "depth for another cut of the store"
+        self.depth_log = labels if labels is not None else self.depth_log
+        self.depth_m = frames if frames is not None else self.depth_m
         self._depth_start = np.concatenate([[0], np.cumsum(self.lengths)[:-1]]).astype(np.int64)
 
     def __getstate__(self):
@@ -115,9 +119,10 @@ class EpisodeDataset:
         odo = odometry.episode_features(self.goal_pixel[i], self.width, self.height, *self.camera[i], acts.forward_m,
                                         acts.turn_deg, done, self.collided[s:e])
         extra = {}
-        if self.depth is not None:
-            d0 = int(self._depth_start[i])
-            extra["depth"] = self.depth[d0:d0 + e - s].astype(np.float32)
+        for name in ("depth_log", "depth_m"):
+            if getattr(self, name) is not None:
+                d0 = int(self._depth_start[i])
+                extra[name] = getattr(self, name)[d0:d0 + e - s].astype(np.float32)
         return extra | {
             "prev_action": prev,
             "odometry": odo,
@@ -196,11 +201,12 @@ def collate_episodes(items: list[dict]) -> dict:
         collided[b, :t] = it["collided"]
     batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev,
                  odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing, collided=collided)
-    if "depth" in items[0]:  # model.depth_head's labels, zero where padded
-        depth = np.zeros((B, T, *items[0]["depth"].shape[1:]), np.float32)
-        for b, it in enumerate(items):
-            depth[b, :len(it["depth"])] = it["depth"]
-        batch["depth"] = depth
+    for name, pad in (("depth_log", 0.0), ("depth_m", 1.0)):  # model.depth_head's labels, model.depth_input's planes
+        if name in items[0]:
+            depth = np.full((B, T, *items[0][name].shape[1:]), pad, np.float32)
+            for b, it in enumerate(items):
+                depth[b, :len(it[name])] = it[name]
+            batch[name] = depth
     batch = {k: torch.from_numpy(v) for k, v in batch.items()}
     batch["goal_rgb"] = torch.from_numpy(np.stack([it["goal_rgb"] for it in items]))
     batch["goal_pixel"] = torch.from_numpy(np.stack([it["goal_pixel"] for it in items]))

@@ -2,7 +2,8 @@
 
 A policy sees what a robot would see: at `reset` the first RGB frame and the goal pixel in it, then at
 each `act` the new RGB frame, whether its last action collided and, on a robot, which actions it can do.
-It answers a :class:`PolicyDecision`; a value it does not predict is None (never nan). Only a policy that
+It answers a :class:`PolicyDecision`; a value it does not predict is None (never nan). A policy that
+`uses_depth` (not in the paper) also gets each frame's depth. Only a policy that
 declares itself `privileged` (the expert) also gets an :class:`Oracle`: the nav grid, the goal and the
 true pose, from the evaluation's episode or from the sim robot; it is a check that episodes are solvable,
 not a competitor.
@@ -38,6 +39,7 @@ class EpisodeStart:
     first_rgb: np.ndarray  # (H, W, 3) uint8
     goal_pixel: tuple[float, float]  # (x, y) in first_rgb
     seed: int  # the episode's seed (for stochastic policies)
+    first_depth: np.ndarray | None = None  # (H, W) f32 z-depth in metres, for a policy that `uses_depth`
 
 
 @dataclass
@@ -74,9 +76,22 @@ class PixelGoalPolicy(Protocol):
         """`action_mask[a]` False: the robot cannot do action a (None: every action is possible)."""
 
 
+def uses_depth(policy) -> bool:
+    """Whether `policy` also takes each frame's depth (a checkpoint with model.depth_input, not in the paper):
+    then `reset` gets EpisodeStart.first_depth and `act` a `depth=` keyword. Every other policy is RGB only."""
+    return bool(getattr(policy, "uses_depth", False))
+
+
+def depth_kwargs(policy, obs) -> dict:
+    """`act`'s keyword arguments for the frame `obs` (an Observation or None): its depth, if `policy` uses depth."""
+    return {"depth": obs.depth} if obs is not None and uses_depth(policy) else {}
+
+
 def start_episode(policy: PixelGoalPolicy, first_rgb: np.ndarray, spec: EpisodeSpec, navgrid,
-                  pose: Callable[[], Any]) -> None:
-    """Reset `policy` for the pixel-goal episode `spec` whose first frame is `first_rgb`; a privileged policy
-    also gets the episode's Oracle (its goal, `navgrid`, and `pose`, the true pose now)."""
+                  pose: Callable[[], Any], first_depth: np.ndarray | None = None) -> None:
+    """Reset `policy` for the pixel-goal episode `spec` whose first frame is `first_rgb` (and, for a policy
+    that uses depth, `first_depth`); a privileged policy also gets the episode's Oracle (its goal, `navgrid`,
+    and `pose`, the true pose now)."""
     oracle = Oracle(navgrid, np.array(spec.goal_point), np.array(spec.goal_target), pose) if policy.privileged else None
-    policy.reset(EpisodeStart(first_rgb, spec.goal_pixel, spec.episode_seed), oracle)
+    depth = first_depth if uses_depth(policy) else None
+    policy.reset(EpisodeStart(first_rgb, spec.goal_pixel, spec.episode_seed, depth), oracle)

@@ -17,7 +17,7 @@ from pixnav_cli.policy.dataset import (
     StepBatchSampler,
     collate_episodes,
 )
-from pixnav_cli.policy.depth import depth_labels
+from pixnav_cli.policy.depth import depth_frames, depth_labels
 from pixnav_cli.policy.model import PixNavSizes
 
 
@@ -90,15 +90,15 @@ def prefetch(iterable, depth: int = 2):
 def train_and_val_loaders(cfg: PixnavConfig, datas: list, val, start: int, dist, device: str, depth_cache=None,
                           log=None) -> tuple:
     """-> (train loader from step `start`, val dataset or None, val loader or None: rank 0 validates).
-    With model.depth_head every dataset gets its depth labels (rendered once, kept in `depth_cache`)."""
+    With model.depth_head every dataset gets its depth labels, with model.depth_input its depth planes (each
+    rendered once, kept in `depth_cache`)."""
     tcfg = cfg.train
     size = tuple(PixNavSizes.from_section(cfg.model).to_dict()[k] for k in ("input_height", "input_width"))
     cache = size if tcfg.cache_frames else None
     parts = [EpisodeDataset(p, cfg.model.max_steps, episodes=tcfg.episodes if i == 0 else None, cache_size=cache)
              for i, p in enumerate(datas)]
-    if cfg.model.depth_head:
-        for p in parts:
-            p.attach_depth(depth_labels(p, depth_cache, log))
+    for p in parts:
+        _attach_depth(p, cfg, size, depth_cache, log)
     ds = parts[0] if len(parts) == 1 else ConcatEpisodes(parts)
     if len(ds) == 0:
         raise StoreError(f"{datas[0]} holds no episodes: generate some with `pixnav gen --out {datas[0]}`")
@@ -107,6 +107,11 @@ def train_and_val_loaders(cfg: PixnavConfig, datas: list, val, start: int, dist,
     if not (val and dist.main):
         return loader, None, None
     vds = EpisodeDataset(val, cfg.model.max_steps, episodes=tcfg.val_episodes, cache_size=cache)
-    if cfg.model.depth_head:
-        vds.attach_depth(depth_labels(vds, depth_cache, log))
+    _attach_depth(vds, cfg, size, depth_cache, log)
     return loader, vds, make_loader(vds, SequentialBatches(len(vds), tcfg.batch_size), tcfg, device, 0)
+
+
+def _attach_depth(ds: EpisodeDataset, cfg: PixnavConfig, size: tuple[int, int], cache, log) -> None:
+    """The rendered depth a model with model.depth_head or model.depth_input trains on (`policy.depth`)."""
+    ds.attach_depth(depth_labels(ds, cache, log) if cfg.model.depth_head else None,
+                    depth_frames(ds, size, cache, log) if cfg.model.depth_input else None)

@@ -25,12 +25,16 @@ from pixnav_cli.actions import NUM_ACTIONS, START_ACTION
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+#: log-metres of a depth plane (model.depth_input) are normalised by these (our frames: median depth about 1.4 m)
+DEPTH_LOG_MEAN, DEPTH_LOG_STD = 0.4, 0.8
+#: metres a depth plane is clipped to before the log (nearer than the near plane, or nothing hit)
+DEPTH_MIN_M, DEPTH_MAX_M = 0.1, 20.0
 
 
 #: fields of PixNavSizes taken from the `model` section as they are (the sizes come from its preset)
 _SECTION_FIELDS = ("dropout", "max_steps", "goal_delta_px", "use_tracking", "use_distance", "use_fusion", "goal_coords",
                    "goal_mask", "goal_sigma_px", "early_fusion", "keypoints", "prev_action", "dead_reckoning",
-                   "metric_heads", "action_between_frames", "depth_head")
+                   "metric_heads", "action_between_frames", "depth_head", "depth_input")
 
 
 @dataclass
@@ -59,6 +63,7 @@ class PixNavSizes:
     metric_heads: bool = False
     action_between_frames: bool = False
     depth_head: bool = False
+    depth_input: bool = False
 
     @classmethod
     def from_section(cls, section) -> PixNavSizes:
@@ -74,8 +79,13 @@ class PixNavSizes:
 
     @property
     def goal_channels(self) -> int:
-        """Planes the goal encoder sees: goal RGB, goal mask, and (goal_coords) x/y coordinates."""
-        return 6 if self.goal_coords else 4
+        """Planes the goal encoder sees: goal RGB, goal mask, (goal_coords) x/y coordinates, (depth_input) depth."""
+        return (6 if self.goal_coords else 4) + self.depth_input
+
+    @property
+    def obs_channels(self) -> int:
+        """Planes the observation encoder sees: RGB, (early_fusion) goal RGB and mask, (depth_input) depth."""
+        return (7 if self.early_fusion else 3) + self.depth_input
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -409,7 +419,7 @@ class PixNavPolicy(nn.Module):
         self.cfg = cfg
         self.goal_encoder = ResNet18(cfg.goal_channels, cfg.resnet_width, cfg.d_goal)
         # early fusion (not in the paper): each observation is stacked with the goal frame and its mask
-        self.obs_encoder = ResNet18(7 if cfg.early_fusion else 3, cfg.resnet_width, cfg.d_obs, cfg.keypoints)
+        self.obs_encoder = ResNet18(cfg.obs_channels, cfg.resnet_width, cfg.d_obs, cfg.keypoints)
         self.fusion = GoalFusion(cfg)
         self.blocks = nn.ModuleList([Block(cfg) for _ in range(cfg.n_layer)])
         self.ln_f = nn.LayerNorm(cfg.d_model)
@@ -451,7 +461,12 @@ class PixNavPolicy(nn.Module):
         x = (x / 255.0 - self.mean) / self.std
         return x.contiguous(memory_format=torch.channels_last) if x.is_cuda else x.contiguous()
 
-    def goal_planes(self, goal_rgb, goal_pixel):  # (B, H, W, 3) u8, (B, 2) px -> (B, goal_channels, h, w)
+    def depth_plane(self, depth_m):  # (N, H, W) metres -> (N, 1, h, w) normalised log depth (model.depth_input)
+        x = torch.log(depth_m.float().clamp(DEPTH_MIN_M, DEPTH_MAX_M)).unsqueeze(1)
+        return ((self._resize(x) - DEPTH_LOG_MEAN) / DEPTH_LOG_STD).to(self.mean.dtype)
+
+    def goal_planes(self, goal_rgb, goal_pixel, goal_depth=None):  # (B, H, W, 3) u8, (B, 2) px -> (B, goal_channels, h, w)
+        """goal_depth (B, H, W) metres: the goal frame's depth, needed with model.depth_input."""
         _, H, W, _ = goal_rgb.shape
         size = (self.cfg.input_height, self.cfg.input_width)
         if self.cfg.goal_mask == "gaussian":
@@ -463,18 +478,25 @@ class PixNavPolicy(nn.Module):
             n, _, h, w = mask.shape
             ys, xs = torch.meshgrid(torch.linspace(-1, 1, h), torch.linspace(-1, 1, w), indexing="ij")
             planes.append(torch.stack([xs, ys]).to(mask)[None].expand(n, 2, h, w))
+        if self.cfg.depth_input:  # not in the paper: the goal frame's depth, the last plane
+            assert goal_depth is not None, "model.depth_input needs the goal frame's depth"
+            planes.append(self.depth_plane(goal_depth))
         return torch.cat(planes, dim=1)
 
     def encode_goal(self, planes):  # (B, goal_channels, h, w) -> (B, d_goal)
         return self.goal_encoder(planes)
 
-    def encode_frames(self, rgb, planes=None, index=None, with_map=False):  # (N, H, W, 3) u8 -> (N, d_obs)
-        """`planes` (B, goal_channels, h, w) and `index` (N,) episode of each frame: needed with early fusion.
-        with_map: also return the encoder's stride-8 map (N, 2*width, h/8, w/8)."""
+    def encode_frames(self, rgb, planes=None, index=None, with_map=False, depth=None):  # (N, H, W, 3) u8 -> (N, d_obs)
+        """`planes` (B, goal_channels, h, w) and `index` (N,) episode of each frame: needed with early fusion;
+        `depth` (N, H, W) metres: needed with model.depth_input. with_map: also return the encoder's stride-8 map
+        (N, 2*width, h/8, w/8)."""
         x = self._pixels(rgb)  # (N, 3, h, w)
         if self.cfg.early_fusion:
             goal = planes[:, :4] if index is None else planes[index, :4]  # goal RGB + mask, (N, 4, h, w)
             x = torch.cat([x, goal.expand(x.size(0), -1, -1, -1)], dim=1)  # (N, 7, h, w)
+        if self.cfg.depth_input:  # not in the paper: the frame's depth, the last plane
+            assert depth is not None, "model.depth_input needs each frame's depth"
+            x = torch.cat([x, self.depth_plane(depth)], dim=1)  # (N, obs_channels, h, w)
         obs, fmap = self.obs_encoder.features(x)
         return (obs, fmap) if with_map else obs
 
@@ -495,25 +517,27 @@ class PixNavPolicy(nn.Module):
         return out
 
     # -- the full-sequence forward ----------------------------------------------------------------
-    def forward(self, goal_rgb, goal_pixel, rgb, valid=None, prev_action=None, odometry=None, t0=None) -> dict:
+    def forward(self, goal_rgb, goal_pixel, rgb, valid=None, prev_action=None, odometry=None, t0=None, depth_m=None) -> dict:
         """goal_rgb (B,H,W,3) u8, goal_pixel (B,2), rgb (B,T,H,W,3) u8, valid (B,T) bool (right padding),
         prev_action (B,T) ids (`previous_actions(action)`; only used with cfg.prev_action), odometry (B,T,F)
         f32 (`odometry.episode_features`; only used with cfg.dead_reckoning), t0 (B,) i64 each episode's
-        first position (None: 0, as at inference). With cfg.depth_head, out["depth"] (N, h/8, w/8) is the log depth of
+        first position (None: 0, as at inference), depth_m (B,T,H,W) f32 metres (only used with cfg.depth_input; the
+        goal frame is frame 0). With cfg.depth_head, out["depth_log"] (N, h/8, w/8) is the log depth of
         every real frame (valid, in row-major order; all B*T frames when valid is None)."""
         B, T = rgb.shape[:2]
         assert T <= self.cfg.max_steps, f"sequence of {T} steps is longer than model.max_steps={self.cfg.max_steps}"
-        planes = self.goal_planes(goal_rgb, goal_pixel)  # (B, goal_channels, h, w)
+        planes = self.goal_planes(goal_rgb, goal_pixel, None if depth_m is None else depth_m[:, 0])  # (B, goal_channels, h, w)
         goal = self.encode_goal(planes)  # (B, d_goal)
         flat = rgb.reshape(B * T, *rgb.shape[2:])
         episode = torch.arange(B, device=rgb.device).repeat_interleave(T)  # (B*T,)
         depth = self.depth_head is not None
+        flat_d = None if depth_m is None else depth_m.reshape(B * T, *depth_m.shape[2:])  # (B*T, H, W)
         if valid is None:
-            enc = self.encode_frames(flat, planes, episode, with_map=depth)
+            enc = self.encode_frames(flat, planes, episode, with_map=depth, depth=flat_d)
             obs = enc[0] if depth else enc
         else:  # encode only real frames, so padding never enters BatchNorm statistics
             keep = valid.reshape(-1)
-            enc = self.encode_frames(flat[keep], planes, episode[keep], with_map=depth)
+            enc = self.encode_frames(flat[keep], planes, episode[keep], with_map=depth, depth=None if flat_d is None else flat_d[keep])
             feats = enc[0] if depth else enc
             obs = feats.new_zeros(B * T, feats.size(-1)).index_copy(0, keep.nonzero().squeeze(1), feats)
         obs = obs.view(B, T, -1)  # (B, T, d_obs)
@@ -522,5 +546,5 @@ class PixNavPolicy(nn.Module):
         if self.between_head is not None and T > 1:
             out["between_logits"] = self.between_head(obs)  # (B, T-1, NUM_ACTIONS)
         if depth:
-            out["depth"] = self.depth_head(enc[1])  # (N, h/8, w/8) log-metres
+            out["depth_log"] = self.depth_head(enc[1])  # (N, h/8, w/8) log-metres
         return out

@@ -72,9 +72,30 @@ class PolicyRunner:
             raise InputError(f"frame is {rgb.shape[1]}x{rgb.shape[0]} but the episode started at {self._hw[1]}x{self._hw[0]}: keep one camera resolution per episode")
         return torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device)[None]  # (1, H, W, 3)
 
-    def reset(self, first_rgb: np.ndarray, goal_pixel: tuple[float, float], camera: CameraConfig | None = None) -> None:
+    @property
+    def uses_depth(self) -> bool:
+        """Whether the model takes depth frames (model.depth_input): then `reset` and `step` need them."""
+        return bool(self.model.cfg.depth_input)
+
+    def _depth(self, depth: np.ndarray | None):
+        """(H, W) z-depth in metres -> (1, H, W) f32 tensor for a model with model.depth_input (else None)."""
+        import torch
+
+        if not self.uses_depth:
+            return None
+        if depth is None:
+            raise InputError("this checkpoint takes depth frames (model.depth_input): pass depth=(H, W) metres with each "
+                             "frame, or use an RGB checkpoint")
+        depth = np.asarray(depth, np.float32)
+        if depth.shape != self._hw:
+            raise InputError(f"depth is {depth.shape[::-1]} but the frames are {self._hw[::-1]}: give one depth value per pixel")
+        return torch.from_numpy(np.ascontiguousarray(depth)).to(self.device)[None]
+
+    def reset(self, first_rgb: np.ndarray, goal_pixel: tuple[float, float], camera: CameraConfig | None = None,
+              first_depth: np.ndarray | None = None) -> None:
         """Start an episode: the goal is `goal_pixel` (x, y) in `first_rgb`, seen by `camera` (default: the
-        checkpoint's; its height and FOV place the goal for models with model.dead_reckoning)."""
+        checkpoint's; its height and FOV place the goal for models with model.dead_reckoning). `first_depth`
+        (H, W) metres: the first frame's depth, for a model with model.depth_input."""
         import torch
 
         self._goal = None
@@ -82,7 +103,7 @@ class PolicyRunner:
         self._hw = tuple(frame.shape[1:3])
         with torch.inference_mode():
             gp = torch.tensor([goal_pixel], dtype=torch.float32, device=self.device)
-            self._planes = self.model.goal_planes(frame, gp)  # (1, goal_channels, h, w)
+            self._planes = self.model.goal_planes(frame, gp, self._depth(first_depth))  # (1, goal_channels, h, w)
             self._goal = self.model.encode_goal(self._planes)  # (1, d_goal)
             self._memory = self.model.fusion.memory(self._goal)  # (1, 1, d_model)
         self._caches = [{} for _ in self.model.blocks]
@@ -102,9 +123,11 @@ class PolicyRunner:
             self.judge.reset(np.asarray(first_rgb), goal_pixel)
         self.t = 0
 
-    def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False) -> RunnerOutput:
+    def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False,
+             depth: np.ndarray | None = None) -> RunnerOutput:
         """One observation -> one action. `action_mask[a]` False forbids action a; `collided` is whether the
-        previous action collided (forbids MoveAhead when `options.forbid_ahead_after_collision`)."""
+        previous action collided (forbids MoveAhead when `options.forbid_ahead_after_collision`); `depth` (H, W)
+        metres: the frame's depth, for a model with model.depth_input."""
         if self._goal is None:
             raise InputError("PolicyRunner.step before reset: call runner.reset(first_rgb, goal_pixel) first")
         if self.t >= self.max_steps:  # the history is full: the episode is over
@@ -113,7 +136,7 @@ class PolicyRunner:
         if self.t > 0:  # the action executed before this step, as odometry knows it
             self.walker.observe(self._prev, collided)
             self._still = 0 if self._prev == Action.MOVE_AHEAD and not collided else self._still + 1
-        out = self._forward(self._frame(rgb))
+        out = self._forward(self._frame(rgb), self._depth(depth))
         self.t += 1
         allowed = np.ones(NUM_ACTIONS, dtype=bool) if action_mask is None else np.asarray(action_mask, dtype=bool).copy()
         if allowed.shape != (NUM_ACTIONS,):
@@ -204,12 +227,12 @@ class PolicyRunner:
         runner's own choice (DAgger's mixed rollouts, a safety override); models with model.prev_action see it."""
         self._prev = int(action)
 
-    def _forward(self, frame) -> dict:
+    def _forward(self, frame, depth=None) -> dict:
         import torch
 
         m = self.model
         with torch.inference_mode():
-            obs = m.encode_frames(frame, self._planes)[:, None]  # (1, 1, d_obs)
+            obs = m.encode_frames(frame, self._planes, depth=depth)[:, None]  # (1, 1, d_obs)
             prev = torch.tensor([[self._prev]], device=self.device)  # (1, 1)
             odo = torch.from_numpy(self.reckoner.features()).to(self.device)[None, None]  # (1, 1, F)
             h = m.decode(m.fusion(obs, self._goal, t0=self.t, prev=prev, odo=odo), self._memory, self._caches)  # (1, 1, C)
@@ -259,6 +282,10 @@ class CheckpointPolicy:
                                                 step_budget=self.runner.max_steps, **stops)
         self.camera = cfg.camera  # this run's camera (a sweep or a robot changes it), not the checkpoint's
 
+    @property
+    def uses_depth(self) -> bool:  # model.depth_input: `act` needs each frame's depth (`interface.uses_depth`)
+        return self.runner.uses_depth
+
     @cached_property
     def sha256(self) -> str:
         return checkpoint_hash(self.path)
@@ -271,12 +298,13 @@ class CheckpointPolicy:
                 "config": self.runner.cfg.model_dump(mode="json")}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
-        self.runner.reset(start.first_rgb, start.goal_pixel, camera=self.camera)
+        self.runner.reset(start.first_rgb, start.goal_pixel, camera=self.camera, first_depth=start.first_depth)
         self._noted = 0
 
-    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
+            depth: np.ndarray | None = None) -> PolicyDecision:
         full = self.runner.t >= self.runner.max_steps  # the model's history is full: it can only Stop
-        out = self.runner.step(rgb, action_mask=action_mask, collided=collided)
+        out = self.runner.step(rgb, action_mask=action_mask, collided=collided, depth=depth)
         if self.rules is None:  # a robot: the runner's own step budget
             action = out.action
         else:  # the runner's step budget is not the protocol's: take the model's choice (after masking)

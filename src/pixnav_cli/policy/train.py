@@ -106,9 +106,9 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
         loss = loss + tcfg.between_weight * b_ce
         m["between_ce"] = b_ce.detach()
         m["between_acc"] = (between.argmax(-1) == labels[keep]).float().mean() if between.numel() else between.sum()
-    if "depth" in out:  # not in the paper (model.depth_head): log depth on the encoder's grid, L1
-        pred = out["depth"].float()  # (N, h, w), the valid frames in order
-        label = F.adaptive_avg_pool2d(batch["depth"][valid], pred.shape[-2:])  # (N, h, w)
+    if "depth_log" in out:  # not in the paper (model.depth_head): log depth on the encoder's grid, L1
+        pred = out["depth_log"].float()  # (N, h, w), the valid frames in order
+        label = F.adaptive_avg_pool2d(batch["depth_log"][valid], pred.shape[-2:])  # (N, h, w)
         d_l1 = (pred - label).abs().mean() if pred.numel() else pred.sum()
         loss = loss + tcfg.depth_weight * d_l1
         m["depth_l1"] = d_l1.detach()
@@ -173,7 +173,7 @@ def save_training_state(stem: Path, model, opt, sched, step: int, best: float, t
 def forward_batch(model, batch: dict) -> dict:
     """The model's outputs on a collated batch (teacher forcing: the previous actions are the executed ones)."""
     return model(batch["goal_rgb"], batch["goal_pixel"], batch["rgb"], batch["valid"], batch["prev_action"], batch["odometry"],
-                 batch.get("t0"))
+                 batch.get("t0"), batch.get("depth_m"))
 
 
 def predict_track(model, item: dict, device):
@@ -384,16 +384,18 @@ def _start_or_resume(model, opt, sched, cfg: PixnavConfig, out_dir: Path, resume
 def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     """Copy a checkpoint's weights into `model` (train.init_from); its model config must be this run's, or
     this run's without model.dead_reckoning (whose input layer then starts at zero: the same outputs), without
-    model.metric_heads (a new head, trained from its init), or at another input size (model.input_width and
+    model.metric_heads (a new head, trained from its init), without model.depth_input (the depth plane's first-layer
+    weights start at zero: the same outputs), or at another input size (model.input_width and
     input_height: the encoders are convolutional with global pooling and spatial-softmax keypoints, so every
     weight fits; the goal heatmap is drawn at the new size)."""
+    import torch
     from safetensors.torch import load_file
-
 
     path = resolve_checkpoint(name_or_path)
     stored, _ = read_header(path)
     new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads,
            "action_between_frames": cfg.model.action_between_frames, "depth_head": cfg.model.depth_head,
+           "depth_input": cfg.model.depth_input,
            "input_width": cfg.model.input_width, "input_height": cfg.model.input_height}
     may_miss = set()
     if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
@@ -408,6 +410,10 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
         raise CheckpointError(f"cannot start from {path}: its model config differs from this run's; "
                               "use the same model settings (--config of that run) or drop train.init_from")
     tensors = load_file(str(path), device=str(next(model.parameters()).device))
+    if cfg.model.depth_input and not stored.model.depth_input:  # a depth plane more: its first-layer weights start at zero
+        for name in ("goal_encoder.conv1.weight", "obs_encoder.conv1.weight"):
+            w = tensors[name]
+            tensors[name] = torch.cat([w, w.new_zeros(w.shape[0], 1, *w.shape[2:])], dim=1)
     missing, unexpected = model.load_state_dict(tensors, strict=False)
     if unexpected or set(missing) - may_miss:
         raise CheckpointError(f"cannot start from {path}: its weights do not fit this model (missing {missing[:3]}, "
