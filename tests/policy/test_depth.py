@@ -31,10 +31,10 @@ def sim_store(tmp_path_factory):
 def test_log_depth_grid_averages_log_metres_over_blocks_and_clips_the_range():
     d = np.ones((24, 32), np.float32)
     d[:12, :16] = np.e  # top-left quarter
-    d[0, 31] = 1e-6  # nearer than MIN_M: clipped
+    d[0, 31] = 1e-6  # nearer than DEPTH_MIN_M: clipped
     g = depth.log_depth_grid(d, (2, 2))
     assert g.shape == (2, 2) and np.isclose(g[0, 0], 1.0) and np.isclose(g[1, 1], 0.0)
-    assert np.isclose(g[0, 1], np.log(depth.MIN_M) / (12 * 16))
+    assert np.isclose(g[0, 1], np.log(depth.DEPTH_MIN_M) / (12 * 16))
 
 
 def test_labels_are_the_episode_camera_rendered_at_the_stored_pose(sim_store, tmp_path):

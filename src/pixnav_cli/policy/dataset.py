@@ -101,6 +101,12 @@ class EpisodeDataset:
     def lengths(self) -> np.ndarray:
         return np.minimum(self.ends - self.starts, self.max_steps)
 
+    def first_step_rows(self) -> np.ndarray:
+        """Store rows of each episode's first `max_steps` frames: the frames `ds[i]` returns, in order."""
+        if not self.num_episodes:
+            return np.zeros(0, np.int64)
+        return np.concatenate([np.arange(s, s + n) for s, n in zip(self.starts, self.lengths, strict=True)])
+
     def __getitem__(self, i: int) -> dict:
         s = int(self.starts[i])
         e = min(int(self.ends[i]), s + self.max_steps)

@@ -23,14 +23,13 @@ import numpy as np
 
 from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.interrupts import write_bytes_atomically
+from pixnav_cli.policy.model import DEPTH_MAX_M, DEPTH_MIN_M, resize_planes
 from pixnav_cli.sim.camera import AgentPose
 
 #: (width, height) labels are rendered at: every 4x4 block of a 32x24 render is a 8x6 cell, every 2x2 a 16x12 one
 RENDER_SIZE = (32, 24)
 #: (height, width) of the stored labels; the loss pools them to the encoder map's size
 LABEL_SIZE = (12, 16)
-#: depth is clipped to this range (metres) before the log: nearer than the near plane or past the far one is not seen
-MIN_M, MAX_M = 0.1, 20.0
 FORMAT = "pixnav-depth-1"
 
 
@@ -38,7 +37,7 @@ def log_depth_grid(depth_m: np.ndarray, size: tuple[int, int] = LABEL_SIZE) -> n
     """(H, W) metric z-depth -> (h, w) float32 mean log-metres over each block (H, W multiples of h, w)."""
     H, W = depth_m.shape
     h, w = size
-    logd = np.log(np.clip(depth_m, MIN_M, MAX_M)).astype(np.float32)
+    logd = np.log(np.clip(depth_m, DEPTH_MIN_M, DEPTH_MAX_M)).astype(np.float32)
     return logd.reshape(h, H // h, w, W // w).mean(axis=(1, 3))
 
 
@@ -85,15 +84,10 @@ def render_depth(path: str | Path, ends: np.ndarray, pose: np.ndarray, camera: n
     return out
 
 
-def _rows(ds) -> np.ndarray:
-    """Store rows of the frames `ds[i]` returns (each episode's first max_steps), in order."""
-    return np.concatenate([np.arange(s, s + n) for s, n in zip(ds.starts, ds.lengths, strict=True)]) if len(ds) else np.zeros(0, np.int64)
-
-
 def _cached(ds, cache_dir: str | Path | None, kind: str, shape: tuple[int, ...], render, log) -> np.ndarray:
     """(frames of `ds`, *shape) float16 from `cache_dir` when a cache of this `kind` matches, else `render(rows)`
     (written there, atomically)."""
-    rows = _rows(ds)
+    rows = ds.first_step_rows()
     text = f"{FORMAT} {kind} {shape} {ds.path} {ds.num_episodes} {int(ds.ends[-1]) if ds.num_episodes else 0} {ds.max_steps}"
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
     cache = None if cache_dir is None else Path(cache_dir) / f"depth-{kind}-{Path(str(ds.path)).name}-{key}.npy"
@@ -132,8 +126,6 @@ def small_depth(depth_m: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """(H, W) metres -> (h, w) metres: the model's own reduction of a depth frame (log, resize), back in metres, so
     the model given it at its input size sees what it sees given the full frame."""
     import torch
-
-    from pixnav_cli.policy.model import DEPTH_MAX_M, DEPTH_MIN_M, resize_planes
 
     x = torch.log(torch.from_numpy(np.ascontiguousarray(depth_m, np.float32)).clamp(DEPTH_MIN_M, DEPTH_MAX_M))[None, None]
     return torch.exp(resize_planes(x, size))[0, 0].numpy()

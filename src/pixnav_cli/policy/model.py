@@ -530,21 +530,21 @@ class PixNavPolicy(nn.Module):
         goal = self.encode_goal(planes)  # (B, d_goal)
         flat = rgb.reshape(B * T, *rgb.shape[2:])
         episode = torch.arange(B, device=rgb.device).repeat_interleave(T)  # (B*T,)
-        depth = self.depth_head is not None
+        want_map = self.depth_head is not None  # the depth head reads the encoder's stride-8 map
         flat_d = None if depth_m is None else depth_m.reshape(B * T, *depth_m.shape[2:])  # (B*T, H, W)
         if valid is None:
-            enc = self.encode_frames(flat, planes, episode, with_map=depth, depth=flat_d)
-            obs = enc[0] if depth else enc
+            enc = self.encode_frames(flat, planes, episode, with_map=want_map, depth=flat_d)
+            obs = enc[0] if want_map else enc
         else:  # encode only real frames, so padding never enters BatchNorm statistics
             keep = valid.reshape(-1)
-            enc = self.encode_frames(flat[keep], planes, episode[keep], with_map=depth, depth=None if flat_d is None else flat_d[keep])
-            feats = enc[0] if depth else enc
+            enc = self.encode_frames(flat[keep], planes, episode[keep], with_map=want_map, depth=None if flat_d is None else flat_d[keep])
+            feats = enc[0] if want_map else enc
             obs = feats.new_zeros(B * T, feats.size(-1)).index_copy(0, keep.nonzero().squeeze(1), feats)
         obs = obs.view(B, T, -1)  # (B, T, d_obs)
         tokens = self.fusion(obs, goal, t0=0 if t0 is None else t0, prev=prev_action, odo=odometry)  # (B, T, d_model)
         out = self.heads(self.decode(tokens, self.fusion.memory(goal)))
         if self.between_head is not None and T > 1:
             out["between_logits"] = self.between_head(obs)  # (B, T-1, NUM_ACTIONS)
-        if depth:
+        if want_map:
             out["depth_log"] = self.depth_head(enc[1])  # (N, h/8, w/8) log-metres
         return out

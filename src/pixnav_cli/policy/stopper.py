@@ -112,11 +112,6 @@ def frame_geodesics(path: str | Path, ends: np.ndarray, pose: np.ndarray, goal_t
     return out
 
 
-def _first_steps(ds: EpisodeDataset) -> np.ndarray:
-    """Store rows of each episode's first `max_steps` frames: the frames `ds[i]` returns, in order."""
-    return np.concatenate([np.arange(s, s + n) for s, n in zip(ds.starts, ds.lengths, strict=True)])
-
-
 class StopFrames:
     """Every labelled frame of some stores, in RAM at the module's input size: rgb (N, h, w, 3) u8, goal
     (E, h, w, 3) u8 per episode, episode (N,), goal_pixel (E, 2), odo (N, FEATURES), dist_m (N,) geodesic
@@ -138,7 +133,7 @@ class StopFrames:
         self.rgb = np.concatenate(rgb)
         self.goal = resize_frames(torch.from_numpy(np.stack(goal)), (h, w)).numpy()
         self.episode, self.odo, self.goal_pixel = np.concatenate(episode), np.concatenate(odo), np.stack(pixel).astype(np.float32)
-        self.dist_m = np.concatenate([frame_geodesics(p.path, p.ends, p.pose, p.goal_target)[_first_steps(p)] for p in parts])
+        self.dist_m = np.concatenate([frame_geodesics(p.path, p.ends, p.pose, p.goal_target)[p.first_step_rows()] for p in parts])
         self.label = label_distances(self.dist_m)
         #: frame indices per label: Stop, hard not-Stop, easy not-Stop (what `batch_indices` draws from)
         self.pools = [np.flatnonzero(self.label == k) for k in (1, 0, -1)]
