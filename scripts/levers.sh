@@ -21,7 +21,7 @@ DAGGER=${DAGGER:-2000}
 STEPS=${STEPS:-1000}
 EVAL_EPISODES=${EVAL_EPISODES:-500}
 WORKERS=${WORKERS:-2}
-VARIANTS=${VARIANTS:-control metric offsets shift res96 stopmodule between depth rgbd}
+VARIANTS=${VARIANTS:-control metric offsets shift res96 stopmodule between depth rgbd wrongstop}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 mkdir -p "$OUT"
 step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
@@ -38,7 +38,8 @@ lever() {  # lever NAME: the --set arguments of one variant (all not in the pape
     between) echo "--set model.action_between_frames=true" ;;  # auxiliary: the action between two frames (bumps apart)
     depth) echo "--set model.depth_head=true" ;;           # auxiliary: coarse log depth from the encoder's stride-8 map
     rgbd) echo "--set model.depth_input=true" ;;           # depth as a fourth input plane (a robot with a depth camera)
-    *) echo "unknown variant $1: use control, metric, offsets, shift, res96, between, depth, rgbd or stopmodule" >&2; exit 2 ;;
+    wrongstop) echo "--set train.wrong_stop_weight=20" ;;  # the DAgger "not here" labels after a learner's wrong Stop x20
+    *) echo "unknown variant $1: use control, metric, offsets, shift, res96, between, depth, rgbd, wrongstop or stopmodule" >&2; exit 2 ;;
   esac
 }
 train() {  # train RUN_DIR [--set ...]: start the fine-tuning, or resume it

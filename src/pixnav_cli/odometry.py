@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from pixnav_cli.actions import Action
+from pixnav_cli.errors import InputError
 
 #: range assumed for a goal pixel at or above the horizon, metres
 DEFAULT_RANGE_M = 3.0
@@ -49,6 +50,22 @@ def goal_guess(goal_pixel: tuple[float, float], width: int, height: int, camera_
     guessed = below <= math.radians(1.0)
     rng = DEFAULT_RANGE_M if guessed else min(camera_height_m / math.tan(below), MAX_RANGE_M)
     return rng * np.array([math.cos(bearing), math.sin(bearing)]), guessed
+
+
+def goal_from_depth(goal_pixel: tuple[float, float], depth_m: np.ndarray, hfov_deg: float) -> np.ndarray:
+    """The goal's (x, y) in the start frame (as `goal_guess`) from the first frame's z-depth (H, W) in metres:
+    the goal pixel's ray at its measured depth (the median of the 3x3 pixels around it, so one pixel on an
+    edge does not throw the range), not a floor intersection. Not in the paper: for a robot with a depth
+    camera (the `heuristic-depth` baseline)."""
+    h, w = depth_m.shape
+    f = (w / 2) / math.tan(math.radians(hfov_deg) / 2)
+    u, v = goal_pixel
+    c, r = min(max(int(round(u)), 0), w - 1), min(max(int(round(v)), 0), h - 1)
+    z = float(np.median(depth_m[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]))
+    if not math.isfinite(z) or z <= 0:
+        raise InputError(f"no depth at the goal pixel ({u:.0f}, {v:.0f}): got {z}; give a depth frame with a valid "
+                         "range there, or use the RGB heuristic")
+    return np.array([z, -(u - (w - 1) / 2) / f * z])  # forward, left (a level camera: z-depth is the forward distance)
 
 
 class DeadReckoner:

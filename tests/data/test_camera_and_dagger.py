@@ -13,6 +13,7 @@ from pixnav_cli.data.store import TrajectoryStore
 from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.policy.checkpoint import save_checkpoint
 from pixnav_cli.policy.dagger import CHECKPOINT_LEARNER
+from pixnav_cli.policy.dataset import EpisodeDataset
 
 SMALL = ["scene.max_rooms=4", "gen.episodes_per_house=4", "gen.houses=3", "gen.max_geodesic_m=3.5", "gen.workers=1"]
 RANDOM_CAMERA = ["gen.camera_height_range_m=[0.4,1.3]", "gen.camera_hfov_range_deg=[60,100]"]
@@ -101,6 +102,11 @@ def test_dagger_store_labels_the_learners_states_with_the_expert(learner, tmp_pa
         assert len(stops) <= 1 and (not len(stops) or stops[0] == rec.length - 1)
         assert rec.truncated or rec.action[-1] == Action.STOP
         assert np.all(rec.distance >= 0)
+    ds = EpisodeDataset(path, max_steps=64)  # the learner's wrong Stops, for train.wrong_stop_weight
+    for i in range(store.num_episodes):
+        rec, marks = store.read_episode(i), ds[i]["wrong_stop"]
+        wrong = rec.truncated and rec.length < 24  # ended by the learner's Stop, not by gen.max_steps
+        assert marks.tolist() == [False] * (rec.length - 1) + [wrong] and ds.wrong_stop[i] == wrong
     # a resume without the learner (or with another one) is refused
     with pytest.raises(StoreError, match="different config"):
         generate(small_cfg("gen.episodes=6", "gen.relabel_beta=0.3", "gen.max_steps=24"), path, resume=True, learner=CHECKPOINT_LEARNER)

@@ -5,10 +5,10 @@ import pytest
 
 from pixnav_cli import odometry
 from pixnav_cli.actions import Action
-from pixnav_cli.errors import CheckpointError
+from pixnav_cli.errors import CheckpointError, InputError
 from pixnav_cli.evaluation.evaluate import evaluate
 from pixnav_cli.evaluation.protocol import EvalProtocol
-from pixnav_cli.policy.baselines import HeuristicPolicy
+from pixnav_cli.policy.baselines import HeuristicDepthPolicy, HeuristicPolicy
 from pixnav_cli.policy.interface import EpisodeStart
 from pixnav_cli.policy.registry import baseline_names, check_policy_name, make_policy
 from pixnav_cli.policy.runner import CheckpointPolicy
@@ -60,6 +60,25 @@ def test_heuristic_turns_toward_the_goal_pixel_and_walks():
     assert np.hypot(*guess) == pytest.approx(3.0) and guessed
 
 
+def test_heuristic_depth_places_the_goal_at_its_measured_depth_and_refuses_without_one(cfg):
+    w, h, cam = cfg.camera.width, cfg.camera.height, cfg.camera
+    depth = np.full((h, w), 2.0, np.float32)
+    np.testing.assert_allclose(odometry.goal_from_depth(((w - 1) / 2, 10.0), depth, cam.hfov_deg), [2.0, 0.0])
+    x, y = odometry.goal_from_depth((0.0, h - 1.0), depth, cam.hfov_deg)  # the left edge: half the FOV to the left
+    assert x == 2.0 and np.degrees(np.arctan2(y, x)) == pytest.approx(cam.hfov_deg / 2, abs=0.5)
+    depth[h // 2 - 1:h // 2 + 2, w // 2 - 1:w // 2 + 2] = np.nan
+    with pytest.raises(InputError, match="no depth at the goal pixel"):
+        odometry.goal_from_depth((w // 2, h // 2), depth, cam.hfov_deg)
+    pol = HeuristicDepthPolicy(cfg, EvalProtocol.from_config(cfg))
+    frame = np.zeros((h, w, 3), np.uint8)
+    with pytest.raises(InputError, match="--policy heuristic"):
+        pol.reset(EpisodeStart(frame, (5.0, 10.0), seed=0), None)
+    pol.reset(EpisodeStart(frame, ((w - 1) / 2, 10.0), seed=0, first_depth=np.full((h, w), 0.5, np.float32)), None)
+    assert pol.act(frame, False, depth=None).action == Action.STOP  # the measured 0.5 m is within arrival: no fixed 3 m guess
+    report = evaluate(cfg, "heuristic-depth")  # the episode loop hands it the first frame's rendered depth
+    assert len(report["episodes"]) == 12 and report["policy"]["name"] == "heuristic-depth"
+
+
 @pytest.mark.parametrize("bump_stop", [None, 3])
 def test_the_walk_stops_at_a_bump_back_at_the_same_spot_only_with_walk_bump_stop(bump_stop):
     """Bumping again and again into one obstacle far short of the guess: with walk_bump_stop N the walk Stops
@@ -94,7 +113,7 @@ def test_the_walk_stops_at_a_bump_back_at_the_same_spot_only_with_walk_bump_stop
 
 def test_random_is_reproducible_and_registry_lists_baselines():
     cfg = small_cfg()
-    assert baseline_names() == ["expert", "heuristic", "random"]
+    assert baseline_names() == ["expert", "heuristic", "heuristic-depth", "random"]
     frame = np.zeros((8, 8, 3), np.uint8)
     a, b = make_policy("random", cfg, EvalProtocol.from_config(cfg)), make_policy("random", cfg, EvalProtocol.from_config(cfg))
     a.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)

@@ -153,6 +153,32 @@ def test_reckoning_gate_masks_stop_until_most_of_the_guessed_range_is_walked(tin
     assert above.reckoner.guessed and above.step(frame).action != Action.STOP
 
 
+def test_an_early_stop_hands_the_episode_to_the_goal_guess_walk(tiny_cfg):
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that always wants to Stop
+        model.action_head.bias[Action.STOP] = 50.0
+    frame = np.zeros((120, 160, 3), np.uint8)
+    goal = (79.5, 100.0)  # straight ahead on the floor, about 2 m
+    runner = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_handover_fraction=0.5, stop_ahead_steps=2))
+    runner.reset(frame, goal)
+    acts = []
+    while not acts or acts[-1] != Action.STOP:
+        assert len(acts) < 30, acts
+        out = runner.step(frame)
+        acts.append(out.action)
+        runner.executed(acts[-1])
+    assert runner.handed_over_at == 1 and "stop_handover_fraction" in runner.events[0]
+    assert set(acts[:-1]) == {Action.MOVE_AHEAD} and runner.reckoner.to_goal()[0] <= odometry.ARRIVE_M  # the walk's Stop
+    assert out.probs[Action.STOP] > 0.99  # the model's own belief is reported unchanged
+    near = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_handover_fraction=1.0, stop_ahead_steps=2))
+    near.reset(frame, goal)  # the whole first range counts as near: the model's Stop and its own approach stand
+    assert [near.step(frame).action for _ in range(3)] == [Action.MOVE_AHEAD, Action.MOVE_AHEAD, Action.STOP]
+    assert near.handed_over_at is None and not near.events
+    off = PolicyRunner(model, tiny_cfg, options=RunnerOptions(stop_ahead_steps=0))
+    off.reset(frame, goal)
+    assert off.step(frame).action == Action.STOP and off.handed_over_at is None
+
+
 def test_stop_ahead_walks_the_given_steps_then_stops_and_a_bump_ends_it_early(tiny_cfg):
     model = make(tiny_cfg)
     with torch.no_grad():  # a model that always wants to Stop

@@ -247,3 +247,26 @@ def test_action_between_frames_labels_and_head_grow_from_a_checkpoint_without_th
     assert loss > base and m["between_ce"] > 0 and 0.0 <= m["between_acc"] <= 1.0
     zero = with_overrides(cfg, **{"train.between_weight": 0.0})
     torch.testing.assert_close(policy_loss(b, batch, zero.train, 160, 120)[0], base)
+
+
+def test_wrong_stop_weight_counts_the_learners_not_here_labels_more(tiny_cfg, stores):
+    import torch
+    import torch.nn.functional as F
+
+    from pixnav_cli.policy.dataset import EpisodeDataset, collate_episodes
+    from pixnav_cli.policy.train import policy_loss
+
+    batch = collate_episodes([EpisodeDataset(stores[0], max_steps=64)[i] for i in range(4)])
+    assert not batch["wrong_stop"].any()  # an expert store has no learner, so no wrong Stops
+    torch.manual_seed(0)
+    out = {"action_logits": torch.randn(*batch["action"].shape, 6)}
+    cfg = with_overrides(tiny_cfg, **{"model.use_tracking": False, "model.use_distance": False})
+    heavy = with_overrides(cfg, **{"train.wrong_stop_weight": 5.0})
+    plain, _ = policy_loss(out, batch, cfg.train, 160, 120)
+    torch.testing.assert_close(policy_loss(out, batch, heavy.train, 160, 120)[0], plain)  # nothing marked: the same
+    batch["wrong_stop"][0, 0] = True  # one marked step counts five times in the mean
+    valid = batch["valid"]
+    ce = F.cross_entropy(out["action_logits"][valid], batch["action"][valid], reduction="none")
+    w = torch.ones_like(ce)
+    w[0] = 5.0
+    torch.testing.assert_close(policy_loss(out, batch, heavy.train, 160, 120)[0], (ce * w).sum() / w.sum())

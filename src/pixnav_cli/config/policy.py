@@ -53,6 +53,13 @@ class RunnerOptions(Section):
         description="Not in the paper: when the model first chooses Stop, move ahead up to this many steps "
                     "(ending early at a bump), then Stop (null or 0 = Stop at once)",
     )
+    stop_handover_fraction: float | None = Field(
+        None, ge=0.0, le=1.0,
+        description="Not in the paper: when the model chooses Stop while the dead-reckoned goal guess is farther than "
+                    "this fraction of its first range (for a goal at or above the horizon: before 1 m is walked), the "
+                    "goal-guess walk (odometry.GuessWalker) takes the rest of the episode instead of the Stop "
+                    "(null = never)",
+    )
     walk_bump_stop: int | None = Field(
         None, ge=0, le=64,
         description="Not in the paper: the goal-guess walk (odometry.GuessWalker: the heuristic policy, and a "
@@ -79,8 +86,8 @@ class RunnerOptions(Section):
 
 
 #: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
-RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after", "walk_bump_stop",
-               "stop_module", "stop_module_min_p")
+RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after",
+               "stop_handover_fraction", "walk_bump_stop", "stop_module", "stop_module_min_p")
 
 
 class ModelConfig(Section):
@@ -197,6 +204,10 @@ class TrainConfig(Section):
         0.5, ge=0.0, description="Weight of the action-between-frames loss (model.action_between_frames): cross-entropy")
     depth_weight: float = Field(
         1.0, ge=0.0, description="Weight of the depth loss (model.depth_head): L1 of log depth in metres on the encoder's grid")
+    wrong_stop_weight: float = Field(
+        1.0, ge=1.0, le=1000.0,
+        description="Not in the paper (issue #29's lever): weight of the action loss at the last step of a DAgger episode "
+                    "the learner ended with a Stop where the expert would go on (its 'not here' label); 1 = no extra weight")
     seed: int = Field(0, ge=0, description="Seed for init, data order and dropout")
     num_workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0 reads in the training process)")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="Where to train: auto picks cuda when available")

@@ -19,6 +19,7 @@ from pixnav_cli.actions import NUM_ACTIONS, Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.data.episodes import expert_settings, goal_visibility
 from pixnav_cli.data.expert import ExpertFailure, ShortestPathExpert
+from pixnav_cli.errors import InputError
 from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
 
@@ -138,6 +139,31 @@ class HeuristicPolicy:
             self.walker.observe(self.last, collided)
         self.last = self.walker.decide()
         return PolicyDecision(self.last)
+
+
+class HeuristicDepthPolicy(HeuristicPolicy):
+    """The heuristic with a depth camera (not in the paper; issue #29's like-for-like baseline for the RGB-D
+    skill, `model.depth_input`): the same walk and rules, but the goal is placed at the goal pixel's measured
+    depth in the first frame (`odometry.goal_from_depth`) instead of where its ray meets the floor, so a goal
+    on furniture or above the horizon gets its true range. Later frames and their depth are not used."""
+
+    name: ClassVar[str] = "heuristic-depth"
+    uses_depth: ClassVar[bool] = True
+
+    def describe(self) -> dict:
+        return {**super().describe(), "uses": "first frame's depth at the goal pixel + goal pixel + camera calibration + own actions"}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        if start.first_depth is None:
+            raise InputError("heuristic-depth needs the first frame's depth (EpisodeStart.first_depth): run it where a "
+                             "depth frame is rendered or streamed, or use --policy heuristic")
+        goal = odometry.goal_from_depth(start.goal_pixel, np.asarray(start.first_depth, np.float32), self.cam.hfov_deg)
+        self.walker = odometry.GuessWalker(goal, False, self.fwd, math.degrees(self.turn), bump_stop=self.bump_stop)
+        self.last = None
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
+            depth: np.ndarray | None = None) -> PolicyDecision:
+        return super().act(rgb, collided, action_mask)
 
 
 class ScriptedPolicy:

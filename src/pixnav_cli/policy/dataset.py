@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pixnav_cli import odometry
-from pixnav_cli.actions import START_ACTION
+from pixnav_cli.actions import START_ACTION, Action
 from pixnav_cli.data.location import store_name
 from pixnav_cli.data.relabel import executed_actions
 from pixnav_cli.data.store import TrajectoryStore
@@ -29,7 +29,8 @@ class EpisodeDataset:
     """`ds[i]` -> dict of numpy arrays for episode i, cut to its first `max_steps` steps:
     goal_rgb (H,W,3) u8 (the first frame, camera resolution), rgb (T,H,W,3) u8 ((T,h,w,3) when cached),
     action (T,) i64, track (T,2) f32 normalised to [0,1], track_visible (T,) bool, distance (T,) f32 steps,
-    goal_pixel (2,) f32 pixels, prev_action (T,) i64, odometry (T, odometry.FEATURES) f32 (the dead-reckoned goal
+    goal_pixel (2,) f32 pixels, prev_action (T,) i64, wrong_stop (T,) bool (the last step of a DAgger episode the
+    learner ended with a wrong Stop), odometry (T, odometry.FEATURES) f32 (the dead-reckoned goal
     before each step, from the first frame's goal pixel, the episode's camera and the executed actions)."""
 
     def __init__(self, path: str | Path, max_steps: int, episodes: int | None = None,
@@ -53,6 +54,9 @@ class EpisodeDataset:
         self.pose = store.read("data/pose", rows).astype(np.float32)  # executed actions of DAgger stores; metric targets
         self.goal_target = store.read("meta/goal_target", slice(0, self.num_episodes)).astype(np.float32)
         self.collided = store.read("data/collided", rows).astype(bool)
+        # a DAgger episode the learner ended with a wrong Stop: truncated before the store's step limit
+        short = (self.ends - self.starts) < self.config.gen.max_steps
+        self.wrong_stop = self.relabelled & store.meta("truncated")[: self.num_episodes].astype(bool) & short
         # (E, 2) camera height and FOV per episode (a version-1 store's come from its config)
         self.camera = np.stack([store.meta(k)[: self.num_episodes].astype(np.float64) for k in ("camera_height_m", "camera_hfov_deg")], 1)
         self.width, self.height = self.config.camera.width, self.config.camera.height
@@ -124,6 +128,8 @@ class EpisodeDataset:
         acts = self.config.actions
         odo = odometry.episode_features(self.goal_pixel[i], self.width, self.height, *self.camera[i], acts.forward_m,
                                         acts.turn_deg, done, self.collided[s:e])
+        wrong = np.zeros(e - s, bool)  # the step whose label says "not here" after the learner's Stop
+        wrong[-1] = bool(self.wrong_stop[i]) and e == int(self.ends[i]) and self.action[e - 1] != Action.STOP
         extra = {}
         for name in ("depth_log", "depth_m"):
             if getattr(self, name) is not None:
@@ -140,6 +146,7 @@ class EpisodeDataset:
             "distance": self.distance[s:e],
             "goal_pixel": self.goal_pixel[i],
             "collided": self.collided[s:e],
+            "wrong_stop": wrong,
             **goal_metrics(self.pose[s:e], self.goal_target[i]),
         }
 
@@ -198,15 +205,16 @@ def collate_episodes(items: list[dict]) -> dict:
     goal_range = np.zeros((B, T), np.float32)
     goal_bearing = np.zeros((B, T, 2), np.float32)
     collided = np.zeros((B, T), bool)
+    wrong_stop = np.zeros((B, T), bool)
     for b, it in enumerate(items):
         t = len(it["action"])
         rgb[b, :t], action[b, :t], track[b, :t] = it["rgb"], it["action"], it["track"]
         visible[b, :t], distance[b, :t], valid[b, :t] = it["track_visible"], it["distance"], True
         prev[b, :t], odo[b, :t] = it["prev_action"], it["odometry"]
         goal_range[b, :t], goal_bearing[b, :t] = it["goal_range"], it["goal_bearing"]
-        collided[b, :t] = it["collided"]
+        collided[b, :t], wrong_stop[b, :t] = it["collided"], it["wrong_stop"]
     batch = dict(rgb=rgb, action=action, track=track, track_visible=visible, distance=distance, valid=valid, prev_action=prev,
-                 odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing, collided=collided)
+                 odometry=odo, goal_range=goal_range, goal_bearing=goal_bearing, collided=collided, wrong_stop=wrong_stop)
     for name, pad in (("depth_log", 0.0), ("depth_m", 1.0)):  # model.depth_head's labels, model.depth_input's planes
         if name in items[0]:
             depth = np.full((B, T, *items[0][name].shape[1:]), pad, np.float32)

@@ -149,12 +149,14 @@ class PolicyRunner:
         reach = self.options.stop_max_range_m
         if reach is not None and out["range_m"] is not None and out["range_m"] > reach:  # not in the paper (metric head)
             allowed[Action.STOP] = False
-        if self._far_by_reckoning():  # not in the paper: no Stop before most of the guessed range is walked
-            allowed[Action.STOP] = False
+        if self._far_by_reckoning(self.options.stop_reckoned_fraction):  # not in the paper: no Stop before most of
+            allowed[Action.STOP] = False  # the guessed range is walked
         if not allowed.any():
             raise InputError("action_mask forbids every action: allow at least Stop")
         probs = _masked_softmax(out["logits"], allowed)
-        choice = self._handover(self._approach(int(np.argmax(probs)), allowed), allowed)
+        choice = int(np.argmax(probs))
+        self._hand_over_early_stop(choice)
+        choice = self._handover(choice if self.handed_over_at is not None else self._approach(choice, allowed), allowed)
         if self._veto_stop(choice, allowed, rgb):
             self._ahead_left = None  # the approach, if one was under way, is over: the model decides again
             allowed[Action.STOP] = False
@@ -213,8 +215,20 @@ class PolicyRunner:
         walk = int(self.walker.decide())
         return walk if allowed[walk] else action
 
-    def _far_by_reckoning(self) -> bool:
-        frac = self.options.stop_reckoned_fraction
+    def _hand_over_early_stop(self, action: int) -> None:
+        """Not in the paper (`stop_handover_fraction`): the model's first Stop, made while the dead-reckoned goal
+        guess is still far, hands the episode to the goal-guess walk instead of stopping."""
+        if (action != Action.STOP or self.handed_over_at is not None or self._ahead_left is not None
+                or not self._far_by_reckoning(self.options.stop_handover_fraction)):
+            return
+        self.handed_over_at = self.t
+        dist, _ = self.reckoner.to_goal()
+        self.events.append(f"Stop at step {self.t} handed over to the goal-guess walk, the guess {dist:.1f} m away "
+                           "(model.runner.stop_handover_fraction)")
+
+    def _far_by_reckoning(self, frac: float | None) -> bool:
+        """Whether the dead-reckoned goal guess is farther than `frac` of its first range (a fixed-range guess:
+        fewer than GUESSED_ARRIVE_WALK_M walked toward it); False for `frac` None."""
         if frac is None:
             return False
         dist, _ = self.reckoner.to_goal()
