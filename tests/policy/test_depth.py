@@ -150,6 +150,34 @@ def test_depth_planes_change_the_outputs_and_the_runner_equals_the_full_forward(
     np.testing.assert_allclose(np.stack(probs), torch.softmax(full["action_logits"][0], -1).numpy(), atol=1e-5)
 
 
+def test_walk_from_depth_moves_the_walk_to_the_measured_goal_and_leaves_the_models_input(tiny_cfg):
+    from pixnav_cli import odometry
+    from pixnav_cli.errors import ConfigError
+    from pixnav_cli.policy.runner import PolicyRunner
+
+    cfg, model, rgb, depth_m = _rgbd(tiny_cfg)
+    first = depth_m[0, 0].numpy().copy()
+    first[80:83, 36:39] = 1.5  # the goal pixel's neighbourhood measures 1.5 m
+    runs = {}
+    for on in (False, True):
+        runner = PolicyRunner(model, cfg, options=RunnerOptions(walk_from_depth=on))
+        runner.reset(rgb[0, 0].numpy(), (37.0, 81.0), first_depth=first)
+        runs[on] = (runner, [runner.step(f, depth=d).probs for f, d in zip(rgb[0].numpy(), depth_m[0].numpy(), strict=True)])
+    floor, measured = runs[False][0], runs[True][0]
+    np.testing.assert_allclose(measured.walker.reckoner.goal, odometry.goal_from_depth((37.0, 81.0), first, cfg.camera.hfov_deg))
+    assert measured.walker.range0 != floor.walker.range0 and measured.walker.range0 == pytest.approx(np.hypot(*measured.walker.reckoner.goal))
+    np.testing.assert_array_equal(measured.reckoner.goal, floor.reckoner.goal)  # the model's input: the floor guess
+    np.testing.assert_allclose(np.stack(runs[True][1]), np.stack(runs[False][1]), atol=1e-6)
+    np.testing.assert_allclose(measured.reckoner.xy, measured.walker.reckoner.xy)  # both integrate the same actions
+    rgb_only = PolicyRunner(model, tiny_cfg, options=RunnerOptions(walk_from_depth=True))
+    rgb_only.model.cfg.depth_input = False
+    try:
+        with pytest.raises(ConfigError, match="heuristic-depth"):
+            rgb_only.reset(rgb[0, 0].numpy(), (37.0, 81.0))
+    finally:
+        rgb_only.model.cfg.depth_input = True
+
+
 def test_an_rgbd_model_grown_from_an_rgb_checkpoint_starts_with_its_outputs(tiny_cfg, tmp_path):
     from pixnav_cli.policy.checkpoint import save_checkpoint
     from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes

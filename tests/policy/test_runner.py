@@ -179,6 +179,26 @@ def test_an_early_stop_hands_the_episode_to_the_goal_guess_walk(tiny_cfg):
     assert off.step(frame).action == Action.STOP and off.handed_over_at is None
 
 
+def test_a_goal_within_walk_within_m_is_walked_to_by_the_goal_guess_walk_from_the_start(tiny_cfg):
+    model = make(tiny_cfg)
+    with torch.no_grad():  # a model that only ever turns
+        model.action_head.bias[Action.TURN_LEFT] = 50.0
+    frame = np.zeros((120, 160, 3), np.uint8)
+    near = PolicyRunner(model, tiny_cfg, options=RunnerOptions(walk_within_m=2.5))
+    near.reset(frame, (79.5, 100.0))  # straight ahead on the floor, about 2 m
+    assert near.handed_over_at == 1 and "walk_within_m" in near.events[0]
+    acts = []
+    while not acts or acts[-1] != Action.STOP:
+        assert len(acts) < 30, acts
+        acts.append(near.step(frame).action)
+        near.executed(acts[-1])
+    assert set(acts[:-1]) == {Action.MOVE_AHEAD} and near.reckoner.to_goal()[0] <= odometry.ARRIVE_M
+    for goal in ((79.5, 100.0), (79.5, 10.0)):  # beyond the range; above the horizon (a fixed guess, never within)
+        far = PolicyRunner(model, tiny_cfg, options=RunnerOptions(walk_within_m=1.0 if goal[1] == 100.0 else 50.0))
+        far.reset(frame, goal)
+        assert far.handed_over_at is None and far.step(frame).action == Action.TURN_LEFT
+
+
 def test_stop_ahead_walks_the_given_steps_then_stops_and_a_bump_ends_it_early(tiny_cfg):
     model = make(tiny_cfg)
     with torch.no_grad():  # a model that always wants to Stop

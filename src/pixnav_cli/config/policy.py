@@ -60,6 +60,20 @@ class RunnerOptions(Section):
                     "goal-guess walk (odometry.GuessWalker) takes the rest of the episode instead of the Stop "
                     "(null = never)",
     )
+    walk_from_depth: bool | None = Field(
+        None,
+        description="Not in the paper: for a model with model.depth_input, the goal-guess walk (handover_after, "
+                    "stop_handover_fraction) and the reckoning gates place the goal at the goal pixel's measured depth in "
+                    "the first frame (odometry.goal_from_depth, as the heuristic-depth baseline) instead of on the floor "
+                    "plane; the model's own dead-reckoning input stays the floor-plane one it was trained with (null = off)",
+    )
+    walk_within_m: float | None = Field(
+        None, ge=0.0, le=100.0,
+        description="Not in the paper: when the goal-guess walk's goal (the floor-plane guess, or with walk_from_depth "
+                    "the measured one) lies within this many metres in the first frame, the walk takes the whole episode "
+                    "and the model only watches; a fixed-range guess (a goal at or above the horizon) never counts as "
+                    "within (null = never)",
+    )
     walk_bump_stop: int | None = Field(
         None, ge=0, le=64,
         description="Not in the paper: the goal-guess walk (odometry.GuessWalker: the heuristic policy, and a "
@@ -87,7 +101,7 @@ class RunnerOptions(Section):
 
 #: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
 RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after",
-               "stop_handover_fraction", "walk_bump_stop", "stop_module", "stop_module_min_p")
+               "stop_handover_fraction", "walk_from_depth", "walk_within_m", "walk_bump_stop", "stop_module", "stop_module_min_p")
 
 
 class ModelConfig(Section):

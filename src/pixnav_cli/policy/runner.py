@@ -24,7 +24,7 @@ from pixnav_cli.actions import NUM_ACTIONS, START_ACTION, Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.policy import RUN_OPTIONS, RunnerOptions
 from pixnav_cli.config.sim import CameraConfig
-from pixnav_cli.errors import InputError
+from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
@@ -98,6 +98,7 @@ class PolicyRunner:
         (H, W) metres: the first frame's depth, for a model with model.depth_input."""
         import torch
 
+        self.check_options()
         self._goal = None
         frame = self._frame(first_rgb)
         self._hw = tuple(frame.shape[1:3])
@@ -112,16 +113,29 @@ class PolicyRunner:
         self._ahead_left: int | None = None  # steps left of the approach after a Stop (options.stop_ahead_steps)
         cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
+        self.reckoner = odometry.DeadReckoner(goal, guessed, acts.forward_m, acts.turn_deg)  # model.dead_reckoning's input
+        if self.options.walk_from_depth:  # not in the paper: the walk and the reckoning gates use measured depth
+            goal, guessed = odometry.goal_from_depth(goal_pixel, np.asarray(first_depth, np.float32), cam.hfov_deg), False
         self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg,  # options.handover_after
                                            bump_stop=self.options.walk_bump_stop)
-        self.reckoner = self.walker.reckoner
         self._still = 0  # actions in a row that moved the robot nowhere
         self.handed_over_at: int | None = None  # the step (1-based) the goal-guess walk took over (options.handover_after)
         self.events: list[str] = []  # what the options not in the paper did this episode, in order (report notes)
+        near = self.options.walk_within_m
+        if near is not None and not self.walker.reckoner.guessed and self.walker.range0 < near:  # not in the paper
+            self.handed_over_at = 1
+            self.events.append(f"the goal-guess walk takes the episode: its goal is {self.walker.range0:.1f} m away "
+                               "(model.runner.walk_within_m)")
         self.judge = self._judge()
         if self.judge is not None:
             self.judge.reset(np.asarray(first_rgb), goal_pixel)
         self.t = 0
+
+    def check_options(self) -> None:
+        """Raise ConfigError for runner options this model cannot honour."""
+        if self.options.walk_from_depth and not self.uses_depth:
+            raise ConfigError("model.runner.walk_from_depth needs a checkpoint with model.depth_input (it has no depth to "
+                              "walk by): drop the option, or use --policy heuristic-depth")
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False,
              depth: np.ndarray | None = None) -> RunnerOutput:
@@ -135,6 +149,7 @@ class PolicyRunner:
             return RunnerOutput(int(Action.STOP), last.track, last.distance, last.probs, int(Action.STOP))
         if self.t > 0:  # the action executed before this step, as odometry knows it
             self.walker.observe(self._prev, collided)
+            self.reckoner.integrate(self._prev, collided)
             self._still = 0 if self._prev == Action.MOVE_AHEAD and not collided else self._still + 1
         out = self._forward(self._frame(rgb), self._depth(depth))
         self.t += 1
@@ -222,7 +237,7 @@ class PolicyRunner:
                 or not self._far_by_reckoning(self.options.stop_handover_fraction)):
             return
         self.handed_over_at = self.t
-        dist, _ = self.reckoner.to_goal()
+        dist, _ = self.walker.reckoner.to_goal()
         self.events.append(f"Stop at step {self.t} handed over to the goal-guess walk, the guess {dist:.1f} m away "
                            "(model.runner.stop_handover_fraction)")
 
@@ -231,8 +246,8 @@ class PolicyRunner:
         fewer than GUESSED_ARRIVE_WALK_M walked toward it); False for `frac` None."""
         if frac is None:
             return False
-        dist, _ = self.reckoner.to_goal()
-        if self.reckoner.guessed:
+        dist, _ = self.walker.reckoner.to_goal()  # the walk's goal: the floor-plane guess, or measured (walk_from_depth)
+        if self.walker.reckoner.guessed:
             return self.walker.range0 - dist < odometry.GUESSED_ARRIVE_WALK_M
         return dist > frac * self.walker.range0
 
@@ -294,6 +309,7 @@ class CheckpointPolicy:
             stops = {k: getattr(theirs if getattr(mine, k) is None else mine, k) for k in RUN_OPTIONS}
             self.runner.options = RunnerOptions(forbid_ahead_after_collision=rules.forbid_ahead_after_collision,
                                                 step_budget=self.runner.max_steps, **stops)
+        self.runner.check_options()  # before any episode starts
         self.camera = cfg.camera  # this run's camera (a sweep or a robot changes it), not the checkpoint's
 
     @property
