@@ -10,21 +10,15 @@
 # `stopmodule` is not a fine-tuning: it trains a Stop module (scripts/stop_module.py) on the same stores and
 # evaluates the shipped weights with model.runner.stop_module; compare it with the shipped file's own report.
 # Resumable like make pretrained: rerun it and finished stages are skipped. One thread per process.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PIX=${PIX:-.venv/bin/pixnav}
-PYTHON=${PYTHON:-.venv/bin/python}
+source "$(dirname "$0")/lib.sh"
 OUT=${LEVER_OUT:-lever-out}
 CFG=configs/pretrained.yaml
 EPISODES=${EPISODES:-8000}
 DAGGER=${DAGGER:-2000}
 STEPS=${STEPS:-1000}
 EVAL_EPISODES=${EVAL_EPISODES:-500}
-WORKERS=${WORKERS:-2}
 VARIANTS=${VARIANTS:-control metric offsets shift res96 stopmodule between depth rgbd wrongstop}
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 mkdir -p "$OUT"
-step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
 SHIPPED=(--set model.dead_reckoning=true --set model.runner.stop_ahead_steps=2 --set model.runner.handover_after=8)
 FT=(--set train.init_from=pretrained --set train.warmup_steps=50 --set train.lr=0.001)
 
@@ -44,7 +38,7 @@ lever() {  # lever NAME: the --set arguments of one variant (all not in the pape
 }
 train() {  # train RUN_DIR [--set ...]: start the fine-tuning, or resume it
   local run=$1; shift
-  if [ -f "$run/last.json" ] && $PYTHON -c "import json,sys; sys.exit(json.load(open('$run/last.json'))['meta']['step'] < $STEPS)"; then
+  if trained "$run" "$STEPS"; then
     return
   fi
   if [ -f "$run/last.safetensors" ]; then

@@ -5,10 +5,7 @@
 # Every stage resumes: rerun the same command after an interruption and it continues where it stopped
 # (a store with `gen --resume`, a run with `train --resume`); finished stages are skipped.
 # Sizes can be changed through the environment (the defaults are the shipped run's).
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PIX=${PIX:-.venv/bin/pixnav}
-PYTHON=${PYTHON:-.venv/bin/python}
+source "$(dirname "$0")/lib.sh"
 OUT=${PRETRAINED_OUT:-pretrained-out}
 CFG=configs/pretrained.yaml
 EPISODES=${EPISODES:-12000}       # expert episodes
@@ -22,15 +19,12 @@ FT_STEPS=${FT_STEPS:-1000}        # every later fine-tuning
 STOP_AHEAD=${STOP_AHEAD:-2}       # model.runner.stop_ahead_steps of the shipped file (chosen on val)
 HANDOVER=${HANDOVER:-8}           # model.runner.handover_after of the shipped file (chosen on val)
 EVAL_EPISODES=${EVAL_EPISODES:-100}
-WORKERS=${WORKERS:-2}
 SHIP=${SHIP:-$OUT/pretrained.safetensors}
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}  # one torch thread per process: two fight over two cores
 mkdir -p "$OUT"
-step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
 
 train() {  # train RUN_DIR STEPS [pixnav train args...]: start the run, or resume it if it was interrupted
   local run=$1 steps=$2; shift 2
-  if [ -f "$run/last.json" ] && $PYTHON -c "import json,sys; sys.exit(json.load(open('$run/last.json'))['meta']['step'] < $steps)"; then
+  if trained "$run" "$steps"; then
     return  # finished
   fi
   if [ -f "$run/last.safetensors" ]; then

@@ -8,24 +8,17 @@
 #      walk_bump_stop on: its own states), then $STEPS2 more fine-tuning steps on all three stores, evaluated the same way
 #   LEVER_OUT=DIR scripts/rgbd-system.sh
 # Resumable: rerun it and finished stages are skipped. One thread per process.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PIX=${PIX:-.venv/bin/pixnav}
-PYTHON=${PYTHON:-.venv/bin/python}
+source "$(dirname "$0")/lib.sh"
 OUT=${LEVER_OUT:-lever-out}
 CFG=configs/pretrained.yaml
 DAGGER=${DAGGER:-2000}
 STEPS2=${STEPS2:-2000}
 EVAL_EPISODES=${EVAL_EPISODES:-500}
-WORKERS=${WORKERS:-2}
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
-step() { printf '\n\033[1m== %s\033[0m\n' "$*" >&2; }
 WALK=(--set model.runner.walk_from_depth=true --set model.runner.stop_handover_fraction=0.5 --set model.runner.walk_bump_stop=3)
 SYSTEM=("${WALK[@]}" --set model.runner.walk_within_m=2.5)
-done_steps() { [ -f "$1/last.json" ] && $PYTHON -c "import json,sys; sys.exit(json.load(open('$1/last.json'))['meta']['step'] < $2)"; }
 
 step "1/3 the RGB-D skill: levers.sh's rgbd variant with 3,000 steps in $OUT/rgbd3000"
-if ! done_steps "$OUT/rgbd3000" 3000; then
+if ! trained "$OUT/rgbd3000" 3000; then
   mkdir -p "$OUT/rgbd3000"
   if [ -f "$OUT/rgbd3000/last.safetensors" ]; then
     $PIX train --out "$OUT/rgbd3000" --resume --data "$OUT/train.zarr" --data "$OUT/dagger.zarr" --val "$OUT/val.zarr"
@@ -47,7 +40,7 @@ print(e(sys.argv[1], sys.argv[2], **{'model.runner.walk_from_depth': True, 'mode
 $PIX --config $CFG gen --relabel-with "$LEARNER" --beta 0.3 --seed 4002 --episodes "$DAGGER" --workers "$WORKERS" \
   --out "$OUT/dagger-rgbd.zarr" --resume
 RUN="$OUT/rgbd-dagger"
-if ! done_steps "$RUN" "$STEPS2"; then
+if ! trained "$RUN" "$STEPS2"; then
   if [ -f "$RUN/last.safetensors" ]; then
     $PIX train --out "$RUN" --resume --data "$OUT/train.zarr" --data "$OUT/dagger.zarr" --data "$OUT/dagger-rgbd.zarr" --val "$OUT/val.zarr"
   else
