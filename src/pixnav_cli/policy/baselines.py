@@ -129,10 +129,14 @@ class HeuristicPolicy:
                 "default_range_m": odometry.DEFAULT_RANGE_M, "stop_m": odometry.ARRIVE_M, "walk_bump_stop": self.bump_stop}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
-        h, w = start.first_rgb.shape[:2]
-        goal, guessed = odometry.goal_guess(start.goal_pixel, w, h, self.cam.height_m, self.cam.hfov_deg)
+        goal, guessed = self._goal(start)
         self.walker = odometry.GuessWalker(goal, guessed, self.fwd, math.degrees(self.turn), bump_stop=self.bump_stop)
         self.last: Action | None = None
+
+    def _goal(self, start: EpisodeStart) -> tuple[np.ndarray, bool]:
+        """Where the walk heads (x, y in the start frame) and whether that is the fixed-range guess."""
+        h, w = start.first_rgb.shape[:2]
+        return odometry.goal_guess(start.goal_pixel, w, h, self.cam.height_m, self.cam.hfov_deg)
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None) -> PolicyDecision:
         if self.last is not None:
@@ -153,13 +157,11 @@ class HeuristicDepthPolicy(HeuristicPolicy):
     def describe(self) -> dict:
         return {**super().describe(), "uses": "first frame's depth at the goal pixel + goal pixel + camera calibration + own actions"}
 
-    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+    def _goal(self, start: EpisodeStart) -> tuple[np.ndarray, bool]:
         if start.first_depth is None:
             raise InputError("heuristic-depth needs the first frame's depth (EpisodeStart.first_depth): run it where a "
                              "depth frame is rendered or streamed, or use --policy heuristic")
-        goal = odometry.goal_from_depth(start.goal_pixel, np.asarray(start.first_depth, np.float32), self.cam.hfov_deg)
-        self.walker = odometry.GuessWalker(goal, False, self.fwd, math.degrees(self.turn), bump_stop=self.bump_stop)
-        self.last = None
+        return odometry.goal_from_depth(start.goal_pixel, np.asarray(start.first_depth, np.float32), self.cam.hfov_deg), False
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
             depth: np.ndarray | None = None) -> PolicyDecision:

@@ -72,11 +72,12 @@ def policy_loss(out: dict, batch: dict, tcfg, width: int, height: int):
     valid = batch["valid"]
     logits = out["action_logits"][valid].float()
     action = batch["action"][valid]
-    ce = F.cross_entropy(logits, action)
+    per_step = F.cross_entropy(logits, action, reduction="none")
+    ce = per_step.mean()
     loss = ce
     if tcfg.wrong_stop_weight != 1.0:  # not in the paper: the "not here" label after a learner's wrong Stop counts more
         w = 1.0 + (tcfg.wrong_stop_weight - 1.0) * batch["wrong_stop"][valid].float()
-        loss = (F.cross_entropy(logits, action, reduction="none") * w).sum() / w.sum()
+        loss = (per_step * w).sum() / w.sum()
     m = {"action_ce": ce.detach(), "action_acc": (logits.argmax(-1) == action).float().mean()}
     if "track" in out:
         vis = valid & batch["track_visible"]
