@@ -91,6 +91,13 @@ class RunnerOptions(Section):
         None, ge=0.0, le=1.0,
         description="Not in the paper: the Stop module's probability below which the model's Stop is masked (null = 0.5)",
     )
+    depth_estimator: str | None = Field(
+        None,
+        description="Not in the paper (issue #29's frozen-features lever): for a model with model.depth_input, a depth "
+                    "estimator file (scripts/depth_estimator.py, pixnav_cli.policy.monodepth) run on each RGB frame gives "
+                    "the depth planes (and walk_from_depth's measured goal) instead of a depth camera, so the policy needs "
+                    "RGB only; a model trained with it set trains on the estimator's planes (null = a depth camera)",
+    )
     handover_after: int | None = Field(
         None, ge=2, le=64,
         description="Not in the paper: when the last this many actions moved the robot nowhere (no MoveAhead that "
@@ -101,7 +108,8 @@ class RunnerOptions(Section):
 
 #: RunnerOptions fields not in the paper (about Stop, handing over and the walk): a run's config overrides a checkpoint's when set
 RUN_OPTIONS = ("stop_max_distance", "stop_max_range_m", "stop_reckoned_fraction", "stop_ahead_steps", "handover_after",
-               "stop_handover_fraction", "walk_from_depth", "walk_within_m", "walk_bump_stop", "stop_module", "stop_module_min_p")
+               "stop_handover_fraction", "walk_from_depth", "walk_within_m", "walk_bump_stop", "stop_module", "stop_module_min_p",
+               "depth_estimator")
 
 
 class ModelConfig(Section):

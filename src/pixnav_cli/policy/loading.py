@@ -112,6 +112,13 @@ def train_and_val_loaders(cfg: PixnavConfig, datas: list, val, start: int, dist,
 
 
 def _attach_depth(ds: EpisodeDataset, cfg: PixnavConfig, size: tuple[int, int], cache, log) -> None:
-    """The rendered depth a model with model.depth_head or model.depth_input trains on (`policy.depth`)."""
-    ds.attach_depth(depth_labels(ds, cache, log) if cfg.model.depth_head else None,
-                    depth_frames(ds, size, cache, log) if cfg.model.depth_input else None)
+    """The rendered depth a model with model.depth_head or model.depth_input trains on (`policy.depth`); with
+    model.runner.depth_estimator, the depth-input planes are that estimator's, run on the frames (`policy.monodepth`)."""
+    planes = None
+    if cfg.model.depth_input and cfg.model.runner.depth_estimator:
+        from pixnav_cli.policy.monodepth import estimated_depth_frames
+
+        planes = estimated_depth_frames(ds, cfg.model.runner.depth_estimator, size, cache, log)
+    elif cfg.model.depth_input:
+        planes = depth_frames(ds, size, cache, log)
+    ds.attach_depth(depth_labels(ds, cache, log) if cfg.model.depth_head else None, planes)

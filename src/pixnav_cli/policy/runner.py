@@ -28,8 +28,10 @@ from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
-#: Stop modules (model.runner.stop_module) loaded in this process, by resolved path
+#: Stop modules (model.runner.stop_module) and depth estimators (model.runner.depth_estimator) loaded in this
+#: process, by resolved path
 _JUDGES: dict = {}
+_ESTIMATORS: dict = {}
 
 
 @dataclass
@@ -74,15 +76,30 @@ class PolicyRunner:
 
     @property
     def uses_depth(self) -> bool:
-        """Whether the model takes depth frames (model.depth_input): then `reset` and `step` need them."""
-        return bool(self.model.cfg.depth_input)
+        """Whether the model takes depth frames (model.depth_input, with no options.depth_estimator to give them from
+        the RGB frame): then `reset` and `step` need them."""
+        return bool(self.model.cfg.depth_input) and not self.options.depth_estimator
 
-    def _depth(self, depth: np.ndarray | None):
-        """(H, W) z-depth in metres -> (1, H, W) f32 tensor for a model with model.depth_input (else None)."""
+    def _estimator(self):
+        """The depth estimator of options.depth_estimator, loaded once per process (None without one)."""
+        if not self.options.depth_estimator:
+            return None
+        from pixnav_cli.policy.monodepth import EstimatedDepth
+
+        path = Path(self.options.depth_estimator).expanduser().resolve()
+        if path not in _ESTIMATORS:
+            _ESTIMATORS[path] = EstimatedDepth(path)
+        return _ESTIMATORS[path]
+
+    def _depth(self, depth: np.ndarray | None, frame=None):
+        """(H, W) z-depth in metres -> (1, H, W) f32 tensor for a model with model.depth_input (else None); with
+        options.depth_estimator, the estimate from `frame` (1, H, W, 3) instead, at the model's input size."""
         import torch
 
-        if not self.uses_depth:
+        if not self.model.cfg.depth_input:
             return None
+        if self.options.depth_estimator:
+            return self._estimator().planes(frame, self._camera_hf).to(self.device)
         if depth is None:
             raise InputError("this checkpoint takes depth frames (model.depth_input): pass depth=(H, W) metres with each "
                              "frame, or use an RGB checkpoint")
@@ -102,19 +119,22 @@ class PolicyRunner:
         self._goal = None
         frame = self._frame(first_rgb)
         self._hw = tuple(frame.shape[1:3])
+        cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
+        self._camera_hf = (cam.height_m, cam.hfov_deg)  # what a depth estimator is told about the camera
         with torch.inference_mode():
             gp = torch.tensor([goal_pixel], dtype=torch.float32, device=self.device)
-            self._planes = self.model.goal_planes(frame, gp, self._depth(first_depth))  # (1, goal_channels, h, w)
+            self._planes = self.model.goal_planes(frame, gp, self._depth(first_depth, frame))  # (1, goal_channels, h, w)
             self._goal = self.model.encode_goal(self._planes)  # (1, d_goal)
             self._memory = self.model.fusion.memory(self._goal)  # (1, 1, d_model)
         self._caches = [{} for _ in self.model.blocks]
         self._last: RunnerOutput | None = None
         self._prev = START_ACTION  # the previous action, for models with model.prev_action
         self._ahead_left: int | None = None  # steps left of the approach after a Stop (options.stop_ahead_steps)
-        cam, acts = camera or self.camera or self.cfg.camera, self.cfg.actions
         goal, guessed = odometry.goal_guess(goal_pixel, self._hw[1], self._hw[0], cam.height_m, cam.hfov_deg)
         self.reckoner = odometry.DeadReckoner(goal, guessed, acts.forward_m, acts.turn_deg)  # model.dead_reckoning's input
         if self.options.walk_from_depth:  # not in the paper: the walk and the reckoning gates use measured depth
+            if self.options.depth_estimator:  # estimated from the first frame, at its own size
+                first_depth = self._estimator().full(frame, self._camera_hf)
             goal, guessed = odometry.goal_from_depth(goal_pixel, np.asarray(first_depth, np.float32), cam.hfov_deg), False
         self.walker = odometry.GuessWalker(goal, guessed, acts.forward_m, acts.turn_deg,  # options.handover_after
                                            bump_stop=self.options.walk_bump_stop)
@@ -133,9 +153,13 @@ class PolicyRunner:
 
     def check_options(self) -> None:
         """Raise ConfigError for runner options this model cannot honour."""
-        if self.options.walk_from_depth and not self.uses_depth:
+        if self.options.walk_from_depth and not self.model.cfg.depth_input:
             raise ConfigError("model.runner.walk_from_depth needs a checkpoint with model.depth_input (it has no depth to "
                               "walk by): drop the option, or use --policy heuristic-depth")
+        if self.options.depth_estimator and not self.model.cfg.depth_input:
+            raise ConfigError("model.runner.depth_estimator needs a checkpoint with model.depth_input (an RGB checkpoint has "
+                              "no depth plane to fill): drop the option, or use a model trained with model.depth_input")
+        self._estimator()  # a missing or damaged file is refused before the first episode
 
     def step(self, rgb: np.ndarray, action_mask: np.ndarray | None = None, collided: bool = False,
              depth: np.ndarray | None = None) -> RunnerOutput:
@@ -151,7 +175,8 @@ class PolicyRunner:
             self.walker.observe(self._prev, collided)
             self.reckoner.integrate(self._prev, collided)
             self._still = 0 if self._prev == Action.MOVE_AHEAD and not collided else self._still + 1
-        out = self._forward(self._frame(rgb), self._depth(depth))
+        frame = self._frame(rgb)
+        out = self._forward(frame, self._depth(depth, frame))
         self.t += 1
         allowed = np.ones(NUM_ACTIONS, dtype=bool) if action_mask is None else np.asarray(action_mask, dtype=bool).copy()
         if allowed.shape != (NUM_ACTIONS,):

@@ -21,7 +21,7 @@ from pathlib import Path
 from pixnav_cli.config import PixnavConfig, with_overrides
 from pixnav_cli.data.location import store_name
 from pixnav_cli.data.store import TrajectoryStore
-from pixnav_cli.errors import CheckpointError, StoreError
+from pixnav_cli.errors import CheckpointError, ConfigError, StoreError
 from pixnav_cli.interrupts import check_space, keeping, replace_atomically
 from pixnav_cli.policy.augment import augment_batch, offset_positions, shift_batch
 from pixnav_cli.policy.checkpoint import read_header, resolve_checkpoint, save_checkpoint, stem_of
@@ -272,6 +272,13 @@ def _train(cfg: PixnavConfig, data, out_dir, val, resume: bool, on_step, force: 
     datas = [store_name(p) for p in (data if isinstance(data, list | tuple) else [data])]  # directories or s3:// URLs
     for path in datas + ([val] if val else []):
         check_store(path, cfg)
+    if cfg.model.runner.depth_estimator:  # not in the paper: refused before any store loads
+        from pixnav_cli.policy.monodepth import read_estimator
+
+        if not cfg.model.depth_input:
+            raise ConfigError("model.runner.depth_estimator fills the depth planes of model.depth_input: set "
+                              "model.depth_input=true, or drop the estimator")
+        read_estimator(cfg.model.runner.depth_estimator)
     logger_names = resolve_logger(tcfg.logger)  # a missing package is refused before any step
     device = pick_device(tcfg.device)
     dist = init_distributed(device)
