@@ -108,7 +108,12 @@ def test_a_policy_trains_on_the_estimators_planes_cached_by_its_hash(sim_store, 
     with pytest.raises(ConfigError, match="model.depth_input=true"):
         train_policy(cfg, sim_store, tmp_path / "run")
     cfg = with_overrides(cfg, **{"model.depth_input": True})
-    train_policy(cfg, sim_store, tmp_path / "run")
+    from pixnav_cli.policy.checkpoint import save_checkpoint
+    from pixnav_cli.policy.model import PixNavPolicy, PixNavSizes
+
+    plain = with_overrides(cfg, **{"model.runner.depth_estimator": None})  # an RGB-D checkpoint trained on rendered depth
+    init = save_checkpoint(tmp_path / "rgbd", PixNavPolicy(PixNavSizes.from_section(plain.model)), plain)
+    train_policy(with_overrides(cfg, **{"train.init_from": str(init)}), sim_store, tmp_path / "run")
     caches = list((tmp_path / "run" / "depth-labels").glob("depth-estimated-*.npy"))
     assert len(caches) == 1 and monodepth.file_hash(path)[:16] in caches[0].name
     ds = EpisodeDataset(sim_store, max_steps=64)

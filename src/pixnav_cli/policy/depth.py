@@ -101,7 +101,8 @@ def _cached(ds, cache_dir: str | Path | None, kind: str, shape: tuple[int, ...],
         if log:
             log(f"{cache} does not match {ds.path}: rendering its depth again")
     if log:
-        log(f"rendering depth ({kind}) for {len(rows):,} frames of {ds.path} (cached in {cache_dir})")
+        doing = "estimating" if kind.startswith("estimated") else "rendering"  # policy.monodepth's planes are computed
+        log(f"{doing} depth ({kind}) for {len(rows):,} frames of {ds.path} (cached in {cache_dir})")
     got = render(rows)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)

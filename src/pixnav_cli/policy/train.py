@@ -398,7 +398,8 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     model.metric_heads (a new head, trained from its init), without model.depth_input (the depth plane's first-layer
     weights start at zero: the same outputs), or at another input size (model.input_width and
     input_height: the encoders are convolutional with global pooling and spatial-softmax keypoints, so every
-    weight fits; the goal heatmap is drawn at the new size)."""
+    weight fits; the goal heatmap is drawn at the new size). Runner options (model.runner) never matter: no weight
+    depends on them."""
     import torch
     from safetensors.torch import load_file
 
@@ -407,7 +408,7 @@ def _load_init(model, name_or_path: str, cfg: PixnavConfig) -> None:
     new = {"dead_reckoning": cfg.model.dead_reckoning, "metric_heads": cfg.model.metric_heads,
            "action_between_frames": cfg.model.action_between_frames, "depth_head": cfg.model.depth_head,
            "depth_input": cfg.model.depth_input,
-           "input_width": cfg.model.input_width, "input_height": cfg.model.input_height}
+           "input_width": cfg.model.input_width, "input_height": cfg.model.input_height, "runner": cfg.model.runner}
     may_miss = set()
     if cfg.model.dead_reckoning and not stored.model.dead_reckoning:
         may_miss |= {"fusion.wodo.weight", "fusion.wodo.bias"}
