@@ -123,3 +123,21 @@ def test_a_policy_trains_on_the_estimators_planes_cached_by_its_hash(sim_store, 
     np.testing.assert_allclose(np.load(caches[0]).astype(np.float32), want, rtol=2e-3)
     with pytest.raises(InputError, match="works at 64x48.*--size"):
         monodepth.estimated_depth_frames(ds, path, (72, 96), tmp_path / "other")
+
+
+def test_heuristic_depth_with_an_estimator_walks_to_the_estimated_goal_from_rgb_alone(tiny_cfg, tmp_path):
+    from pixnav_cli import odometry
+    from pixnav_cli.policy.baselines import HeuristicDepthPolicy
+    from pixnav_cli.policy.interface import EpisodeStart, uses_depth
+
+    path = monodepth.save_estimator(tmp_path / "e.safetensors", _estimator(), {})
+    cfg = with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(path)})
+    pol = HeuristicDepthPolicy(cfg)
+    assert not uses_depth(pol) and uses_depth(HeuristicDepthPolicy(tiny_cfg))
+    assert pol.describe()["depth_estimator_sha256"] == monodepth.file_hash(path)
+    rgb = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    pol.reset(EpisodeStart(first_rgb=rgb, goal_pixel=(80.0, 90.0), seed=0), None)
+    est = monodepth.EstimatedDepth(path).full(torch.from_numpy(rgb)[None], (cfg.camera.height_m, cfg.camera.hfov_deg))
+    np.testing.assert_allclose(pol.walker.reckoner.goal, odometry.goal_from_depth((80.0, 90.0), est, cfg.camera.hfov_deg))
+    with pytest.raises(InputError, match="no depth estimator at"):
+        HeuristicDepthPolicy(with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(tmp_path / "nope")}))

@@ -149,15 +149,39 @@ class HeuristicDepthPolicy(HeuristicPolicy):
     """The heuristic with a depth camera (not in the paper; issue #29's like-for-like baseline for the RGB-D
     skill, `model.depth_input`): the same walk and rules, but the goal is placed at the goal pixel's measured
     depth in the first frame (`odometry.goal_from_depth`) instead of where its ray meets the floor, so a goal
-    on furniture or above the horizon gets its true range. Later frames and their depth are not used."""
+    on furniture or above the horizon gets its true range. Later frames and their depth are not used.
+    With `model.runner.depth_estimator` (issue #29's frozen-features lever) that depth is estimated from the first
+    RGB frame instead (`policy.monodepth`): the policy is then RGB only."""
 
     name: ClassVar[str] = "heuristic-depth"
-    uses_depth: ClassVar[bool] = True
+    uses_depth: bool = True
+
+    def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
+        super().__init__(cfg, rules)
+        self.estimator = None
+        if cfg.model.runner.depth_estimator:  # refused here, before any episode, when the file is not one
+            from pixnav_cli.policy.monodepth import EstimatedDepth
+
+            self.estimator = EstimatedDepth(cfg.model.runner.depth_estimator)
+            self.uses_depth = False
 
     def describe(self) -> dict:
-        return {**super().describe(), "uses": "first frame's depth at the goal pixel + goal pixel + camera calibration + own actions"}
+        source = "estimated from the first RGB frame" if self.estimator is not None else "measured"
+        out = {**super().describe(), "uses": f"first frame's depth at the goal pixel ({source}) + goal pixel + camera "
+                                             "calibration + own actions"}
+        if self.estimator is not None:
+            from pixnav_cli.policy.monodepth import file_hash
+
+            out |= {"depth_estimator": str(self.estimator.path), "depth_estimator_sha256": file_hash(self.estimator.path)}
+        return out
 
     def _goal(self, start: EpisodeStart) -> tuple[np.ndarray, bool]:
+        if self.estimator is not None:
+            import torch
+
+            frame = torch.from_numpy(np.ascontiguousarray(start.first_rgb))[None]
+            depth = self.estimator.full(frame, (self.cam.height_m, self.cam.hfov_deg))
+            return odometry.goal_from_depth(start.goal_pixel, depth, self.cam.hfov_deg), False
         if start.first_depth is None:
             raise InputError("heuristic-depth needs the first frame's depth (EpisodeStart.first_depth): run it where a "
                              "depth frame is rendered or streamed, or use --policy heuristic")
