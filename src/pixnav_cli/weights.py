@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pixnav_cli.errors import InputError
-from pixnav_cli.interrupts import write_bytes_atomically
+from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 
 
 def read_weights(path: str | Path, what: str, fix: str) -> tuple[dict, dict]:
@@ -55,3 +55,28 @@ def resume_training(state: dict, model, opt, log_path: Path, log: Callable[[str]
         write_bytes_atomically(log_path, "".join(r + "\n" for r in rows))
     log(f"resumed at step {step}")
     return step, best
+
+
+def warmup_cosine(opt, lr: float, step: int, steps: int, warmup: int = 100) -> None:
+    """Set `opt`'s learning rate for `step` of `steps`: a linear warmup over `warmup` steps, then a cosine from
+    `lr` down to 5 % of it."""
+    import math
+
+    for g in opt.param_groups:
+        g["lr"] = lr * min(1.0, (step + 1) / warmup) * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / steps)))
+
+
+def record_eval(out: Path, loss, score: dict, model, opt, step: int, best: float, settings: dict, seconds: float,
+                log: Callable[[str], None]) -> None:
+    """After an evaluation at `step`: its row (the batch loss, the val `score` as val_*, the seconds so far)
+    appended to `out/metrics.jsonl`, and `out/last.pt` (weights, optimizer, step, best, settings) replaced
+    atomically, so a killed run resumes from here (`run_state`, `resume_training`)."""
+    import torch
+
+    row = {"step": step, "loss": round(float(loss.detach()), 4), **{f"val_{k}": v for k, v in score.items()},
+           "s": round(seconds, 1)}
+    with open(out / "metrics.jsonl", "a") as f:
+        f.write(json.dumps(row) + "\n")
+    ckpt = {"model": model.state_dict(), "opt": opt.state_dict(), "step": step, "best": best, "settings": settings}
+    replace_atomically(out / "last.pt", lambda tmp: torch.save(ckpt, tmp))
+    log(json.dumps(row))

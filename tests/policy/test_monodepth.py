@@ -141,3 +141,27 @@ def test_heuristic_depth_with_an_estimator_walks_to_the_estimated_goal_from_rgb_
     np.testing.assert_allclose(pol.walker.reckoner.goal, odometry.goal_from_depth((80.0, 90.0), est, cfg.camera.hfov_deg))
     with pytest.raises(InputError, match="no depth estimator at"):
         HeuristicDepthPolicy(with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(tmp_path / "nope")}))
+
+
+def test_a_killed_estimator_run_resumes_to_the_uninterrupted_weights(sim_store, tmp_path, monkeypatch):  # noqa: F811
+    from pixnav_cli import weights
+
+    kw = dict(steps=20, batch=8, width=4, eval_every=10, cache_dir=tmp_path / "cache", log=lambda m: None)
+    monodepth.train_depth_estimator([sim_store], [sim_store], tmp_path / "whole", **kw)
+    real = weights.replace_atomically
+
+    def killing_replace(path, write, what=None):  # die right after the first checkpoint is in place
+        out = real(path, write, what)
+        if str(path).endswith("last.pt"):
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(weights, "replace_atomically", killing_replace)
+    with pytest.raises(KeyboardInterrupt):
+        monodepth.train_depth_estimator([sim_store], [sim_store], tmp_path / "killed", **kw)
+    monkeypatch.setattr(weights, "replace_atomically", real)
+    monodepth.train_depth_estimator([sim_store], [sim_store], tmp_path / "killed", **kw)
+    last = [torch.load(tmp_path / d / "last.pt", weights_only=False) for d in ("whole", "killed")]
+    assert last[0]["step"] == last[1]["step"] == 20
+    assert all(torch.equal(x, y) for x, y in zip(last[0]["model"].values(), last[1]["model"].values(), strict=True))
+    assert [json.loads(r)["step"] for r in (tmp_path / "killed" / "metrics.jsonl").read_text().splitlines()] == [10, 20]

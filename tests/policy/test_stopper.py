@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from pixnav_cli import weights
 from pixnav_cli.actions import Action
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.config.policy import RunnerOptions
@@ -123,7 +124,7 @@ def test_resume_from_a_checkpoint_gives_the_uninterrupted_weights(approach, tmp_
     kw = dict(steps=40, batch=16, width=4, eval_every=20, log=lambda m: None)
     train_stop_module([train], [val], tmp_path / "whole", **kw)
     saves = []
-    real = stopper.replace_atomically
+    real = weights.replace_atomically  # the training loops' checkpoint (weights.record_eval)
 
     def killing_replace(path, write, what=None):  # die right after the first checkpoint is in place
         out = real(path, write, what)
@@ -132,10 +133,10 @@ def test_resume_from_a_checkpoint_gives_the_uninterrupted_weights(approach, tmp_
             raise KeyboardInterrupt
         return out
 
-    monkeypatch.setattr(stopper, "replace_atomically", killing_replace)
+    monkeypatch.setattr(weights, "replace_atomically", killing_replace)
     with pytest.raises(KeyboardInterrupt):
         train_stop_module([train], [val], tmp_path / "killed", **kw)
-    monkeypatch.setattr(stopper, "replace_atomically", real)
+    monkeypatch.setattr(weights, "replace_atomically", real)
     with open(tmp_path / "killed" / "metrics.jsonl", "a") as f:  # a row logged after the checkpoint is logged again
         f.write(json.dumps({"step": 30}) + "\n")
     train_stop_module([train], [val], tmp_path / "killed", **kw)

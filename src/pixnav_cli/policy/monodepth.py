@@ -29,7 +29,7 @@ from pixnav_cli.errors import InputError
 from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.policy.model import DEPTH_MAX_M, DEPTH_MIN_M, resize_frames, resize_planes
 from pixnav_cli.segmentation.model import SegNet
-from pixnav_cli.weights import read_weights, resume_training, run_state
+from pixnav_cli.weights import read_weights, record_eval, resume_training, run_state, warmup_cosine
 
 FORMAT = "pixnav-depth-estimator"
 #: camera height (m) and horizontal FOV (deg) become planes (x - mean) / scale: the recipe's ranges 0.4-1.3 m, 60-100 deg
@@ -198,8 +198,7 @@ def train_depth_estimator(train: list, val: list, out: str | Path, *, steps: int
     model.train()
     t0 = time.time()
     while step < steps:
-        for g in opt.param_groups:
-            g["lr"] = lr * min(1.0, (step + 1) / 100) * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / steps)))
+        warmup_cosine(opt, lr, step, steps)
         rng = np.random.default_rng([seed, step])
         rgb, cam, y = frames.batch(rng.integers(len(frames.rgb), size=batch), rng, jitter)
         loss = F.l1_loss(model(rgb, cam), y)
@@ -209,16 +208,10 @@ def train_depth_estimator(train: list, val: list, out: str | Path, *, steps: int
         step += 1
         if step % eval_every == 0 or step == steps:
             val_score = score(model, val_frames)
-            row = {"step": step, "loss": round(float(loss.detach()), 4), **{f"val_{k}": v for k, v in val_score.items()},
-                   "s": round(time.time() - t0, 1)}
-            with open(log_path, "a") as f:
-                f.write(json.dumps(row) + "\n")
             if -val_score["abs_log"] > best:
                 best = -val_score["abs_log"]
                 save_estimator(out / "best.safetensors", model, {**settings, **counts, "step": step, "val": val_score})
-            ckpt = {"model": model.state_dict(), "opt": opt.state_dict(), "step": step, "best": best, "settings": settings}
-            replace_atomically(out / "last.pt", lambda tmp, ckpt=ckpt: torch.save(ckpt, tmp))
-            log(json.dumps(row))
+            record_eval(out, loss, val_score, model, opt, step, best, settings, time.time() - t0, log)
     write_bytes_atomically(out / "done.json", json.dumps({"step": step, "best_val_abs_log": -best}))
     return out / "best.safetensors"
 

@@ -18,7 +18,6 @@ chooses Stop (`model.runner.stop_module`) and masks Stop while p(arrived) < `sto
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,7 +34,7 @@ from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
 from pixnav_cli.policy.dataset import ConcatEpisodes, EpisodeDataset
 from pixnav_cli.policy.model import IMAGENET_MEAN, IMAGENET_STD, ResNet18, goal_heatmap, resize_frames
 from pixnav_cli.sim.scenes import load_scene, scene_navgrid
-from pixnav_cli.weights import read_weights, resume_training, run_state
+from pixnav_cli.weights import read_weights, record_eval, resume_training, run_state, warmup_cosine
 
 FORMAT = "pixnav-stop-module"
 #: (width, height) frames are resized to; at 96x72 a width-16 ResNet-18 step of 64 frames takes 0.21 s on one core here
@@ -253,7 +252,7 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
     settings = {"train": [str(p) for p in train], "val": [str(p) for p in val], "steps": steps, "batch": batch, "lr": lr,
                 "width": width, "seed": seed, "input_size": list(INPUT_SIZE), "positive_m": POSITIVE_M,
                 "negative_m": NEGATIVE_M, "hard_m": HARD_M, "easy_share": EASY_SHARE}
-    last, log_path = out / "last.pt", out / "metrics.jsonl"
+    log_path = out / "metrics.jsonl"
     state = run_state(out, settings, "Stop module")  # refused before the frames load
     t0 = time.time()
     frames, val_frames = StopFrames(train), StopFrames(val)
@@ -268,8 +267,7 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
     model.train()
     t0 = time.time()
     while step < steps:
-        for g in opt.param_groups:
-            g["lr"] = lr * min(1.0, (step + 1) / 100) * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / steps)))
+        warmup_cosine(opt, lr, step, steps)
         rgb, goal, pixel, odo, y = frames.tensors(batch_indices(frames, seed, step, batch))
         loss = F.binary_cross_entropy_with_logits(model(rgb, goal, pixel, frames.src_hw, odo), y)
         opt.zero_grad(set_to_none=True)
@@ -278,15 +276,9 @@ def train_stop_module(train: list[str | Path], val: list[str | Path], out: str |
         step += 1
         if step % eval_every == 0 or step == steps:
             val_score = score(model, val_frames)
-            row = {"step": step, "loss": round(float(loss.detach()), 4), **{f"val_{k}": v for k, v in val_score.items()},
-                   "s": round(time.time() - t0, 1)}
-            with open(log_path, "a") as f:
-                f.write(json.dumps(row) + "\n")
             if val_score["balanced_accuracy"] > best:
                 best = val_score["balanced_accuracy"]
                 save_stop_module(out / "best.safetensors", model, {**settings, **settings_counts, "step": step, "val": val_score})
-            ckpt = {"model": model.state_dict(), "opt": opt.state_dict(), "step": step, "best": best, "settings": settings}
-            replace_atomically(last, lambda tmp, ckpt=ckpt: torch.save(ckpt, tmp))
-            log(json.dumps(row))
+            record_eval(out, loss, val_score, model, opt, step, best, settings, time.time() - t0, log)
     write_bytes_atomically(out / "done.json", json.dumps({"step": step, "best_val_balanced_accuracy": best}))
     return out / "best.safetensors"
