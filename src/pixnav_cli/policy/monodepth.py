@@ -2,7 +2,7 @@
 lever, not in the paper).
 
     rgb (N, h, w, 3) u8 at the policy's input size + the camera's height and FOV as two planes
-      -> SegNet (the segmenter's U-Net, one output plane) -> log metres (N, h, w)
+      -> UNet (the segmenter's U-Net, `pixnav_cli.nets`, one output plane) -> log metres (N, h, w)
 
 With `model.runner.depth_estimator` a model with `model.depth_input` takes its depth planes from this network run
 on each RGB frame, not from a depth camera: the system's input is then RGB only (and the camera's known height and
@@ -27,8 +27,8 @@ import torch.nn.functional as F
 
 from pixnav_cli.errors import InputError
 from pixnav_cli.interrupts import replace_atomically, write_bytes_atomically
+from pixnav_cli.nets import UNet
 from pixnav_cli.policy.model import DEPTH_MAX_M, DEPTH_MIN_M, resize_frames, resize_planes
-from pixnav_cli.segmentation.model import SegNet
 from pixnav_cli.weights import read_weights, record_eval, resume_training, run_state, warmup_cosine
 
 FORMAT = "pixnav-depth-estimator"
@@ -41,7 +41,7 @@ class DepthEstimator(nn.Module):
     def __init__(self, width: int = 16, input_size: tuple[int, int] = (64, 48)):
         super().__init__()
         self.width, self.input_size = width, tuple(input_size)  # (width, height), the policy's input size
-        self.net = SegNet(width, classes=1, input_size=self.input_size, extra_planes=2)
+        self.net = UNet(width, classes=1, input_size=self.input_size, extra_planes=2)
 
     def forward(self, rgb, camera):  # (N, h, w, 3) u8 at input_size, (N, 2) height m, FOV deg -> (N, h, w) log metres
         n, h, w, _ = rgb.shape
