@@ -160,9 +160,9 @@ class HeuristicDepthPolicy(HeuristicPolicy):
         super().__init__(cfg, rules)
         self.estimator = None
         if cfg.model.runner.depth_estimator:  # refused here, before any episode, when the file is not one
-            from pixnav_cli.policy.monodepth import EstimatedDepth
+            from pixnav_cli.policy.monodepth import load_estimated_depth
 
-            self.estimator = EstimatedDepth(cfg.model.runner.depth_estimator)
+            self.estimator = load_estimated_depth(cfg.model.runner.depth_estimator)
             self.uses_depth = False
 
     def describe(self) -> dict:

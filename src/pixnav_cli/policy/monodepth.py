@@ -99,6 +99,17 @@ class EstimatedDepth:
         return torch.exp(logd)[0, 0].numpy()
 
 
+_LOADED: dict[Path, EstimatedDepth] = {}
+
+
+def load_estimated_depth(path: str | Path) -> EstimatedDepth:
+    """The estimator at `path` (model.runner.depth_estimator), loaded once per process."""
+    path = Path(path).expanduser().resolve()
+    if path not in _LOADED:
+        _LOADED[path] = EstimatedDepth(path)
+    return _LOADED[path]
+
+
 # ----------------------------------------------------------------------------------------------------
 # Frames, targets, scores
 

@@ -28,10 +28,8 @@ from pixnav_cli.errors import ConfigError, InputError
 from pixnav_cli.policy.checkpoint import checkpoint_hash, load_checkpoint, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, EpisodeStart, Oracle, PolicyDecision
 
-#: Stop modules (model.runner.stop_module) and depth estimators (model.runner.depth_estimator) loaded in this
-#: process, by resolved path
+#: Stop modules (model.runner.stop_module) loaded in this process, by resolved path
 _JUDGES: dict = {}
-_ESTIMATORS: dict = {}
 
 
 @dataclass
@@ -84,12 +82,9 @@ class PolicyRunner:
         """The depth estimator of options.depth_estimator, loaded once per process (None without one)."""
         if not self.options.depth_estimator:
             return None
-        from pixnav_cli.policy.monodepth import EstimatedDepth
+        from pixnav_cli.policy.monodepth import load_estimated_depth
 
-        path = Path(self.options.depth_estimator).expanduser().resolve()
-        if path not in _ESTIMATORS:
-            _ESTIMATORS[path] = EstimatedDepth(path)
-        return _ESTIMATORS[path]
+        return load_estimated_depth(self.options.depth_estimator)
 
     def _depth(self, depth: np.ndarray | None, frame=None):
         """(H, W) z-depth in metres -> (1, H, W) f32 tensor for a model with model.depth_input (else None); with
