@@ -113,7 +113,7 @@ def test_the_walk_stops_at_a_bump_back_at_the_same_spot_only_with_walk_bump_stop
 
 def test_random_is_reproducible_and_registry_lists_baselines():
     cfg = small_cfg()
-    assert baseline_names() == ["expert", "heuristic", "heuristic-depth", "random"]
+    assert baseline_names() == ["expert", "heuristic", "heuristic-depth", "heuristic-map", "random"]
     frame = np.zeros((8, 8, 3), np.uint8)
     a, b = make_policy("random", cfg, EvalProtocol.from_config(cfg)), make_policy("random", cfg, EvalProtocol.from_config(cfg))
     a.reset(EpisodeStart(frame, (1.0, 1.0), seed=5), None)

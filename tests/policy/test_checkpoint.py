@@ -106,7 +106,7 @@ def test_the_shipped_pretrained_skill_loads_and_a_missing_one_names_the_fix(monk
 def test_a_misspelled_policy_name_lists_every_name_and_the_nearest():
     from pixnav_cli.policy.registry import check_policy_name
 
-    with pytest.raises(CheckpointError, match="unknown policy 'heurstic': did you mean 'heuristic'.*expert, heuristic, heuristic-depth, random, pretrained"):
+    with pytest.raises(CheckpointError, match="unknown policy 'heurstic': did you mean 'heuristic'.*expert, heuristic, heuristic-depth, heuristic-map, random, pretrained"):
         check_policy_name("heurstic")
     with pytest.raises(CheckpointError, match="unknown policy 'zzz': use one of"):
         check_policy_name("zzz")

@@ -143,6 +143,25 @@ def test_heuristic_depth_with_an_estimator_walks_to_the_estimated_goal_from_rgb_
         HeuristicDepthPolicy(with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(tmp_path / "nope")}))
 
 
+def test_heuristic_map_with_an_estimator_maps_each_rgb_frame_and_needs_no_depth(tiny_cfg, tmp_path):
+    from pixnav_cli.actions import Action
+    from pixnav_cli.policy.baselines import HeuristicMapPolicy
+    from pixnav_cli.policy.interface import EpisodeStart, uses_depth
+
+    path = monodepth.save_estimator(tmp_path / "e.safetensors", _estimator(), {})
+    pol = HeuristicMapPolicy(with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(path)}))
+    assert not uses_depth(pol) and pol.uses_frames
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    pol.reset(EpisodeStart(first_rgb=rgb, goal_pixel=(80.0, 90.0), seed=0), None)  # no first_depth
+    seen = pol.walker.map.grid.copy()
+    assert seen.any()  # the estimated depth of the first frame is in the map
+    pol.act(rgb, False)
+    pol.walker.reckoner.integrate(Action.TURN_LEFT, False)  # a new pose: the next frame lands elsewhere
+    pol.act(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8), False)
+    assert (pol.walker.map.grid != seen).any()
+
+
 def test_a_killed_estimator_run_resumes_to_the_uninterrupted_weights(sim_store, tmp_path, monkeypatch):  # noqa: F811
     from pixnav_cli import weights
 

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 app = typer.Typer()
 
-POLICY_HELP = "pretrained (the shipped skill), expert, random, heuristic, heuristic-depth, or a checkpoint (.safetensors or run dir)"
+POLICY_HELP = "pretrained (the shipped skill), expert, random, heuristic, heuristic-depth, heuristic-map, or a checkpoint (.safetensors or run dir)"
 TASKS = ("pixelnav", "objectnav", "planner")
 
 # the flags `pixnav eval` and `pixnav sweep-camera` share

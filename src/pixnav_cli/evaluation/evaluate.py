@@ -91,7 +91,7 @@ class PixelGoalTask(EpisodeTask):
 
 def evaluate(cfg: PixnavConfig, policy_name: str, *, video_dir: Path | None = None, max_videos: int | None = None,
              progress: Callable[[EvalProgress], None] | None = None) -> dict:
-    """Evaluate `policy_name` (expert, random, heuristic, heuristic-depth or a checkpoint) with `cfg.eval`; returns the report."""
+    """Evaluate `policy_name` (expert, random, heuristic, heuristic-depth, heuristic-map or a checkpoint) with `cfg.eval`; returns the report."""
     task = PixelGoalTask(cfg.model_dump_json(), policy_name)
     return evaluate_task(task, cfg, video_dir=video_dir, max_videos=max_videos, progress=progress)
 

@@ -19,29 +19,21 @@ planner says so.
 
 from __future__ import annotations
 
-import math
-from collections import deque
 from typing import Any
 
 import numpy as np
 
+from pixnav_cli import mapping
 from pixnav_cli.config.planner import PlannerConfig
 from pixnav_cli.errors import InputError
+from pixnav_cli.mapping import CELL_M, FREE, OCCUPIED, UNKNOWN, depth_points, floor_pixels  # noqa: F401  (OCCUPIED: the map's values, re-exported)
 from pixnav_cli.planner.planners import PriorPlanner, cluster_by_adjacency, register_planner
 from pixnav_cli.planner.priors import mentions
 from pixnav_cli.planner.session import LLMSession
 from pixnav_cli.planner.types import Decision, Panorama, PixelDecision, PlanMemory, RoomGraph, Summary, View
-from pixnav_cli.sim.floor import FLOOR_TOL_M, floor_points
 
-UNKNOWN, FREE, OCCUPIED = 0, 1, 2
-#: map cell, metres; the map spans SIZE_M around the first panorama
-CELL_M = 0.1
+#: the map spans SIZE_M around the first panorama, metres
 SIZE_M = 40.0
-#: heights above the floor that block the robot, metres (below: floor and clutter it can see over the edge
-#: of; above: the ceiling and what hangs from it)
-OBSTACLE_MIN_M, OBSTACLE_MAX_M = 0.1, 1.5
-#: the robot's own footprint is free wherever it stood, metres (radius)
-FOOTPRINT_M = 0.25
 #: frontier pieces smaller than this many cells are noise (a gap between two wall points)
 MIN_FRONTIER_CELLS = 4
 #: frontier cells this close to the robot (path length) are where it already is, metres
@@ -49,26 +41,16 @@ MIN_FRONTIER_DISTANCE_M = 0.5
 #: a frontier cell this close to one chosen before is given up: what hides behind it (under a table, behind
 #: a chair) is not seen from where the robot can stand, metres
 TRIED_RADIUS_M = 1.0
-#: every Nth pixel of a view goes into the map (the rays use every column)
-PIXEL_STRIDE = 2
 
 
 def view_points(view: View, camera: Any, pose: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One view's depth as world points: (x, y, height) per pixel, each (H, W), in the panorama pose's frame."""
-    height, forward, right = floor_points(view.depth, camera, camera.pitch_rad)
-    yaw = pose[2] + math.radians(view.angle_deg)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return pose[0] + forward * cy + right * sy, pose[1] + forward * sy - right * cy, height
+    return depth_points(view.depth, camera, pose, view.angle_deg)
 
 
 def floor_of(view: View, height: np.ndarray, camera: Any) -> np.ndarray:
-    """The pixels whose 3-D point lies on the floor plane: what an RGB-D robot knows of its floor. (Not the
-    simulator's floor mask, which keeps only the floor of the view's main room.)"""
-    return valid_depth(view, camera) & (np.abs(height) < FLOOR_TOL_M + 0.01 * view.depth)
-
-
-def valid_depth(view: View, camera: Any) -> np.ndarray:
-    return (view.depth > camera.near_m) & (view.depth < camera.far_m * 0.99)
+    """The pixels of a view whose 3-D point lies on the floor plane (`mapping.floor_pixels`)."""
+    return floor_pixels(view.depth, height, camera)
 
 
 def check_mappable(panorama: Panorama) -> None:
@@ -78,34 +60,14 @@ def check_mappable(panorama: Panorama) -> None:
                          "robot's pose (the simulator's, or an RGB-D robot's); use --planner prior for images")
 
 
-class OccupancyMap:
-    """A top-down grid of UNKNOWN / FREE / OCCUPIED cells, CELL_M square, centred on `origin` (x, y)."""
+class OccupancyMap(mapping.OccupancyMap):
+    """The episode's map (`mapping.OccupancyMap`, SIZE_M wide), the panorama it took last, and the frontiers
+    chosen so far."""
 
     def __init__(self, origin: tuple[float, float], cell_m: float = CELL_M, size_m: float = SIZE_M):
-        self.cell_m = cell_m
-        self.n = int(round(size_m / cell_m))
-        self.x0, self.y0 = origin[0] - size_m / 2, origin[1] - size_m / 2
-        self.grid = np.full((self.n, self.n), UNKNOWN, np.uint8)  # [row = y, col = x]
+        super().__init__(origin, cell_m, size_m)
         self.last_pose: list[float] | None = None  # the pose of the panorama integrated last
         self.tried: list[np.ndarray] = []  # frontier cells chosen before, (x, y)
-
-    def cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rows, cols, inside) of world points."""
-        c = np.floor((np.asarray(x) - self.x0) / self.cell_m).astype(int)
-        r = np.floor((np.asarray(y) - self.y0) / self.cell_m).astype(int)
-        inside = (r >= 0) & (r < self.n) & (c >= 0) & (c < self.n)
-        return r, c, inside
-
-    def centre(self, r: int, c: int) -> np.ndarray:
-        return np.array([self.x0 + (c + 0.5) * self.cell_m, self.y0 + (r + 0.5) * self.cell_m])
-
-    def mark(self, x: np.ndarray, y: np.ndarray, value: int, *, keep_occupied: bool = False) -> None:
-        r, c, inside = self.cells(x, y)
-        r, c = r[inside], c[inside]
-        if keep_occupied:
-            keep = self.grid[r, c] != OCCUPIED
-            r, c = r[keep], c[keep]
-        self.grid[r, c] = value
 
     def integrate(self, panorama: Panorama) -> None:
         """Add every view of a panorama (its depth, its camera, its pose) to the map. A panorama from the pose
@@ -115,40 +77,9 @@ class OccupancyMap:
         if pose == self.last_pose:
             return
         for view in panorama.views:
-            x, y, h = view_points(view, camera, pose)
-            ok = valid_depth(view, camera)
-            floor = floor_of(view, h, camera)
-            blocked = ok & (h > OBSTACLE_MIN_M) & (h < OBSTACLE_MAX_M)
-            self._carve_rays(view, camera, pose, x, y, floor, blocked)
-            s = (slice(None, None, PIXEL_STRIDE), slice(None, None, PIXEL_STRIDE))
-            self.mark(x[s][floor[s]], y[s][floor[s]], FREE, keep_occupied=True)
-            self.mark(x[blocked], y[blocked], OCCUPIED)
-        self.mark(*self._disk(pose[0], pose[1], FOOTPRINT_M), FREE)
+            self.integrate_depth(view.depth, camera, pose, view.angle_deg)
+        self.free_footprint(pose[0], pose[1])
         self.last_pose = list(pose)
-
-    def _carve_rays(self, view, camera, pose, x, y, floor, blocked) -> None:
-        """Each image column as a ray: free from the robot to the nearest obstacle point in that column (or
-        to its farthest floor point when the column shows no obstacle)."""
-        dist = np.hypot(x - pose[0], y - pose[1])
-        reach = np.where(blocked, dist, np.inf).min(axis=0)  # per column
-        floor_far = np.where(floor, dist, 0.0).max(axis=0)
-        reach = np.where(np.isfinite(reach), reach - self.cell_m, floor_far)
-        w = view.depth.shape[1]
-        f = (w / 2) / math.tan(math.radians(camera.hfov_deg) / 2)
-        bearing = pose[2] + math.radians(view.angle_deg) - np.arctan((np.arange(w) - (w - 1) / 2) / f)
-        steps = np.arange(0.0, float(reach.max(initial=0.0)), self.cell_m / 2)
-        if steps.size == 0:
-            return
-        along = steps[None, :] <= reach[:, None]  # (W, S)
-        rx = pose[0] + steps[None, :] * np.cos(bearing)[:, None]
-        ry = pose[1] + steps[None, :] * np.sin(bearing)[:, None]
-        self.mark(rx[along], ry[along], FREE, keep_occupied=True)
-
-    def _disk(self, x: float, y: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        g = np.arange(-radius, radius + 1e-9, self.cell_m / 2)
-        gx, gy = np.meshgrid(g, g)
-        inside = np.hypot(gx, gy) <= radius
-        return x + gx[inside], y + gy[inside]
 
     def frontier_mask(self) -> np.ndarray:
         """Free cells with an unknown 4-neighbour."""
@@ -159,28 +90,6 @@ class OccupancyMap:
         near[:, 1:] |= unknown[:, :-1]
         near[:, :-1] |= unknown[:, 1:]
         return (self.grid == FREE) & near
-
-    def path_steps(self, start: tuple[float, float]) -> np.ndarray:
-        """Steps (8-connected, one per cell) from `start` to every free cell through free cells; -1 where
-        there is no such path. Breadth first."""
-        r, c, inside = self.cells(np.array([start[0]]), np.array([start[1]]))
-        steps = np.full(self.grid.shape, -1, np.int32)
-        if not inside[0]:
-            return steps
-        free = self.grid == FREE
-        r0, c0 = int(r[0]), int(c[0])
-        free[r0, c0] = True
-        steps[r0, c0] = 0
-        queue = deque([(r0, c0)])
-        while queue:
-            i, j = queue.popleft()
-            d = steps[i, j] + 1
-            for a in (i - 1, i, i + 1):
-                for b in (j - 1, j, j + 1):
-                    if 0 <= a < self.n and 0 <= b < self.n and free[a, b] and steps[a, b] < 0:
-                        steps[a, b] = d
-                        queue.append((a, b))
-        return steps
 
 
 def path_back(steps: np.ndarray, cell: tuple[int, int]) -> list[tuple[int, int]]:

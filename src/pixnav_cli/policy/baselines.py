@@ -3,6 +3,7 @@
     expert      ShortestPathExpert, the generator's own follower (privileged)
     random      uniform over the six actions, seeded by the episode
     heuristic   turn toward the goal pixel's bearing and walk a distance guessed from the pixel (RGB only)
+    heuristic-depth, heuristic-map   the same walk with the goal at its depth, and on a map of every frame's depth
     scripted    a fixed action list, then Stop (dry runs, tests, demos; not in the registry)
 """
 
@@ -190,6 +191,56 @@ class HeuristicDepthPolicy(HeuristicPolicy):
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
             depth: np.ndarray | None = None) -> PolicyDecision:
         return super().act(rgb, collided, action_mask)
+
+
+class HeuristicMapPolicy(HeuristicDepthPolicy):
+    """The heuristic with a map (not in the paper; issue #29): `heuristic-depth`'s goal, walked to on a map of
+    every frame's depth (`policy.mapwalk.MapWalker`) instead of straight at it. The depth is the camera's, or,
+    with `model.runner.depth_estimator`, estimated from each RGB frame: the policy is then RGB only."""
+
+    name: ClassVar[str] = "heuristic-map"
+    uses_frames: ClassVar[bool] = True
+
+    def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
+        super().__init__(cfg, rules)
+        self.radius_m = cfg.agent.radius_m
+
+    def describe(self) -> dict:
+        from pixnav_cli.policy import mapwalk
+
+        source = "estimated from each RGB frame" if self.estimator is not None else "measured"
+        return {**super().describe(), "uses": f"each frame's depth ({source}) + goal pixel + camera calibration + own "
+                                              "actions", "map_cell_m": mapwalk.CELL_M, "map_range_m": mapwalk.MAX_RANGE_M}
+
+    def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
+        from pixnav_cli.mapping import DepthCamera
+        from pixnav_cli.policy.mapwalk import MapWalker
+
+        depth = self._depth(start.first_rgb, start.first_depth)
+        goal = odometry.goal_from_depth(start.goal_pixel, depth, self.cam.hfov_deg)
+        self.walker = MapWalker(goal, False, DepthCamera.from_config(self.cam), self.fwd, math.degrees(self.turn), self.radius_m,
+                                bump_stop=self.bump_stop)
+        self.walker.see(depth)
+        self.last = None
+
+    def _depth(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> np.ndarray:
+        if self.estimator is not None:
+            import torch
+
+            frame = torch.from_numpy(np.ascontiguousarray(rgb))[None]
+            return self.estimator.full(frame, (self.cam.height_m, self.cam.hfov_deg))
+        if depth is None:
+            raise InputError("heuristic-map needs each frame's depth: run it where depth is rendered or streamed, "
+                             "set model.runner.depth_estimator to estimate it from RGB, or use --policy heuristic")
+        return np.asarray(depth, np.float32)
+
+    def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
+            depth: np.ndarray | None = None) -> PolicyDecision:
+        if self.last is not None:
+            self.walker.observe(self.last, collided)
+            self.walker.see(self._depth(rgb, depth))
+        self.last = self.walker.decide()
+        return PolicyDecision(self.last)
 
 
 class ScriptedPolicy:

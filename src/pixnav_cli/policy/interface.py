@@ -8,7 +8,7 @@ declares itself `privileged` (the expert) also gets an :class:`Oracle`: the nav 
 true pose, from the evaluation's episode or from the sim robot; it is a check that episodes are solvable,
 not a competitor.
 
-Implementations: `policy.baselines` (expert, random, heuristic, heuristic-depth, scripted) and `policy.runner`
+Implementations: `policy.baselines` (expert, random, heuristic, heuristic-depth, heuristic-map, scripted) and `policy.runner`
 (`CheckpointPolicy`, a trained PixNav checkpoint); `policy.registry.make_policy` builds one by name.
 """
 

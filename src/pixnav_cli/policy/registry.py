@@ -1,6 +1,6 @@
 """Every policy `pixnav eval`, object navigation and `pixnav drive` can run, by name.
 
-    expert | random | heuristic | heuristic-depth    the baselines (`policy.baselines`), registered by name
+    expert | random | heuristic | heuristic-depth | heuristic-map    the baselines (`policy.baselines`), registered by name
     anything else                  a checkpoint (`policy.runner.CheckpointPolicy`): a .safetensors file, a
                                    stem, a run directory, or a shipped name such as `pretrained`
 """
@@ -11,13 +11,20 @@ from pathlib import Path
 
 from pixnav_cli.config import PixnavConfig
 from pixnav_cli.errors import CheckpointError, unknown_name
-from pixnav_cli.policy.baselines import ExpertPolicy, HeuristicDepthPolicy, HeuristicPolicy, RandomPolicy
+from pixnav_cli.policy.baselines import (
+    ExpertPolicy,
+    HeuristicDepthPolicy,
+    HeuristicMapPolicy,
+    HeuristicPolicy,
+    RandomPolicy,
+)
 from pixnav_cli.policy.checkpoint import PRETRAINED, resolve_checkpoint
 from pixnav_cli.policy.interface import EpisodeRules, PixelGoalPolicy
 from pixnav_cli.policy.runner import CheckpointPolicy
 
 #: the baselines by name (each class carries its own `name`); `register_policy` adds more
-_REGISTRY: dict[str, type] = {cls.name: cls for cls in (ExpertPolicy, RandomPolicy, HeuristicPolicy, HeuristicDepthPolicy)}
+_REGISTRY: dict[str, type] = {cls.name: cls for cls in (ExpertPolicy, RandomPolicy, HeuristicPolicy, HeuristicDepthPolicy,
+                                                  HeuristicMapPolicy)}
 
 
 def register_policy(name: str):

@@ -188,7 +188,7 @@ def _check_before_connecting(cfg: Any, policy: PixelGoalPolicy, goal_pixel: tupl
     """Fail on a wrong flag before a robot is woken up."""
     if policy.privileged and cfg.robot.backend.type != "sim":
         raise ConfigError(f"--policy expert needs the simulator's map: use --robot sim, or pass a checkpoint for --robot {cfg.robot.backend.type}")
-    if uses_depth(policy):  # not in the paper: model.depth_input, heuristic-depth; robots here stream RGB only
+    if uses_depth(policy):  # not in the paper: model.depth_input, heuristic-depth, heuristic-map without an estimator; robots here stream RGB only
         raise ConfigError(f"--policy {getattr(policy, 'name', policy)} takes depth frames, and `pixnav drive` has no depth "
                           "source yet: drive an RGB policy (pretrained, heuristic), or evaluate this one with `pixnav eval`")
     w, h = cfg.camera.width, cfg.camera.height
