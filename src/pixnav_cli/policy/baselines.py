@@ -240,7 +240,7 @@ class HeuristicMapPolicy(HeuristicDepthPolicy):
             self.walker.observe(self.last, collided)
             self.walker.see(self._depth(rgb, depth))
         self.last = self.walker.decide()
-        return PolicyDecision(self.last)
+        return PolicyDecision(self.last, note=self.walker.why if self.last == Action.STOP else None)
 
 
 class ScriptedPolicy:

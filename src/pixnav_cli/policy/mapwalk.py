@@ -8,10 +8,14 @@ to be blocked (unknown counts as passable) toward the cells nearest the goal it 
 the cell ahead blocked, and the path goes around. The depth is the camera's (a robot with a depth camera) or
 an estimator's, from the RGB frame (`model.runner.depth_estimator`: then the walk is RGB only).
 
-It stops when the goal is within ARRIVE_M, or when it stands in the goal region: the passable cells no more
-than REGION_SLACK_M farther from the goal than the nearest passable cell (a goal on furniture is reached
-from beside it). Where the map leaves no path to the goal (a wrong depth can wall it in), it walks as the
-heuristic does, with the heuristic's rules.
+It stops within STOP_PATH_M, by the map's shortest path, of the goal region: the passable cells no more than
+REGION_SLACK_M farther from the goal than the nearest passable cell (a goal on furniture is reached from beside
+it). The path, not the straight line, because success is judged by the path: a goal 0.6 m away across a table
+is reached round the table. It also stops at a bump with the goal within NEAR_BUMP_M, or at a spot it bumped
+into `bump_stop` times before (the heuristic's rule). Where the grown obstacles close the way it plans again
+with them grown one cell less (a doorway the growth closed), and where the map leaves no path at all (a wrong
+depth can wall it in) it walks as the heuristic does, with the heuristic's rules. Its rules and constants were
+chosen on train houses. Every Stop says in the report's `policy_note` which rule made it.
 """
 
 from __future__ import annotations
@@ -23,10 +27,13 @@ import numpy as np
 
 from pixnav_cli.actions import Action
 from pixnav_cli.mapping import CELL_M, OCCUPIED, OccupancyMap, distance_field
-from pixnav_cli.odometry import ARRIVE_M, SAME_SPOT_M, DeadReckoner, GuessWalker
+from pixnav_cli.odometry import SAME_SPOT_M, DeadReckoner, GuessWalker
 
 #: the map spans the goal's range plus this on every side of the start, metres
 MARGIN_M = 2.5
+#: it stops this close to the goal region by the map's shortest path, metres (chosen on train houses, strict, 200
+#: per level, seed 11: 0.5 86.0 / 69.0 %, 0.3 89.0 / 72.0, 0.1 89.0 / 72.0 at 1-3 / 3-5 m)
+STOP_PATH_M = 0.3
 #: the planner's window: the robot, the goal and this much around them, metres
 WINDOW_MARGIN_M = 1.5
 #: the goal region: passable cells at most this much farther from the goal than the nearest one, metres
@@ -57,6 +64,7 @@ class MapWalker:
         self.bump_stop = bump_stop or None
         self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far
         self.planned = True  # whether the last decision came from the map (False: the heuristic's rules)
+        self.why: str | None = None  # why it stopped (the report's policy_note)
 
     def pose(self) -> tuple[float, float, float]:
         return float(self.reckoner.xy[0]), float(self.reckoner.xy[1]), self.reckoner.yaw
@@ -86,22 +94,40 @@ class MapWalker:
 
     def decide(self) -> Action:
         dist, _ = self.reckoner.to_goal()
-        if dist <= ARRIVE_M or (self.bumped and (dist <= NEAR_BUMP_M or self.stuck)):
-            return Action.STOP
+        if self.bumped and dist <= NEAR_BUMP_M:
+            return self._stop(f"a bump {dist:.2f} m from the goal")
+        if self.bumped and self.stuck:
+            return self._stop(f"a bump at a spot bumped {self.bump_stop} times before")
         plan = self._plan()
         self.planned = plan is not None
         if plan is None:
-            return self.fallback.decide()
+            action = self.fallback.decide()
+            return self._stop("the heuristic's rules (no path on the map)") if action == Action.STOP else action
         if plan == "arrived":
-            return Action.STOP
+            return self._stop(f"{STOP_PATH_M} m or less by the map from the goal region, {dist:.2f} m from the goal")
         x, y, yaw = self.pose()
         bearing = (math.atan2(plan[1] - y, plan[0] - x) - yaw + math.pi) % (2 * math.pi) - math.pi
         if abs(bearing) > self.reckoner.turn / 2 or self.bumped:  # never straight back into what it just hit
             return Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
         return Action.MOVE_AHEAD
 
+    def _stop(self, why: str) -> Action:
+        gx, gy = self.reckoner.goal
+        self.why = f"stop: {why} (placed at {math.hypot(gx, gy):.2f} m, {math.degrees(math.atan2(gy, gx)):.0f} deg from the start)"
+        return Action.STOP
+
     def _plan(self):
-        """The point to head for (x, y), "arrived" in the goal region, or None where the map has no path."""
+        """The point to head for (x, y), "arrived" near the goal region, or None where the map has no path: with the
+        obstacles grown by the robot's radius, and where that closes the way, by one cell less (chosen on train
+        houses, strict, 200 per level, seed 11: 89.0 / 72.0 % at 1-3 / 3-5 m without the second try, 89.0 / 79.0
+        with it, 88.0 / 76.5 with a third at no growth)."""
+        for inflate in sorted({self.inflate, max(self.inflate - 1, 1)}, reverse=True):
+            plan = self._plan_with(inflate)
+            if plan is not None:
+                return plan
+        return None
+
+    def _plan_with(self, inflate: int):
         occ, (x, y, _) = self.map, self.pose()
         gx, gy = self.reckoner.goal
         lo = np.array([min(x, gx), min(y, gy)]) - WINDOW_MARGIN_M
@@ -110,22 +136,22 @@ class MapWalker:
         r0, c0 = max(int(r0), 0), max(int(c0), 0)
         r1, c1 = min(int(r1) + 1, occ.n), min(int(c1) + 1, occ.n)
         window = occ.grid[r0:r1, c0:c1]
-        blocked = _grow((window == OCCUPIED) | self.bumps[r0:r1, c0:c1], self.inflate)
+        blocked = _grow((window == OCCUPIED) | self.bumps[r0:r1, c0:c1], inflate)
         rr, rc, _ = occ.cells(np.array([x]), np.array([y]))
         rr, rc = int(rr[0]) - r0, int(rc[0]) - c0
         rows, cols = np.mgrid[0:window.shape[0], 0:window.shape[1]]
-        blocked &= np.hypot(rows - rr, cols - rc) > self.inflate - 1  # where it stands, it fits
+        blocked &= np.hypot(rows - rr, cols - rc) > inflate - 1  # where it stands, it fits
         passable = ~blocked
         cx, cy = occ.x0 + (c0 + cols + 0.5) * CELL_M, occ.y0 + (r0 + rows + 0.5) * CELL_M
         to_goal = np.hypot(cx - gx, cy - gy)
         if not passable.any():
             return None
         nearest = float(to_goal[passable].min())
-        region = passable & (to_goal <= max(ARRIVE_M, nearest + REGION_SLACK_M))
+        region = passable & (to_goal <= nearest + REGION_SLACK_M)
         field = distance_field(passable, region)
         if not math.isfinite(field[rr, rc]):
             return None
-        if region[rr, rc]:
+        if field[rr, rc] * CELL_M <= STOP_PATH_M:
             return "arrived"
         cost = field + 1e-3 * to_goal  # equal path lengths (there are many on a grid): the one nearer the goal
         i, j = rr, rc
