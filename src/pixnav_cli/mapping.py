@@ -97,15 +97,16 @@ class OccupancyMap:
         self.grid[r, c] = value
 
     def integrate_depth(self, depth: np.ndarray, camera: Any, pose, angle_deg: float = 0.0,
-                        max_range_m: float | None = None) -> None:
+                        max_range_m: float | None = None, obstacle_min_m: float = OBSTACLE_MIN_M) -> None:
         """Add one depth frame seen from `pose` (its camera turned `angle_deg` from the pose's yaw). Points
-        farther than `max_range_m` (None: any) are left out: an estimated depth is unsure there."""
+        farther than `max_range_m` (None: any) are left out, and points below `obstacle_min_m` block nothing:
+        an estimated depth is unsure far away, and its floor errors lift floor points."""
         x, y, h = depth_points(depth, camera, pose, angle_deg)
         ok = valid_depth(depth, camera)
         if max_range_m is not None:
             ok &= np.hypot(x - pose[0], y - pose[1]) <= max_range_m
         floor = ok & floor_pixels(depth, h, camera)
-        blocked = ok & (h > OBSTACLE_MIN_M) & (h < OBSTACLE_MAX_M)
+        blocked = ok & (h > obstacle_min_m) & (h < OBSTACLE_MAX_M)
         self._carve_rays(depth, camera, pose, angle_deg, x, y, floor, blocked)
         s = (slice(None, None, PIXEL_STRIDE), slice(None, None, PIXEL_STRIDE))
         self.mark(x[s][floor[s]], y[s][floor[s]], FREE, keep_occupied=True)

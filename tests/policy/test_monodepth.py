@@ -151,9 +151,14 @@ def test_heuristic_map_with_an_estimator_maps_each_rgb_frame_and_needs_no_depth(
     path = monodepth.save_estimator(tmp_path / "e.safetensors", _estimator(), {})
     pol = HeuristicMapPolicy(with_overrides(tiny_cfg, **{"model.runner.depth_estimator": str(path)}))
     assert not uses_depth(pol) and pol.uses_frames
+    from pixnav_cli.policy import mapwalk
+
+    assert pol.describe()["map_range_m"] == mapwalk.ESTIMATED_RANGE_M  # an estimated depth maps nearer only
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
     pol.reset(EpisodeStart(first_rgb=rgb, goal_pixel=(80.0, 90.0), seed=0), None)  # no first_depth
+    assert pol.walker.max_range_m == mapwalk.ESTIMATED_RANGE_M
+    assert pol.walker.obstacle_min_m == mapwalk.ESTIMATED_OBSTACLE_MIN_M
     seen = pol.walker.map.grid.copy()
     assert seen.any()  # the estimated depth of the first frame is in the map
     pol.act(rgb, False)

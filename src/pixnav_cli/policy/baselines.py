@@ -209,17 +209,21 @@ class HeuristicMapPolicy(HeuristicDepthPolicy):
         from pixnav_cli.policy import mapwalk
 
         source = "estimated from each RGB frame" if self.estimator is not None else "measured"
+        estimated = self.estimator is not None
         return {**super().describe(), "uses": f"each frame's depth ({source}) + goal pixel + camera calibration + own "
-                                              "actions", "map_cell_m": mapwalk.CELL_M, "map_range_m": mapwalk.MAX_RANGE_M}
+                                              "actions", "map_cell_m": mapwalk.CELL_M,
+                "map_range_m": mapwalk.ESTIMATED_RANGE_M if estimated else mapwalk.MAX_RANGE_M,
+                "map_obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M if estimated else mapwalk.OBSTACLE_MIN_M}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         from pixnav_cli.mapping import DepthCamera
-        from pixnav_cli.policy.mapwalk import MapWalker
+        from pixnav_cli.policy import mapwalk
 
         depth = self._depth(start.first_rgb, start.first_depth)
         goal = odometry.goal_from_depth(start.goal_pixel, depth, self.cam.hfov_deg)
-        self.walker = MapWalker(goal, False, DepthCamera.from_config(self.cam), self.fwd, math.degrees(self.turn), self.radius_m,
-                                bump_stop=self.bump_stop)
+        estimated = {"max_range_m": mapwalk.ESTIMATED_RANGE_M, "obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M}
+        self.walker = mapwalk.MapWalker(goal, False, DepthCamera.from_config(self.cam), self.fwd, math.degrees(self.turn),
+                                        self.radius_m, bump_stop=self.bump_stop, **(estimated if self.estimator else {}))
         self.walker.see(depth)
         self.last = None
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from pixnav_cli.actions import Action
-from pixnav_cli.mapping import CELL_M, OCCUPIED, OccupancyMap, distance_field
+from pixnav_cli.mapping import CELL_M, OBSTACLE_MIN_M, OCCUPIED, OccupancyMap, distance_field
 from pixnav_cli.odometry import SAME_SPOT_M, DeadReckoner, GuessWalker
 
 #: the map spans the goal's range plus this on every side of the start, metres
@@ -44,8 +44,14 @@ LOOKAHEAD_M = 0.5
 BUMP_AHEAD_M = 0.1
 #: a bump with the goal this close is arrival (it is the goal's furniture, or what stands at it), metres
 NEAR_BUMP_M = 0.8
-#: depth beyond this is left out of the map (an estimated depth is unsure far away), metres
+#: depth beyond this is left out of the map, metres
 MAX_RANGE_M = 4.0
+#: for an estimated depth (model.runner.depth_estimator): a shorter range, and points below this height block
+#: nothing, metres. Its relative error (13 % on val) lifts floor points by up to 0.13 x the camera's height, and
+#: is larger far away. Chosen on train houses (strict, 100 per level, seed 11, the estimator of
+#: scripts/map-walk.sh): 4.0 m / 0.1 m 74 / 28 % at 1-3 / 3-5 m, 4.0 / 0.3 76 / 35, 4.0 / 0.45 78 / 39,
+#: 2.5 / 0.3 79 / 47, 2.5 / 0.45 77 / 48 (the first three with the estimator at 3,500 of its 5,000 steps)
+ESTIMATED_RANGE_M, ESTIMATED_OBSTACLE_MIN_M = 2.5, 0.3
 
 
 class MapWalker:
@@ -53,8 +59,9 @@ class MapWalker:
     frame's depth, `observe` with each executed action, then `decide`."""
 
     def __init__(self, goal: np.ndarray, guessed: bool, camera: Any, forward_m: float, turn_deg: float,
-                 radius_m: float, bump_stop: int | None = None, max_range_m: float = MAX_RANGE_M):
-        self.camera, self.radius_m, self.max_range_m = camera, radius_m, max_range_m
+                 radius_m: float, bump_stop: int | None = None, max_range_m: float = MAX_RANGE_M,
+                 obstacle_min_m: float = OBSTACLE_MIN_M):
+        self.camera, self.radius_m, self.max_range_m, self.obstacle_min_m = camera, radius_m, max_range_m, obstacle_min_m
         self.reckoner = DeadReckoner(goal, guessed, forward_m, turn_deg)
         self.fallback = GuessWalker(goal, guessed, forward_m, turn_deg, bump_stop=bump_stop)
         self.map = OccupancyMap((0.0, 0.0), CELL_M, 2 * (float(np.hypot(*goal)) + MARGIN_M))
@@ -72,7 +79,8 @@ class MapWalker:
     def see(self, depth: np.ndarray) -> None:
         """Add the frame seen from here (z-depth (H, W), metres) to the map."""
         pose = self.pose()
-        self.map.integrate_depth(np.asarray(depth, np.float32), self.camera, pose, max_range_m=self.max_range_m)
+        self.map.integrate_depth(np.asarray(depth, np.float32), self.camera, pose, max_range_m=self.max_range_m,
+                                 obstacle_min_m=self.obstacle_min_m)
         self.map.free_footprint(pose[0], pose[1])
 
     def observe(self, action: int, collided: bool) -> None:
