@@ -233,6 +233,6 @@ def test_an_rgbd_checkpoint_is_evaluated_with_depth_and_refused_by_drive(tiny_cf
                                  "--max-steps", "4", "--report", str(report)])
     assert result.exit_code == 0, result.output
     assert json.loads(report.read_text())["policy"]["config"]["model"]["depth_input"] is True
-    for name in (str(path), "heuristic-depth"):  # a robot streams RGB only: refused before connecting
+    for name in (str(path), "heuristic-depth", "heuristic-map"):  # a robot streams RGB only: refused before connecting
         with pytest.raises(ConfigError, match=f"--policy {re.escape(name)} takes depth frames.*no depth source"):
             _check_before_connecting(cfg, make_policy(name, cfg), None)

@@ -112,3 +112,26 @@ def test_heuristic_map_needs_depth_and_runs_in_the_episode_loop():
     report = evaluate(cfg, "heuristic-map")  # the loop hands it each frame's rendered depth
     assert len(report["episodes"]) == 3 and report["policy"]["name"] == "heuristic-map"
     assert report["policy"]["uses"].startswith("each frame's depth (measured)")
+
+
+def test_an_estimated_depth_maps_nearer_and_lets_low_points_block_nothing():
+    """A floor whose points a depth error lifts 0.2 m (the camera seems 0.2 m lower than it is): with the
+    map's own heights they block, with an estimated depth's (ESTIMATED_OBSTACLE_MIN_M) they do not; and nothing
+    past `max_range_m` enters the map."""
+    from pixnav_cli.mapping import OCCUPIED, OccupancyMap
+    from pixnav_cli.policy import mapwalk
+
+    floor = box_depth(0.0, 5.0, 0.0)  # floor only, as seen from 0.88 m
+    lower = DepthCamera(height_m=CAM.height_m + 0.2, hfov_deg=CAM.hfov_deg)  # the same depth read 0.2 m higher up
+    occ = OccupancyMap((0.0, 0.0), size_m=20.0)
+    occ.integrate_depth(floor, lower, (0.0, 0.0, 0.0))
+    assert (occ.grid == OCCUPIED).any()
+    occ = OccupancyMap((0.0, 0.0), size_m=20.0)
+    occ.integrate_depth(floor, lower, (0.0, 0.0, 0.0), obstacle_min_m=mapwalk.ESTIMATED_OBSTACLE_MIN_M)
+    assert not (occ.grid == OCCUPIED).any()
+    occ = OccupancyMap((0.0, 0.0), size_m=20.0)
+    occ.integrate_depth(box_depth(0.0, 0.0, 0.0), CAM, (0.0, 0.0, 0.0), max_range_m=2.5)
+    rows, cols = np.nonzero(occ.grid)
+    xy = np.stack([occ.x0 + (cols + 0.5) * occ.cell_m, occ.y0 + (rows + 0.5) * occ.cell_m], axis=1)
+    assert np.hypot(*xy.T).max() <= 2.5 + occ.cell_m
+    assert (occ.grid == OCCUPIED).any()  # the box, 1.0 m ahead, is within range
