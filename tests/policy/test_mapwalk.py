@@ -135,3 +135,10 @@ def test_an_estimated_depth_maps_nearer_and_lets_low_points_block_nothing():
     xy = np.stack([occ.x0 + (cols + 0.5) * occ.cell_m, occ.y0 + (rows + 0.5) * occ.cell_m], axis=1)
     assert np.hypot(*xy.T).max() <= 2.5 + occ.cell_m
     assert (occ.grid == OCCUPIED).any()  # the box, 1.0 m ahead, is within range
+
+
+def test_off_its_map_the_walk_goes_on_by_the_heuristics_rules():
+    walker = MapWalker(np.array([2.0, 0.0]), False, CAM, 0.25, 30.0, RADIUS)
+    walker.reckoner.xy = np.array([-30.0, 0.0])  # far beyond the map around the start
+    walker.fallback.reckoner.xy = walker.reckoner.xy.copy()
+    assert walker.decide() == walker.fallback.decide()

@@ -70,7 +70,6 @@ class MapWalker:
         self.bumped = self.stuck = False
         self.bump_stop = bump_stop or None
         self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far
-        self.planned = True  # whether the last decision came from the map (False: the heuristic's rules)
         self.why: str | None = None  # why it stopped (the report's policy_note)
 
     def pose(self) -> tuple[float, float, float]:
@@ -107,7 +106,6 @@ class MapWalker:
         if self.bumped and self.stuck:
             return self._stop(f"a bump at a spot bumped {self.bump_stop} times before")
         plan = self._plan()
-        self.planned = plan is not None
         if plan is None:
             action = self.fallback.decide()
             return self._stop("the heuristic's rules (no path on the map)") if action == Action.STOP else action
@@ -145,7 +143,9 @@ class MapWalker:
         r1, c1 = min(int(r1) + 1, occ.n), min(int(c1) + 1, occ.n)
         window = occ.grid[r0:r1, c0:c1]
         blocked = _grow((window == OCCUPIED) | self.bumps[r0:r1, c0:c1], inflate)
-        rr, rc, _ = occ.cells(np.array([x]), np.array([y]))
+        rr, rc, inside = occ.cells(np.array([x]), np.array([y]))
+        if not inside[0]:
+            return None  # walked off its map (it spans the goal's range and MARGIN_M around the start)
         rr, rc = int(rr[0]) - r0, int(rc[0]) - c0
         rows, cols = np.mgrid[0:window.shape[0], 0:window.shape[1]]
         blocked &= np.hypot(rows - rr, cols - rc) > inflate - 1  # where it stands, it fits
