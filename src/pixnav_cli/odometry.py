@@ -101,6 +101,22 @@ class DeadReckoner:
         return np.array([dist * c / s, dist * n / s, dist / s, c, n, float(self.guessed)], np.float32)
 
 
+class BumpSpots:
+    """The dead-reckoned spots of the bumps so far, for a walk's `bump_stop` N (not in the paper): a bump with N
+    earlier ones within SAME_SPOT_M of it means the walk keeps coming back to the same obstacle."""
+
+    def __init__(self, bump_stop: int | None):
+        self.bump_stop = bump_stop or None  # 0 = off, as None
+        self.spots: list[np.ndarray] = []
+
+    def again(self, here: np.ndarray) -> bool:
+        """Record a bump at `here`; whether it is the one that makes N at the same spot (False with no bump_stop)."""
+        here = np.asarray(here, np.float64).copy()
+        earlier = sum(float(np.hypot(*(here - p))) <= SAME_SPOT_M for p in self.spots)
+        self.spots.append(here)
+        return bool(self.bump_stop) and earlier >= self.bump_stop
+
+
 class GuessWalker:
     """Walks to the goal guess by dead reckoning alone: the heuristic policy's decisions, which a learned
     model's runner can also hand over to (`model.runner.handover_after`).
@@ -124,7 +140,7 @@ class GuessWalker:
         self.arrived = False
         self.queue: list[Action] = []
         self.bump_stop = bump_stop or None  # 0 = off, as None
-        self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far (for bump_stop)
+        self.spots = BumpSpots(bump_stop)
 
     def observe(self, action: int, collided: bool) -> None:
         """Account for the executed `action` and whether it collided."""
@@ -141,10 +157,7 @@ class GuessWalker:
         near = dist <= ARRIVE_FRACTION * self.range0 or (self.reckoner.guessed and self.range0 - dist >= GUESSED_ARRIVE_WALK_M)
         self.arrived = abs(bearing) <= self.reckoner.turn and near
         if not self.arrived and self.bump_stop:
-            here = self.reckoner.xy.copy()
-            again = sum(float(np.hypot(*(here - p))) <= SAME_SPOT_M for p in self.bumped_at)
-            self.bumped_at.append(here)
-            self.arrived = again >= self.bump_stop
+            self.arrived = self.spots.again(self.reckoner.xy)
         if not self.arrived:  # sidestep, wider after each bump that did not get it free
             self.bumps, self.free_moves = self.bumps + 1, 0
             side = Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT

@@ -176,17 +176,23 @@ class HeuristicDepthPolicy(HeuristicPolicy):
             out |= {"depth_estimator": str(self.estimator.path), "depth_estimator_sha256": file_hash(self.estimator.path)}
         return out
 
+    #: the depth it reads, for the refusal when there is none
+    needs: ClassVar[str] = "the first frame's depth (EpisodeStart.first_depth)"
+
     def _goal(self, start: EpisodeStart) -> tuple[np.ndarray, bool]:
+        return odometry.goal_from_depth(start.goal_pixel, self._depth(start.first_rgb, start.first_depth), self.cam.hfov_deg), False
+
+    def _depth(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> np.ndarray:
+        """A frame's depth (H, W) in metres: estimated from `rgb` with model.runner.depth_estimator, else `depth`."""
         if self.estimator is not None:
             import torch
 
-            frame = torch.from_numpy(np.ascontiguousarray(start.first_rgb))[None]
-            depth = self.estimator.full(frame, (self.cam.height_m, self.cam.hfov_deg))
-            return odometry.goal_from_depth(start.goal_pixel, depth, self.cam.hfov_deg), False
-        if start.first_depth is None:
-            raise InputError("heuristic-depth needs the first frame's depth (EpisodeStart.first_depth): run it where a "
-                             "depth frame is rendered or streamed, or use --policy heuristic")
-        return odometry.goal_from_depth(start.goal_pixel, np.asarray(start.first_depth, np.float32), self.cam.hfov_deg), False
+            frame = torch.from_numpy(np.ascontiguousarray(rgb))[None]
+            return self.estimator.full(frame, (self.cam.height_m, self.cam.hfov_deg))
+        if depth is None:
+            raise InputError(f"{self.name} needs {self.needs}: run it where depth is rendered or streamed, set "
+                             "model.runner.depth_estimator to estimate it from RGB, or use --policy heuristic")
+        return np.asarray(depth, np.float32)
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
             depth: np.ndarray | None = None) -> PolicyDecision:
@@ -200,43 +206,39 @@ class HeuristicMapPolicy(HeuristicDepthPolicy):
 
     name: ClassVar[str] = "heuristic-map"
     uses_frames: ClassVar[bool] = True
+    needs: ClassVar[str] = "each frame's depth"
 
     def __init__(self, cfg: PixnavConfig, rules: EpisodeRules | None = None) -> None:
         super().__init__(cfg, rules)
         self.radius_m = cfg.agent.radius_m
 
+    def _map_limits(self) -> dict:
+        """The map's range and lowest blocking height: MapWalker's own, or an estimated depth's."""
+        from pixnav_cli.policy import mapwalk
+
+        if self.estimator is not None:
+            return {"max_range_m": mapwalk.ESTIMATED_RANGE_M, "obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M}
+        return {"max_range_m": mapwalk.MAX_RANGE_M, "obstacle_min_m": mapwalk.OBSTACLE_MIN_M}
+
     def describe(self) -> dict:
         from pixnav_cli.policy import mapwalk
 
         source = "estimated from each RGB frame" if self.estimator is not None else "measured"
-        estimated = self.estimator is not None
+        limits = self._map_limits()
         return {**super().describe(), "uses": f"each frame's depth ({source}) + goal pixel + camera calibration + own "
                                               "actions", "map_cell_m": mapwalk.CELL_M,
-                "map_range_m": mapwalk.ESTIMATED_RANGE_M if estimated else mapwalk.MAX_RANGE_M,
-                "map_obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M if estimated else mapwalk.OBSTACLE_MIN_M}
+                "map_range_m": limits["max_range_m"], "map_obstacle_min_m": limits["obstacle_min_m"]}
 
     def reset(self, start: EpisodeStart, oracle: Oracle | None) -> None:
         from pixnav_cli.mapping import DepthCamera
-        from pixnav_cli.policy import mapwalk
+        from pixnav_cli.policy.mapwalk import MapWalker
 
-        depth = self._depth(start.first_rgb, start.first_depth)
+        depth = self._depth(start.first_rgb, start.first_depth)  # once: the goal and the map's first frame
         goal = odometry.goal_from_depth(start.goal_pixel, depth, self.cam.hfov_deg)
-        estimated = {"max_range_m": mapwalk.ESTIMATED_RANGE_M, "obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M}
-        self.walker = mapwalk.MapWalker(goal, False, DepthCamera.from_config(self.cam), self.fwd, math.degrees(self.turn),
-                                        self.radius_m, bump_stop=self.bump_stop, **(estimated if self.estimator else {}))
+        self.walker = MapWalker(goal, False, DepthCamera.from_config(self.cam), self.fwd, math.degrees(self.turn),
+                                self.radius_m, bump_stop=self.bump_stop, **self._map_limits())
         self.walker.see(depth)
         self.last = None
-
-    def _depth(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> np.ndarray:
-        if self.estimator is not None:
-            import torch
-
-            frame = torch.from_numpy(np.ascontiguousarray(rgb))[None]
-            return self.estimator.full(frame, (self.cam.height_m, self.cam.hfov_deg))
-        if depth is None:
-            raise InputError("heuristic-map needs each frame's depth: run it where depth is rendered or streamed, "
-                             "set model.runner.depth_estimator to estimate it from RGB, or use --policy heuristic")
-        return np.asarray(depth, np.float32)
 
     def act(self, rgb: np.ndarray | None, collided: bool, action_mask: np.ndarray | None = None,
             depth: np.ndarray | None = None) -> PolicyDecision:

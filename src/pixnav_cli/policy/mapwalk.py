@@ -27,7 +27,7 @@ import numpy as np
 
 from pixnav_cli.actions import Action
 from pixnav_cli.mapping import CELL_M, OBSTACLE_MIN_M, OCCUPIED, OccupancyMap, distance_field
-from pixnav_cli.odometry import SAME_SPOT_M, DeadReckoner, GuessWalker
+from pixnav_cli.odometry import BumpSpots, DeadReckoner, GuessWalker
 
 #: the map spans the goal's range plus this on every side of the start, metres
 MARGIN_M = 2.5
@@ -68,8 +68,7 @@ class MapWalker:
         self.inflate = int(math.ceil(radius_m / CELL_M))
         self.bumps = np.zeros_like(self.map.grid, bool)  # cells a bump blocked: no later frame frees them
         self.bumped = self.stuck = False
-        self.bump_stop = bump_stop or None
-        self.bumped_at: list[np.ndarray] = []  # dead-reckoned spots of the bumps so far
+        self.spots = BumpSpots(bump_stop)
         self.why: str | None = None  # why it stopped (the report's policy_note)
 
     def pose(self) -> tuple[float, float, float]:
@@ -94,17 +93,14 @@ class MapWalker:
             r, c, inside = self.map.cells(x + ahead * math.cos(yaw) - side * math.sin(yaw),
                                           y + ahead * math.sin(yaw) + side * math.cos(yaw))
             self.bumps[r[inside], c[inside]] = True
-            here = self.reckoner.xy.copy()
-            again = sum(float(np.hypot(*(here - p))) <= SAME_SPOT_M for p in self.bumped_at)
-            self.bumped_at.append(here)
-            self.stuck = bool(self.bump_stop) and again >= self.bump_stop
+            self.stuck = self.spots.again(self.reckoner.xy)
 
     def decide(self) -> Action:
         dist, _ = self.reckoner.to_goal()
         if self.bumped and dist <= NEAR_BUMP_M:
             return self._stop(f"a bump {dist:.2f} m from the goal")
         if self.bumped and self.stuck:
-            return self._stop(f"a bump at a spot bumped {self.bump_stop} times before")
+            return self._stop(f"a bump at a spot bumped {self.spots.bump_stop} times before")
         plan = self._plan()
         if plan is None:
             action = self.fallback.decide()
