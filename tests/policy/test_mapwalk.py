@@ -142,3 +142,28 @@ def test_off_its_map_the_walk_goes_on_by_the_heuristics_rules():
     walker.reckoner.xy = np.array([-30.0, 0.0])  # far beyond the map around the start
     walker.fallback.reckoner.xy = walker.reckoner.xy.copy()
     assert walker.decide() == walker.fallback.decide()
+
+
+def test_the_depth_ceiling_script_walks_the_same_at_full_size_and_otherwise_on_the_reduced_depth(tmp_path):
+    """scripts/map-depth-ceiling.py (results.md's "Where the estimated map loses its points"): at the camera's
+    own size it is the plain eval, action for action; reduced to 8x6 the walk sees less and walks otherwise."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[2] / "scripts" / "map-depth-ceiling.py"
+    args = ["eval", "--policy", "heuristic-map", "--houses", "3", "--episodes", "3", "--level", "1-3"]
+
+    def actions(size):
+        report = tmp_path / f"{size}.json"
+        subprocess.run([sys.executable, str(script), "--size", size, "--", *args, "--report", str(report)],
+                       check=True, capture_output=True, cwd=tmp_path)
+        return [e["actions"] for e in json.loads(report.read_text())["episodes"]]
+
+    plain = evaluate(small_cfg(), "heuristic-map")
+    assert actions("160x120") == [e["actions"] for e in plain["episodes"]]
+    assert actions("8x6") != [e["actions"] for e in plain["episodes"]]
+    refused = subprocess.run([sys.executable, str(script), "--size", "64x48", "--", *args, "--workers", "2"],
+                             capture_output=True, text=True, cwd=tmp_path)
+    assert refused.returncode == 2 and "leave out --workers" in refused.stderr
