@@ -7,11 +7,12 @@
 #   3. strict evaluations, val ($EVAL_EPISODES per level) and test (100 per level, seed 0): heuristic-map with
 #      the rendered depth (not RGB only) and with the estimator (RGB only)
 #   MAPWALK_OUT=DIR scripts/map-walk.sh
-# Resumable: rerun it and finished stages are skipped. One thread per process; about 1 h 15 min on 2 cores.
+# Resumable: rerun it and finished stages are skipped. One thread per process; about 1 h 45 min on 2 cores (the
+# estimator's 15,000 steps take 44 min of one core; EST_STEPS=5000, the first estimator's, gave val 75.6 / 41.8 %).
 source "$(dirname "$0")/lib.sh"
 OUT=${MAPWALK_OUT:-mapwalk-out}
 CFG=configs/pretrained.yaml
-EST_STEPS=${EST_STEPS:-5000}
+EST_STEPS=${EST_STEPS:-15000}
 EVAL_EPISODES=${EVAL_EPISODES:-500}
 EST="$OUT/depthnet/best.safetensors"
 mkdir -p "$OUT"
