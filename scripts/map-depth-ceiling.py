@@ -8,9 +8,9 @@ at that size could make it, and no sharper.
     scripts/map-depth-ceiling.py --size 64x48 --estimated-limits -- --set eval.split=train \\
         eval --seed 11 --policy heuristic-map --episodes 200 --report ceiling-64.json
 
---estimated-limits maps as for an estimated depth (mapwalk.ESTIMATED_RANGE_M, ESTIMATED_OBSTACLE_MIN_M) instead
-of the camera's. It runs one worker (the change lives in this process). The report's policy block says neither: it is a diagnostic, keep its reports apart. One torch
-thread (OMP_NUM_THREADS=1 unless set).
+--estimated-limits maps as for an estimated depth (mapwalk.map_limits) instead of the camera's. It runs one
+worker (the change lives in this process). The report's policy block says neither: it is a diagnostic, keep its
+reports apart. One torch thread (OMP_NUM_THREADS=1 unless set).
 """
 
 from __future__ import annotations
@@ -23,8 +23,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def main() -> int:
-    import numpy as np
-
     from pixnav_cli.cli.main import main as pixnav
     from pixnav_cli.policy import baselines, mapwalk
     from pixnav_cli.policy.depth import small_depth
@@ -42,12 +40,11 @@ def main() -> int:
 
     def reduced(self, rgb, depth):
         d = measured(self, rgb, depth)
-        return small_depth(small_depth(d, (h, w)), d.shape).astype(np.float32)
+        return small_depth(small_depth(d, (h, w)), d.shape)
 
     baselines.HeuristicDepthPolicy._depth = reduced
     if args.estimated_limits:
-        baselines.HeuristicMapPolicy._map_limits = lambda self: {"max_range_m": mapwalk.ESTIMATED_RANGE_M,
-                                                                  "obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M}
+        baselines.HeuristicMapPolicy._map_limits = lambda self: mapwalk.map_limits(estimated=True)
     rest = args.pixnav_args[1:] if args.pixnav_args[:1] == ["--"] else args.pixnav_args
     if {"--workers", "-j"} & set(rest):
         ap.error("leave out --workers: the reduced depth lives in this process, so it runs one worker")

@@ -139,8 +139,11 @@ class GuessWalker:
         self.bumps, self.free_moves = 0, 0
         self.arrived = False
         self.queue: list[Action] = []
-        self.bump_stop = bump_stop or None  # 0 = off, as None
         self.spots = BumpSpots(bump_stop)
+
+    @property
+    def bump_stop(self) -> int | None:
+        return self.spots.bump_stop
 
     def observe(self, action: int, collided: bool) -> None:
         """Account for the executed `action` and whether it collided."""

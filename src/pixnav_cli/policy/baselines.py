@@ -216,9 +216,7 @@ class HeuristicMapPolicy(HeuristicDepthPolicy):
         """The map's range and lowest blocking height: MapWalker's own, or an estimated depth's."""
         from pixnav_cli.policy import mapwalk
 
-        if self.estimator is not None:
-            return {"max_range_m": mapwalk.ESTIMATED_RANGE_M, "obstacle_min_m": mapwalk.ESTIMATED_OBSTACLE_MIN_M}
-        return {"max_range_m": mapwalk.MAX_RANGE_M, "obstacle_min_m": mapwalk.OBSTACLE_MIN_M}
+        return mapwalk.map_limits(estimated=self.estimator is not None)
 
     def describe(self) -> dict:
         from pixnav_cli.policy import mapwalk

@@ -49,9 +49,17 @@ MAX_RANGE_M = 4.0
 #: for an estimated depth (model.runner.depth_estimator): a shorter range, and points below this height block
 #: nothing, metres. Its relative error (11-13 % on val) lifts floor points by up to 0.13 x the camera's height,
 #: and is larger far away. Chosen on train houses (strict, 100 per level, seed 11, the 5,000-step estimator
-#: scripts/map-walk.sh first trained; it now trains 15,000): 4.0 m / 0.1 m 74 / 28 % at 1-3 / 3-5 m, 4.0 / 0.3 76 / 35, 4.0 / 0.45 78 / 39,
-#: 2.5 / 0.3 79 / 47, 2.5 / 0.45 77 / 48 (the first three with the estimator at 3,500 of its 5,000 steps)
+#: scripts/map-walk.sh first trained; it now trains 15,000): 4.0 m / 0.1 m 74 / 28 % at 1-3 / 3-5 m,
+#: 4.0 / 0.3 76 / 35, 4.0 / 0.45 78 / 39, 2.5 / 0.3 79 / 47, 2.5 / 0.45 77 / 48 (the first three with the
+#: estimator at 3,500 of its 5,000 steps)
 ESTIMATED_RANGE_M, ESTIMATED_OBSTACLE_MIN_M = 2.5, 0.3
+
+
+def map_limits(estimated: bool) -> dict:
+    """MapWalker's range and lowest blocking height (its keyword arguments): the camera's, or an estimated depth's."""
+    if estimated:
+        return {"max_range_m": ESTIMATED_RANGE_M, "obstacle_min_m": ESTIMATED_OBSTACLE_MIN_M}
+    return {"max_range_m": MAX_RANGE_M, "obstacle_min_m": OBSTACLE_MIN_M}
 
 
 class MapWalker:
